@@ -1,0 +1,42 @@
+cmake_minimum_required(VERSION 3.25)
+project(lmpc VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+set(LMPC_SCALAR "double" CACHE STRING "Scalar type of the control core (double or float)")
+set_property(CACHE LMPC_SCALAR PROPERTY STRINGS double float)
+option(LMPC_BUILD_TESTS "Build unit and SIL tests" ON)
+option(LMPC_BUILD_TOOLS "Build host-side tools (SIL harness, benchmarks)" ON)
+option(LMPC_BARE_METAL "Target is bare metal (no OS, no SocketCAN)" OFF)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+
+# Flags every firmware translation unit gets, on every target.
+add_library(lmpc_firmware_flags INTERFACE)
+target_compile_options(lmpc_firmware_flags INTERFACE
+  -Wall -Wextra -Werror
+  $<$<COMPILE_LANGUAGE:CXX>:-fno-exceptions -fno-rtti>)
+target_compile_definitions(lmpc_firmware_flags INTERFACE
+  EIGEN_NO_MALLOC EIGEN_NO_IO LMPC_SCALAR=${LMPC_SCALAR})
+target_link_libraries(lmpc_firmware_flags INTERFACE Eigen3::Eigen)
+
+# Flags for host-side code (tests, tools): warnings as errors too, exceptions allowed.
+add_library(lmpc_host_flags INTERFACE)
+target_compile_options(lmpc_host_flags INTERFACE -Wall -Wextra -Werror)
+target_compile_definitions(lmpc_host_flags INTERFACE LMPC_SCALAR=${LMPC_SCALAR})
+
+add_subdirectory(firmware)
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/hal/CMakeLists.txt)
+  add_subdirectory(hal)
+endif()
+
+if(LMPC_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(LMPC_BUILD_TOOLS AND NOT CMAKE_CROSSCOMPILING)
+  add_subdirectory(tools)
+endif()

@@ -1,0 +1,6 @@
+# Each module owns its CMakeLists.txt; a module appears once its directory has one.
+foreach(module control protocol app)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
+    add_subdirectory(${module})
+  endif()
+endforeach()

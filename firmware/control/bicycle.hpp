@@ -1,0 +1,74 @@
+// Kinematic bicycle model of the paper (eqs. 2-3), its Jacobians (eqs. 6-7),
+// forward-Euler discretization (eq. 9) and an RK4 integrator.
+#pragma once
+
+#include <Eigen/Core>
+
+#include "control/scalar.hpp"
+
+namespace lmpc {
+
+constexpr int kNx = 3;  // chi = [x_m, y_m, phi_rad], rear-axle reference point
+constexpr int kNu = 2;  // u = [v_mps, delta_rad]
+
+using State = Eigen::Matrix<Scalar, kNx, 1>;
+using Input = Eigen::Matrix<Scalar, kNu, 1>;
+using MatA = Eigen::Matrix<Scalar, kNx, kNx>;
+using MatB = Eigen::Matrix<Scalar, kNx, kNu>;
+
+enum StateIndex : int { kX = 0, kY = 1, kPhi = 2 };
+enum InputIndex : int { kV = 0, kDelta = 1 };
+
+struct KinematicBicycle {
+  Scalar wheelbase_m;
+
+  // eq. 3: chi_dot = [v cos(phi), v sin(phi), v tan(delta) / l]
+  State f(const State& chi, const Input& u) const {
+    State d;
+    d(kX) = u(kV) * std::cos(chi(kPhi));
+    d(kY) = u(kV) * std::sin(chi(kPhi));
+    d(kPhi) = u(kV) * std::tan(u(kDelta)) / wheelbase_m;
+    return d;
+  }
+
+  // eq. 13: yaw rate w = v tan(delta) / l
+  Scalar yawRate(const Input& u) const { return u(kV) * std::tan(u(kDelta)) / wheelbase_m; }
+
+  // eq. 6
+  MatA jacobianState(const State& chi_r, const Input& u_r) const {
+    MatA a = MatA::Zero();
+    a(kX, kPhi) = -u_r(kV) * std::sin(chi_r(kPhi));
+    a(kY, kPhi) = u_r(kV) * std::cos(chi_r(kPhi));
+    return a;
+  }
+
+  // eq. 7
+  MatB jacobianInput(const State& chi_r, const Input& u_r) const {
+    MatB b = MatB::Zero();
+    const Scalar c = std::cos(u_r(kDelta));
+    b(kX, kV) = std::cos(chi_r(kPhi));
+    b(kY, kV) = std::sin(chi_r(kPhi));
+    b(kPhi, kV) = std::tan(u_r(kDelta)) / wheelbase_m;
+    b(kPhi, kDelta) = u_r(kV) / (wheelbase_m * c * c);
+    return b;
+  }
+
+  // eq. 9: A_k = I + T A_t, B_k = T B_t
+  void discretize(const State& chi_r, const Input& u_r, Scalar period_s, MatA& a_k, MatB& b_k) const {
+    a_k = MatA::Identity() + period_s * jacobianState(chi_r, u_r);
+    b_k = period_s * jacobianInput(chi_r, u_r);
+  }
+
+  // Classic RK4 step of the nonlinear model with the input held over the step.
+  State rk4Step(const State& chi, const Input& u, Scalar dt_s) const {
+    const State k1 = f(chi, u);
+    const State k2 = f(chi + (dt_s / 2) * k1, u);
+    const State k3 = f(chi + (dt_s / 2) * k2, u);
+    const State k4 = f(chi + dt_s * k3, u);
+    State next = chi + (dt_s / 6) * (k1 + 2 * k2 + 2 * k3 + k4);
+    next(kPhi) = wrapAngle(next(kPhi));
+    return next;
+  }
+};
+
+}  // namespace lmpc
