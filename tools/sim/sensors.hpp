@@ -1,0 +1,60 @@
+// GNSS and odometry models for the SIL harness: truth plus white Gaussian noise
+// (SCENARIOS.md "noisy" runs), reproducible from a seed.
+#pragma once
+
+#include <cstdint>
+#include <random>
+
+#include "sim/plant.hpp"
+
+namespace lmpc::sim {
+
+struct SensorNoise {
+  double gnss_pos_sigma_m = 0.02;        // per axis
+  double gnss_heading_sigma_deg = 0.1;
+  double wheel_speed_sigma_mps = 0.05;
+  double yaw_rate_sigma_dps = 0.2;
+
+  static SensorNoise off() { return {0.0, 0.0, 0.0, 0.0}; }
+};
+
+// Position and heading of the rear-axle reference point, world frame.
+struct GnssMeasurement {
+  double x_m = 0.0;
+  double y_m = 0.0;
+  double heading_rad = 0.0;  // wrapped to (-pi, pi]
+};
+
+struct Odometry {
+  double wheel_speed_mps = 0.0;  // rear-axle speed, never negative (no reverse, encoders read |v|)
+  double yaw_rate_rps = 0.0;
+  double steer_rad = 0.0;        // actual road-wheel angle, noise-free (no sigma is specified)
+};
+
+struct SensorReading {
+  GnssMeasurement gnss;
+  Odometry odometry;
+};
+
+// Standard normal draw by Box-Muller on raw mt19937_64 output: std::normal_distribution differs
+// between standard libraries, this does not, so a seed reproduces a run on any host.
+double standardNormal(std::mt19937_64& rng);
+// Uniform in [0, 1) from the top 53 bits.
+double uniform01(std::mt19937_64& rng);
+
+class SensorModel {
+ public:
+  SensorModel(const SensorNoise& noise, std::uint64_t seed);
+
+  // One sample of every sensor. Always draws the same count of random numbers per call, so a
+  // channel with zero sigma does not shift the noise of the others.
+  SensorReading measure(const TruePose& truth);
+
+  const SensorNoise& noise() const { return noise_; }
+
+ private:
+  SensorNoise noise_;
+  std::mt19937_64 rng_;
+};
+
+}  // namespace lmpc::sim
