@@ -1,0 +1,183 @@
+// The CAN interface as data: one table per frame, mirrored by docs/lmpc.dbc (checked by
+// tests/protocol/test_dbc.py). Ids: inputs 0x100.., commands 0x200.., status 0x300...
+#pragma once
+
+#include <cstdint>
+#include <iterator>
+
+#include "protocol/frame_spec.hpp"
+
+namespace lmpc::protocol {
+
+enum class FixQuality : std::uint8_t { NoFix = 0, Single = 1, Dgnss = 2, RtkFloat = 3, RtkFixed = 4, DeadReckoning = 5 };
+enum class HeadingQuality : std::uint8_t { None = 0, CourseOverGround = 1, DualAntennaFloat = 2, DualAntennaFixed = 3 };
+enum class Verdict : std::uint8_t { Init = 0, Trusted = 1, DeadReckoning = 2, SafeStop = 3 };
+enum class Reason : std::uint8_t {
+  None = 0,
+  PoseBehind = 1,       // measured pose behind the predicted one, x^l < 0 (eqs. 10-11)
+  HeadingJump = 2,      // heading change above the bound (eqs. 12-13)
+  PositionJump = 3,     // position outside the eps_xy region (eqs. 14-20)
+  GnssQuality = 4,
+  GnssTimeout = 5,
+  OdometryTimeout = 6,
+  E2eFault = 7,
+  DeadReckoningLimit = 8,
+  QpFailure = 9,
+};
+enum class QpStatusCode : std::uint8_t {  // lmpc::QpStatus values, plus NotRun
+  Solved = 0, MaxIterations = 1, Infeasible = 2, NumericalFailure = 3, InvalidProblem = 4, NotRun = 5
+};
+enum class EcuState : std::uint8_t { Init = 0, Standby = 1, Active = 2, SafeStop = 3, Fault = 4 };
+
+// ControllerStatus.FaultFlags bits.
+namespace fault {
+inline constexpr std::uint8_t kGnssTimeout = 1u << 0;
+inline constexpr std::uint8_t kOdometryTimeout = 1u << 1;
+inline constexpr std::uint8_t kGnssE2e = 1u << 2;
+inline constexpr std::uint8_t kOdometryE2e = 1u << 3;
+inline constexpr std::uint8_t kQpFailure = 1u << 4;
+inline constexpr std::uint8_t kOverrun = 1u << 5;
+inline constexpr std::uint8_t kCommandRejected = 1u << 6;
+inline constexpr std::uint8_t kDeadReckoningLimit = 1u << 7;
+}  // namespace fault
+
+// 3 periods: two consecutive losses are tolerated, the third declares the frame lost. At 100 ms
+// that is 300 ms (6 m blind at 20 m/s); openpilot's max(10 periods, 1 s) would be 1 s here.
+constexpr std::uint16_t timeoutForPeriodMs(std::uint16_t period_ms) {
+  return static_cast<std::uint16_t>(3 * period_ms);
+}
+inline constexpr std::uint16_t kControlPeriodMs = 100;
+inline constexpr std::uint16_t kHeartbeatPeriodMs = 1000;
+
+template <class E>
+constexpr std::int32_t enumValue(E e) { return static_cast<std::int32_t>(e); }
+
+inline constexpr ValueName kFixQualityNames[] = {
+    {enumValue(FixQuality::NoFix), "NoFix"},       {enumValue(FixQuality::Single), "Single"},
+    {enumValue(FixQuality::Dgnss), "Dgnss"},       {enumValue(FixQuality::RtkFloat), "RtkFloat"},
+    {enumValue(FixQuality::RtkFixed), "RtkFixed"}, {enumValue(FixQuality::DeadReckoning), "DeadReckoning"}};
+inline constexpr ValueName kHeadingQualityNames[] = {
+    {enumValue(HeadingQuality::None), "None"},
+    {enumValue(HeadingQuality::CourseOverGround), "CourseOverGround"},
+    {enumValue(HeadingQuality::DualAntennaFloat), "DualAntennaFloat"},
+    {enumValue(HeadingQuality::DualAntennaFixed), "DualAntennaFixed"}};
+inline constexpr ValueName kVerdictNames[] = {
+    {enumValue(Verdict::Init), "Init"}, {enumValue(Verdict::Trusted), "Trusted"},
+    {enumValue(Verdict::DeadReckoning), "DeadReckoning"}, {enumValue(Verdict::SafeStop), "SafeStop"}};
+inline constexpr ValueName kReasonNames[] = {
+    {enumValue(Reason::None), "None"},
+    {enumValue(Reason::PoseBehind), "PoseBehind"},
+    {enumValue(Reason::HeadingJump), "HeadingJump"},
+    {enumValue(Reason::PositionJump), "PositionJump"},
+    {enumValue(Reason::GnssQuality), "GnssQuality"},
+    {enumValue(Reason::GnssTimeout), "GnssTimeout"},
+    {enumValue(Reason::OdometryTimeout), "OdometryTimeout"},
+    {enumValue(Reason::E2eFault), "E2eFault"},
+    {enumValue(Reason::DeadReckoningLimit), "DeadReckoningLimit"},
+    {enumValue(Reason::QpFailure), "QpFailure"}};
+inline constexpr ValueName kQpStatusNames[] = {
+    {enumValue(QpStatusCode::Solved), "Solved"},
+    {enumValue(QpStatusCode::MaxIterations), "MaxIterations"},
+    {enumValue(QpStatusCode::Infeasible), "Infeasible"},
+    {enumValue(QpStatusCode::NumericalFailure), "NumericalFailure"},
+    {enumValue(QpStatusCode::InvalidProblem), "InvalidProblem"},
+    {enumValue(QpStatusCode::NotRun), "NotRun"}};
+inline constexpr ValueName kEcuStateNames[] = {
+    {enumValue(EcuState::Init), "Init"},         {enumValue(EcuState::Standby), "Standby"},
+    {enumValue(EcuState::Active), "Active"},     {enumValue(EcuState::SafeStop), "SafeStop"},
+    {enumValue(EcuState::Fault), "Fault"}};
+inline constexpr ValueName kNoYesNames[] = {{0, "No"}, {1, "Yes"}};
+
+#define LMPC_E2E_SIGNALS                                  \
+  {"Crc", 0, 8, false, 1, 0, 0, 255, ""},                 \
+  {"Counter", 8, 4, false, 1, 0, 0, kCounterMax, ""}
+#define LMPC_ENUM(table) table, static_cast<std::uint8_t>(std::size(table))
+
+// name, start_bit, length, signed, factor, offset, min, max, unit [, values]
+inline constexpr SignalSpec kGnssPositionSignals[] = {
+    LMPC_E2E_SIGNALS,
+    {"FixQuality", 12, 4, false, 1, 0, 0, 5, "", LMPC_ENUM(kFixQualityNames)},
+    {"PosX", 16, 24, true, 0.001, 0, -8388.608, 8388.607, "m"},
+    {"PosY", 40, 24, true, 0.001, 0, -8388.608, 8388.607, "m"},
+};
+inline constexpr SignalSpec kGnssHeadingSignals[] = {
+    LMPC_E2E_SIGNALS,
+    {"HeadingQuality", 12, 4, false, 1, 0, 0, 3, "", LMPC_ENUM(kHeadingQualityNames)},
+    {"Heading", 16, 20, true, 0.00001, 0, -3.1416, 3.1416, "rad"},
+    {"HeadingAccuracy", 36, 16, false, 0.0001, 0, 0, 6.5535, "rad"},
+};
+inline constexpr SignalSpec kOdometrySignals[] = {
+    LMPC_E2E_SIGNALS,
+    {"WheelSpeed", 16, 16, true, 0.01, 0, -20, 80, "m/s"},
+    {"YawRate", 32, 16, true, 0.0001, 0, -3, 3, "rad/s"},
+    {"SteerAngle", 48, 16, true, 0.0001, 0, -1, 1, "rad"},
+};
+inline constexpr SignalSpec kSteeringCommandSignals[] = {
+    LMPC_E2E_SIGNALS,
+    {"SteerAngleCmd", 16, 16, true, 0.0001, 0, -1, 1, "rad"},
+};
+inline constexpr SignalSpec kSpeedCommandSignals[] = {
+    LMPC_E2E_SIGNALS,
+    {"SpeedCmd", 16, 16, true, 0.01, 0, -20, 80, "m/s"},
+};
+inline constexpr SignalSpec kControllerStatusSignals[] = {
+    LMPC_E2E_SIGNALS,
+    {"Verdict", 12, 3, false, 1, 0, 0, 3, "", LMPC_ENUM(kVerdictNames)},
+    {"SafeStopRequest", 15, 1, false, 1, 0, 0, 1, "", LMPC_ENUM(kNoYesNames)},
+    {"Reason", 16, 4, false, 1, 0, 0, 9, "", LMPC_ENUM(kReasonNames)},
+    {"QpStatus", 20, 3, false, 1, 0, 0, 5, "", LMPC_ENUM(kQpStatusNames)},
+    {"DeadReckoningTime", 23, 9, false, 0.02, 0, 0, 10.22, "s"},
+    {"QpIterations", 32, 8, false, 1, 0, 0, 255, ""},
+    {"FaultFlags", 40, 8, false, 1, 0, 0, 255, ""},
+    {"StepTime", 48, 16, false, 1, 0, 0, 65535, "us"},
+};
+inline constexpr SignalSpec kHeartbeatSignals[] = {
+    LMPC_E2E_SIGNALS,
+    {"EcuState", 12, 4, false, 1, 0, 0, 4, "", LMPC_ENUM(kEcuStateNames)},
+    {"Uptime", 16, 32, false, 1, 0, 0, 4294967295.0, "ms"},
+    {"ControlPeriod", 48, 8, false, 1, 0, 1, 255, "ms"},
+};
+
+#undef LMPC_E2E_SIGNALS
+#undef LMPC_ENUM
+#define LMPC_SIGNALS(table) table, static_cast<std::uint8_t>(std::size(table))
+
+// name, id, dlc, period_ms, timeout_ms, data_id, sender, signals
+inline constexpr FrameSpec kGnssPosition{
+    "GNSS_Position", 0x100, 8, kControlPeriodMs, timeoutForPeriodMs(kControlPeriodMs), 0x4C10, "GNSS", LMPC_SIGNALS(kGnssPositionSignals)};
+inline constexpr FrameSpec kGnssHeading{
+    "GNSS_Heading", 0x101, 8, kControlPeriodMs, timeoutForPeriodMs(kControlPeriodMs), 0x4C11, "GNSS", LMPC_SIGNALS(kGnssHeadingSignals)};
+inline constexpr FrameSpec kOdometry{
+    "Odometry", 0x102, 8, kControlPeriodMs, timeoutForPeriodMs(kControlPeriodMs), 0x4C12, "VEHICLE", LMPC_SIGNALS(kOdometrySignals)};
+inline constexpr FrameSpec kSteeringCommand{
+    "SteeringCommand", 0x200, 8, kControlPeriodMs, timeoutForPeriodMs(kControlPeriodMs), 0x4C20, "LMPC", LMPC_SIGNALS(kSteeringCommandSignals)};
+inline constexpr FrameSpec kSpeedCommand{
+    "SpeedCommand", 0x201, 8, kControlPeriodMs, timeoutForPeriodMs(kControlPeriodMs), 0x4C21, "LMPC", LMPC_SIGNALS(kSpeedCommandSignals)};
+inline constexpr FrameSpec kControllerStatus{
+    "ControllerStatus", 0x300, 8, kControlPeriodMs, timeoutForPeriodMs(kControlPeriodMs), 0x4C30, "LMPC", LMPC_SIGNALS(kControllerStatusSignals)};
+inline constexpr FrameSpec kHeartbeat{
+    "Heartbeat", 0x301, 8, kHeartbeatPeriodMs, timeoutForPeriodMs(kHeartbeatPeriodMs), 0x4C31, "LMPC",
+    LMPC_SIGNALS(kHeartbeatSignals)};
+
+#undef LMPC_SIGNALS
+
+inline constexpr const FrameSpec* kFrames[] = {&kGnssPosition,    &kGnssHeading,  &kOdometry,
+                                               &kSteeringCommand, &kSpeedCommand, &kControllerStatus,
+                                               &kHeartbeat};
+
+constexpr bool framesDistinct() {
+  for (std::size_t i = 0; i < std::size(kFrames); ++i)
+    for (std::size_t j = i + 1; j < std::size(kFrames); ++j)
+      if (kFrames[i]->id == kFrames[j]->id || kFrames[i]->data_id == kFrames[j]->data_id) return false;
+  return true;
+}
+static_assert(isValidFrame(kGnssPosition));
+static_assert(isValidFrame(kGnssHeading));
+static_assert(isValidFrame(kOdometry));
+static_assert(isValidFrame(kSteeringCommand));
+static_assert(isValidFrame(kSpeedCommand));
+static_assert(isValidFrame(kControllerStatus));
+static_assert(isValidFrame(kHeartbeat));
+static_assert(framesDistinct(), "CAN ids and E2E data IDs must be unique");
+
+}  // namespace lmpc::protocol

@@ -1,0 +1,96 @@
+// Typed view of the frames for the app: one struct per frame, encode(msg, counter) and
+// decode<Msg>(frame[, receiver]). All bit work is done by the generic codec over frames.hpp.
+#pragma once
+
+#include <cstdint>
+
+#include "hal/can_frame.hpp"
+#include "protocol/codec.hpp"
+#include "protocol/e2e.hpp"
+#include "protocol/frames.hpp"
+#include "protocol/status.hpp"
+
+namespace lmpc::protocol {
+
+struct GnssPosition {  // local frame of the path, metres
+  double x_m = 0;
+  double y_m = 0;
+  FixQuality fix = FixQuality::NoFix;
+};
+
+struct GnssHeading {
+  double heading_rad = 0;           // (-pi, pi], wrap before encoding
+  double heading_accuracy_rad = 0;  // 1-sigma
+  HeadingQuality quality = HeadingQuality::None;
+};
+
+struct Odometry {
+  double wheel_speed_mps = 0;  // negative when reversing
+  double yaw_rate_rps = 0;
+  double steer_rad = 0;        // measured road-wheel angle
+};
+
+struct SteeringCommand {
+  double steer_rad = 0;  // road-wheel angle
+};
+
+struct SpeedCommand {
+  double speed_mps = 0;
+};
+
+struct ControllerStatus {
+  Verdict verdict = Verdict::Init;
+  Reason reason = Reason::None;
+  bool safe_stop_request = false;
+  QpStatusCode qp_status = QpStatusCode::NotRun;
+  double dead_reckoning_s = 0;     // time since the last trusted measurement, 0..10.22 s
+  std::uint16_t qp_iterations = 0;  // 0..255
+  std::uint8_t fault_flags = 0;     // fault::k* bits
+  std::uint32_t step_time_us = 0;   // 0..65535; saturate and set fault::kOverrun above
+};
+
+struct Heartbeat {
+  EcuState state = EcuState::Init;
+  std::uint32_t uptime_ms = 0;  // wraps after 49.7 days
+  std::uint8_t control_period_ms = kControlPeriodMs;  // 1..255
+};
+
+// Frame table of each message type.
+template <class Msg> struct FrameOf;
+template <> struct FrameOf<GnssPosition> { static constexpr const FrameSpec& spec = kGnssPosition; };
+template <> struct FrameOf<GnssHeading> { static constexpr const FrameSpec& spec = kGnssHeading; };
+template <> struct FrameOf<Odometry> { static constexpr const FrameSpec& spec = kOdometry; };
+template <> struct FrameOf<SteeringCommand> { static constexpr const FrameSpec& spec = kSteeringCommand; };
+template <> struct FrameOf<SpeedCommand> { static constexpr const FrameSpec& spec = kSpeedCommand; };
+template <> struct FrameOf<ControllerStatus> { static constexpr const FrameSpec& spec = kControllerStatus; };
+template <> struct FrameOf<Heartbeat> { static constexpr const FrameSpec& spec = kHeartbeat; };
+
+struct EncodeResult {
+  Status status = Status::Ok;
+  hal::CanFrame frame{};  // empty (id 0, len 0) unless status is Ok
+};
+
+template <class Msg>
+struct DecodeResult {
+  Status status = Status::Ok;
+  Msg value{};  // default-constructed unless status is Ok
+};
+
+// counter is 0..14 (see nextCounter); a value out of range or non-finite fails the whole frame.
+EncodeResult encode(const GnssPosition& msg, std::uint8_t counter);
+EncodeResult encode(const GnssHeading& msg, std::uint8_t counter);
+EncodeResult encode(const Odometry& msg, std::uint8_t counter);
+EncodeResult encode(const SteeringCommand& msg, std::uint8_t counter);
+EncodeResult encode(const SpeedCommand& msg, std::uint8_t counter);
+EncodeResult encode(const ControllerStatus& msg, std::uint8_t counter);
+EncodeResult encode(const Heartbeat& msg, std::uint8_t counter);
+
+// Stateless: id, length, CRC and ranges (for logs and tools).
+template <class Msg>
+DecodeResult<Msg> decode(const hal::CanFrame& frame);
+
+// Receive path: the stateless checks plus the counter sequence, counted in rx.
+template <class Msg>
+DecodeResult<Msg> decode(const hal::CanFrame& frame, E2eReceiver& rx);
+
+}  // namespace lmpc::protocol
