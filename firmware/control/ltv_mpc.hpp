@@ -1,0 +1,221 @@
+// Linear time-varying MPC in the paper's incremental form (eqs. 24-43), condensed without
+// storing Theta: the sensitivity of the augmented state is propagated step by step and
+// H = sum Theta_i' Q Theta_i + R, f = sum Theta_i' Q e_i are accumulated (eq. 35).
+#pragma once
+
+#include "control/mpc_config.hpp"
+#include "control/qp_solver.hpp"
+#include "control/qp_types.hpp"
+#include "control/reference_path.hpp"
+
+namespace lmpc {
+
+struct MpcStepResult {
+  Input u = Input::Zero();   // command to apply: inside every input and increment bound
+  Input du = Input::Zero();  // u - u(k-1) (eq. 43)
+  QpStatus status = QpStatus::Solved;
+  int iterations = 0;
+  bool fallback = false;   // the QP result was unusable: shifted previous plan applied
+  bool projected = false;  // the first move had to be clamped into the bounds
+  PathProjection projection;  // of the state the controller was given
+  Scalar heading_err_rad = 0;
+  PathSample ref;  // reference point of the current instant
+};
+
+template <class Dims, int MaxQpIterations = 100>
+class LtvMpc {
+ public:
+  static constexpr int Np = Dims::Np;
+  static constexpr int Nc = Dims::Nc;
+  static constexpr int N = Dims::kVars;
+  static constexpr int M = Dims::kRows;
+  static constexpr int kXi = kNx + kNu;  // xi = [chi_err; u_err(k-1)] (eq. 24)
+  static constexpr Scalar kPeriod_s = Dims::kPeriod_s;
+  using Problem = QpProblem<N, M>;
+  using Solver = QpSolver<N, M, MaxQpIterations>;
+  using VecN = Eigen::Matrix<Scalar, N, 1>;
+
+  explicit LtvMpc(const MpcConfig& cfg = MpcConfig{}) : cfg_(cfg), model_{cfg.wheelbase_m} {
+    buildCumulativeSum();
+    reset();
+  }
+
+  // Forgets the warm start, the previous plan and the path search hint.
+  void reset() {
+    solver_.resetWarmStart();
+    plan_.setZero();
+    have_plan_ = false;
+    hint_segment_ = -1;
+  }
+
+  const MpcConfig& config() const { return cfg_; }
+  const Problem& problem() const { return qp_; }
+  const Solver& solver() const { return solver_; }
+
+  // One control step: chi is the pose the controller believes, u_prev the input applied
+  // over the last period, v_ref the reference speed.
+  template <class PathT>
+  const MpcStepResult& step(const PathT& path, const State& chi, const Input& u_prev, Scalar v_ref_mps) {
+    MpcStepResult& r = result_;
+    r = MpcStepResult{};
+    const bool finite_in = allFinite(chi.data(), kNx) && allFinite(u_prev.data(), kNu) && std::isfinite(v_ref_mps);
+    if (finite_in) {
+      r.projection = hint_segment_ < 0 ? path.projectGlobal(chi(kX), chi(kY))
+                                       : path.project(chi(kX), chi(kY), hint_segment_, cfg_.search_window_segments);
+      hint_segment_ = r.projection.segment;
+    }
+    sampleReference(path, r.projection.s_m, v_ref_mps);
+    r.ref = ref_[0];
+    r.heading_err_rad = wrapAngle(chi(kPhi) - ref_[0].heading_rad);
+    condense(chi, u_prev, v_ref_mps);
+    setBounds(u_prev);
+
+    if (have_plan_) solver_.shiftWarmStart(kNu);
+    r.status = solver_.solve(qp_);
+    r.iterations = solver_.iterations();
+    const VecN& x = solver_.x();
+    const bool usable = (r.status == QpStatus::Solved || r.status == QpStatus::MaxIterations) &&
+                        allFinite(x.data(), N);
+    if (usable) {
+      plan_ = x;
+    } else {  // shifted previous plan (zeros once it runs out)
+      r.fallback = true;
+      for (int i = 0; i < N - kNu; ++i) plan_(i) = have_plan_ ? plan_(i + kNu) : Scalar(0);
+      plan_.template tail<kNu>().setZero();
+      if (!allFinite(plan_.data(), N)) plan_.setZero();
+    }
+    have_plan_ = true;
+    applyFirstMove(u_prev, r);
+    return r;
+  }
+
+ private:
+  template <class PathT>
+  void sampleReference(const PathT& path, Scalar s0_m, Scalar v_ref_mps) {
+    const Scalar ds = v_ref_mps * kPeriod_s;  // reference advanced at the reference speed
+    for (int i = 0; i <= Np; ++i) {
+      ref_[i] = path.sampleAt(s0_m + ds * static_cast<Scalar>(i));
+    }
+  }
+
+  State refState(int i) const { return State(ref_[i].x_m, ref_[i].y_m, ref_[i].heading_rad); }
+  Input refInput(int i, Scalar v_ref_mps) const { return Input(v_ref_mps, ref_[i].steer_rad); }
+
+  // eqs. 25-35 with the affine terms of a time-varying reference:
+  //   chi_err(i+1) = A_i chi_err(i) + B_i (zeta_i + du_i) + d_i
+  //   zeta(i+1)    = zeta_i + du_i + u_r(i) - u_r(i+1),   zeta_i = u(i-1) - u_r(i)
+  void condense(const State& chi, const Input& u_prev, Scalar v_ref_mps) {
+    Eigen::Matrix<Scalar, kNx, 1> e_chi = chi - refState(0);
+    e_chi(kPhi) = wrapAngle(e_chi(kPhi));
+    Eigen::Matrix<Scalar, kNu, 1> e_zeta = u_prev - refInput(0, v_ref_mps);
+    Eigen::Matrix<Scalar, kNx, N> s_chi = Eigen::Matrix<Scalar, kNx, N>::Zero();  // d chi_err / d DeltaU
+    Eigen::Matrix<Scalar, kNu, N> s_zeta = Eigen::Matrix<Scalar, kNu, N>::Zero();
+    qp_.H.setZero();
+    qp_.f.setZero();
+    const Scalar q[kNx] = {cfg_.q_x, cfg_.q_y, cfg_.q_phi};
+    MatA a_k;
+    MatB b_k;
+    for (int i = 0; i < Np; ++i) {
+      const int lin = cfg_.linearization == Linearization::SinglePoint ? 0 : i;
+      model_.discretize(refState(lin), refInput(lin, v_ref_mps), kPeriod_s, a_k, b_k);  // eq. 9
+      // Residual of the reference under the Euler model: zero on a straight at constant speed.
+      const State xr = refState(i);
+      const Input ur = refInput(i, v_ref_mps);
+      State d = xr + kPeriod_s * model_.f(xr, ur) - refState(i + 1);
+      d(kPhi) = wrapAngle(d(kPhi));
+      const Input du_ref = ur - refInput(i + 1, v_ref_mps);
+
+      e_chi = (a_k * e_chi + b_k * e_zeta + d).eval();
+      e_zeta += du_ref;
+      s_chi = (a_k * s_chi + b_k * s_zeta).eval();
+      if (i < Nc) {
+        s_chi.template block<kNx, kNu>(0, kNu * i) += b_k;
+        s_zeta.template block<kNu, kNu>(0, kNu * i) += Eigen::Matrix<Scalar, kNu, kNu>::Identity();
+      }
+      // Output eta(i+1) = chi_err(i+1); only the first `cols` columns of Theta_i are nonzero.
+      const int cols = kNu * (i + 1 < Nc ? i + 1 : Nc);
+      for (int c1 = 0; c1 < cols; ++c1) {
+        Scalar fc = 0;
+        for (int r = 0; r < kNx; ++r) fc += q[r] * s_chi(r, c1) * e_chi(r);
+        qp_.f(c1) += fc;
+        for (int c2 = 0; c2 <= c1; ++c2) {
+          Scalar h = 0;
+          for (int r = 0; r < kNx; ++r) h += q[r] * s_chi(r, c1) * s_chi(r, c2);
+          qp_.H(c1, c2) += h;
+        }
+      }
+    }
+    for (int i = 0; i < Nc; ++i) {
+      qp_.H(kNu * i + kV, kNu * i + kV) += cfg_.r_dv;
+      qp_.H(kNu * i + kDelta, kNu * i + kDelta) += cfg_.r_ddelta;
+    }
+    for (int c1 = 0; c1 < N; ++c1)
+      for (int c2 = c1 + 1; c2 < N; ++c2) qp_.H(c1, c2) = qp_.H(c2, c1);
+  }
+
+  // eq. 39: A = kron(lower-triangular ones(Nc), I_m).
+  void buildCumulativeSum() {
+    qp_.A.setZero();
+    for (int i = 0; i < Nc; ++i)
+      for (int j = 0; j <= i; ++j)
+        for (int k = 0; k < kNu; ++k) qp_.A(kNu * i + k, kNu * j + k) = 1;
+  }
+
+  Input inputMin() const { return Input(cfg_.speed_min_mps, -cfg_.steer_max_rad); }
+  Input inputMax() const { return Input(cfg_.speed_max_mps, cfg_.steer_max_rad); }
+  Input incrementMax() const {
+    return Input(cfg_.accel_max_mps2 * kPeriod_s, cfg_.steer_rate_max_rps * kPeriod_s);
+  }
+
+  // eqs. 36-40: increment boxes and absolute input bounds via the cumulative sum.
+  void setBounds(const Input& u_prev) {
+    const Input du_max = incrementMax();
+    const Input lo = inputMin() - u_prev, hi = inputMax() - u_prev;
+    for (int i = 0; i < Nc; ++i) {
+      qp_.lb.template segment<kNu>(kNu * i) = -du_max;
+      qp_.ub.template segment<kNu>(kNu * i) = du_max;
+      qp_.lbA.template segment<kNu>(kNu * i) = lo;
+      qp_.ubA.template segment<kNu>(kNu * i) = hi;
+    }
+  }
+
+  // eq. 43 with a final projection, so that no status can put a command outside its bounds.
+  void applyFirstMove(const Input& u_prev, MpcStepResult& r) const {
+    const Input du_max = incrementMax(), u_min = inputMin(), u_max = inputMax();
+    Input du = plan_.template head<kNu>();
+    Input u;
+    for (int k = 0; k < kNu; ++k) {
+      const Scalar base = std::isfinite(u_prev(k)) ? u_prev(k) : Scalar(0);
+      const Scalar lo = std::max(-du_max(k), u_min(k) - base);
+      const Scalar hi = std::min(du_max(k), u_max(k) - base);
+      Scalar d = std::isfinite(du(k)) ? du(k) : Scalar(0);
+      if (lo <= hi) {
+        const Scalar dc = clamp(d, lo, hi);
+        // Tolerance: the solver meets its bounds to rounding, which is not a projection.
+        if (std::abs(dc - d) > static_cast<Scalar>(1e-6) * (1 + std::abs(du_max(k)))) r.projected = true;
+        d = dc;
+        u(k) = base + d;
+      } else {  // previous input outside the actuator range: the absolute limit wins
+        r.projected = true;
+        u(k) = clamp(base, u_min(k), u_max(k));
+        d = u(k) - base;
+      }
+      u(k) = clamp(u(k), u_min(k), u_max(k));
+      du(k) = d;
+    }
+    r.u = u;
+    r.du = du;
+  }
+
+  MpcConfig cfg_;
+  KinematicBicycle model_;
+  Problem qp_;
+  Solver solver_;
+  VecN plan_;
+  bool have_plan_ = false;
+  int hint_segment_ = -1;
+  PathSample ref_[Np + 1];
+  MpcStepResult result_;
+};
+
+}  // namespace lmpc

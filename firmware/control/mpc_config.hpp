@@ -1,0 +1,48 @@
+// Compile-time dimensions and run-time tunables of the LTV-MPC (paper Table 2, Section 4).
+#pragma once
+
+#include "control/bicycle.hpp"
+
+namespace lmpc {
+
+// Np, Nc and the sample time are compile-time: a wrong size is a compile error, and every
+// matrix of the controller is fixed-size.
+template <int Np_, int Nc_, int PeriodUs_>
+struct MpcDims {
+  static_assert(Nc_ >= 1 && Nc_ <= Np_, "need 1 <= Nc <= Np");
+  static_assert(PeriodUs_ > 0, "period must be positive");
+  static constexpr int Np = Np_;
+  static constexpr int Nc = Nc_;
+  static constexpr int kPeriodUs = PeriodUs_;
+  static constexpr Scalar kPeriod_s = static_cast<Scalar>(PeriodUs_) / static_cast<Scalar>(1e6);
+  static constexpr int kVars = kNu * Nc;  // Delta U (eq. 32)
+  static constexpr int kRows = kNu * Nc;  // U_min <= A Delta U + U_k <= U_max (eq. 40)
+};
+
+using PaperDims = MpcDims<30, 15, 100000>;  // T = 0.1 s, Np = 30, Nc = 15
+using FastDims = MpcDims<30, 15, 20000>;    // T = 0.02 s, same horizon lengths
+
+enum class Linearization : std::uint8_t {
+  AlongHorizon = 0,  // true LTV: A_i, B_i at every reference point of the horizon (default)
+  SinglePoint = 1,   // the paper's form: A_k, B_k of the current reference point for all steps
+};
+
+struct MpcConfig {
+  Scalar wheelbase_m = static_cast<Scalar>(2.6);
+  // Weights (Table 2): Q on [x, y, phi] errors, R on [dv, d(delta)] increments.
+  Scalar q_x = 10, q_y = 10, q_phi = 10;
+  Scalar r_dv = 1, r_ddelta = 1;
+  // Absolute input bounds (eq. 36).
+  Scalar steer_max_rad = degToRad(25);
+  Scalar speed_min_mps = 0;
+  Scalar speed_max_mps = 30;
+  // Increment bounds as rates, so that T = 0.02 s keeps the paper's physical limits:
+  // 0.05 m/s and 6.47 deg per 0.1 s step.
+  Scalar accel_max_mps2 = static_cast<Scalar>(0.5);
+  Scalar steer_rate_max_rps = degToRad(static_cast<Scalar>(64.7));
+  Linearization linearization = Linearization::AlongHorizon;
+  // Half-width of the nearest-point search around the previous segment.
+  int search_window_segments = 200;
+};
+
+}  // namespace lmpc

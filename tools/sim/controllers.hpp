@@ -1,0 +1,47 @@
+// Controllers as the SIL harness drives them: measurement in, command and diagnostics out.
+#pragma once
+
+#include <memory>
+#include <ostream>
+#include <string>
+
+#include "control/mpc_config.hpp"
+#include "control/qp_types.hpp"
+#include "control/reference_path.hpp"
+#include "sim/paths.hpp"
+#include "sim/runner.hpp"
+#include "sim/sensors.hpp"
+
+namespace lmpc::sim {
+
+constexpr int kHostPathCapacity = 4096;  // controller path, 0.5 m spacing
+using HostPath = ReferencePath<kHostPathCapacity>;
+using MetricPath = ReferencePath<16384>;  // fine path for the metrics only
+
+struct ControlOut {
+  Input u = Input::Zero();
+  State estimate = State::Zero();  // pose the MPC was given
+  double ref_x_m = 0, ref_y_m = 0;
+  bool drift_flag = false;
+  unsigned reason = 0;
+  double dead_reckoning_s = 0;
+  bool safe_stop = false;
+  QpStatus qp_status = QpStatus::Solved;
+  int qp_iterations = 0;
+  bool qp_fallback = false;
+};
+
+class SimController {
+ public:
+  virtual ~SimController() = default;
+  virtual void reset(const State& start, const Input& u_start, double v_ref_mps) = 0;
+  virtual ControlOut step(const GnssMeasurement& gnss, const Odometry& odo, double t_s) = 0;
+  // Writes the last step's QP as one JSON line (see --dump-qp).
+  virtual void dumpQp(std::ostream& os, int step) const = 0;
+  virtual const MpcConfig& config() const = 0;
+};
+
+bool makeController(const RunSpec& spec, const Polyline& path, std::unique_ptr<SimController>& out,
+                    std::string& error);
+
+}  // namespace lmpc::sim

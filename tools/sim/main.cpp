@@ -1,0 +1,172 @@
+// lmpc_sim: the SIL runner behind tools/sil. Runs one scenario or a suite in-process and prints
+// tables, or with --json exactly one JSON document on stdout.
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "sim/report.hpp"
+#include "sim/runner.hpp"
+#include "sim/suites.hpp"
+
+using namespace lmpc;
+using namespace lmpc::sim;
+
+namespace {
+
+const char* kUsage =
+    "usage: tools/sil [--suite paper|noise|drifts|core] [--path dlc|sine|FILE.csv] [--speed-kmh V]\n"
+    "                 [--controller mpc|lmpc|lmpc-paper] [--plant kinematic|dynamic] [--duration S]\n"
+    "                 [--drift none|SPEC[,SPEC...]] [--noise] [--seed N] [--window T0:T1]\n"
+    "                 [--period-ms 100|20] [--linearization ltv|single] [--json] [--out DIR]\n"
+    "                 [--dump-qp FILE]\n"
+    "With no arguments: the paper suite (Tables 3 and 4). Any of --path/--speed-kmh/--controller/\n"
+    "--plant/--drift selects a single run (defaults: dlc, 30 km/h, mpc, dynamic, step:5:6:10:10).\n"
+    "Drift SPEC: step:T0:T1:DX:DY[:DPHI_DEG] ramp:T0:T1:VX:VY walk:T0:T1:SIGMA_M\n"
+    "            outlier:T0:T1:PROB:MAG_M heading:T0:T1:DPHI_DEG\n";
+
+[[noreturn]] void fail(const std::string& msg) {
+  std::cerr << "tools/sil: " << msg << "\n";
+  std::exit(2);
+}
+
+double parseNumber(const std::string& flag, const std::string& v) {
+  char* end = nullptr;
+  const double d = std::strtod(v.c_str(), &end);
+  if (v.empty() || *end != '\0' || !std::isfinite(d)) fail(flag + ": expected a number, got '" + v + "'");
+  return d;
+}
+
+struct Options {
+  std::string suite;
+  bool single = false;
+  RunSpec spec;
+  bool json = false;
+  std::string out_dir;
+  std::string dump_qp;
+};
+
+Options parse(int argc, char** argv) {
+  Options o;
+  o.spec.drift = "step:5:6:10:10";
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) fail(a + ": missing value");
+      return argv[++i];
+    };
+    if (a == "--help" || a == "-h") {
+      std::cout << kUsage;
+      std::exit(0);
+    } else if (a == "--suite") {
+      o.suite = value();
+      if (!isSuite(o.suite)) fail("--suite: unknown suite '" + o.suite + "' (paper, noise, drifts, core)");
+    } else if (a == "--path") {
+      o.spec.path = value();
+      o.single = true;
+    } else if (a == "--speed-kmh") {
+      o.spec.speed_kmh = parseNumber(a, value());
+      if (o.spec.speed_kmh <= 0 || o.spec.speed_kmh > 108) fail("--speed-kmh: must be in (0, 108]");
+      o.single = true;
+    } else if (a == "--controller") {
+      const std::string v = value();
+      if (v == "mpc") o.spec.controller = ControllerKind::Mpc;
+      else if (v == "lmpc") o.spec.controller = ControllerKind::Lmpc;
+      else if (v == "lmpc-paper") o.spec.controller = ControllerKind::LmpcPaper;
+      else fail("--controller: unknown controller '" + v + "' (mpc, lmpc, lmpc-paper)");
+      o.single = true;
+    } else if (a == "--plant") {
+      const std::string v = value();
+      if (v == "kinematic") o.spec.plant = PlantKind::Kinematic;
+      else if (v == "dynamic") o.spec.plant = PlantKind::Dynamic;
+      else fail("--plant: unknown plant '" + v + "' (kinematic, dynamic)");
+      o.single = true;
+    } else if (a == "--duration") {
+      o.spec.duration_s = parseNumber(a, value());
+      if (o.spec.duration_s <= 0 || o.spec.duration_s > 7200) fail("--duration: must be in (0, 7200] s");
+    } else if (a == "--drift") {
+      o.spec.drift = value();
+      o.single = true;
+    } else if (a == "--noise") {
+      o.spec.noise = true;
+    } else if (a == "--seed") {
+      const std::string v = value();
+      char* end = nullptr;
+      o.spec.seed = std::strtoull(v.c_str(), &end, 10);
+      if (v.empty() || *end != '\0') fail("--seed: expected a non-negative integer, got '" + v + "'");
+    } else if (a == "--window") {
+      const std::string v = value();
+      const size_t c = v.find(':');
+      if (c == std::string::npos) fail("--window: expected T0:T1, got '" + v + "'");
+      o.spec.window_t0_s = parseNumber(a, v.substr(0, c));
+      o.spec.window_t1_s = parseNumber(a, v.substr(c + 1));
+      if (o.spec.window_t1_s < o.spec.window_t0_s) fail("--window: T1 must not be before T0");
+    } else if (a == "--period-ms") {
+      const double p = parseNumber(a, value());
+      if (p != 100 && p != 20) fail("--period-ms: must be 100 or 20 (the compiled controller variants)");
+      o.spec.period_ms = static_cast<int>(p);
+    } else if (a == "--linearization") {
+      const std::string v = value();
+      if (v == "ltv") o.spec.linearization = Linearization::AlongHorizon;
+      else if (v == "single") o.spec.linearization = Linearization::SinglePoint;
+      else fail("--linearization: unknown mode '" + v + "' (ltv, single)");
+    } else if (a == "--json") {
+      o.json = true;
+    } else if (a == "--out") {
+      o.out_dir = value();
+    } else if (a == "--dump-qp") {
+      o.dump_qp = value();
+    } else {
+      fail("unknown argument '" + a + "' (see --help)");
+    }
+  }
+  if (o.single && !o.suite.empty()) fail("--suite: cannot be combined with single-run flags");
+  if (o.suite.empty() && !o.single) o.suite = "paper";
+  return o;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const Options o = parse(argc, argv);
+  std::vector<RunSpec> specs;
+  if (o.single) specs.push_back(o.spec);
+  else specs = suiteSpecs(o.suite, o.spec);
+
+  std::ofstream dump;
+  if (!o.dump_qp.empty()) {
+    dump.open(o.dump_qp);
+    if (!dump) fail("--dump-qp: cannot write '" + o.dump_qp + "'");
+  }
+  if (!o.out_dir.empty()) {
+    std::string cmd = "mkdir -p '" + o.out_dir + "'";
+    if (std::system(cmd.c_str()) != 0) fail("--out: cannot create '" + o.out_dir + "'");
+  }
+  std::vector<RunResult> runs;
+  runs.reserve(specs.size());
+  for (const RunSpec& s : specs) {
+    RunResult r;
+    std::string error;
+    if (!runScenario(s, r, error, dump.is_open() ? &dump : nullptr)) fail(error);
+    if (!o.out_dir.empty() && !writeCsv(o.out_dir + "/" + runFileStem(s) + ".csv", r, error)) fail(error);
+    r.log.clear();
+    r.log.shrink_to_fit();
+    runs.push_back(std::move(r));
+  }
+  const std::string suite = o.single ? "single" : o.suite;
+  if (o.json) {
+    writeJson(std::cout, runs, suite);
+  } else if (suite == "paper") {
+    printPaperTables(std::cout, runs);
+  } else {
+    printRunLines(std::cout, runs);
+  }
+  if (!o.out_dir.empty()) {
+    std::ofstream js(o.out_dir + "/runs.json");
+    writeJson(js, runs, suite);
+  }
+  return 0;
+}

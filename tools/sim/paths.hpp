@@ -1,0 +1,22 @@
+// Reference paths of SCENARIOS.md and user CSV paths, as polylines for the controller.
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace lmpc::sim {
+
+struct Polyline {
+  std::string name;
+  std::vector<double> x_m, y_m;
+};
+
+// `dlc` (double-shifting curve), `sine`, or a CSV file with columns x,y in metres (a header
+// line is optional). spacing_m is the x step of the analytic paths. Returns false with a
+// message naming the problem.
+bool makePath(const std::string& spec, double spacing_m, Polyline& out, std::string& error);
+
+double dlcY(double x_m);
+double sineY(double x_m);
+
+}  // namespace lmpc::sim

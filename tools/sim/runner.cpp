@@ -1,0 +1,197 @@
+#include "sim/runner.hpp"
+
+#include <chrono>
+#include <cmath>
+
+#include "control/ltv_mpc.hpp"
+#include "control/reference_path.hpp"
+#include "sim/controllers.hpp"
+#include "sim/drift.hpp"
+#include "sim/paths.hpp"
+#include "sim/plant.hpp"
+#include "sim/sensors.hpp"
+
+namespace lmpc::sim {
+
+const char* toString(ControllerKind k) {
+  switch (k) {
+    case ControllerKind::Mpc: return "mpc";
+    case ControllerKind::Lmpc: return "lmpc";
+    case ControllerKind::LmpcPaper: return "lmpc-paper";
+  }
+  return "?";
+}
+
+const char* toString(PlantKind k) { return k == PlantKind::Kinematic ? "kinematic" : "dynamic"; }
+
+namespace {
+
+constexpr double kControllerPathSpacing_m = 0.5;
+constexpr double kMetricPathSpacing_m = 0.05;  // the metric path: chord error < 0.1 mm
+constexpr double kLimitTolerance = 1e-9;
+
+// Signed lateral and heading error of the true pose against the fine metric path.
+struct TrackError { double lat_m, heading_rad; };
+TrackError trackError(const MetricPath& path, const TruePose& p) {
+  const PathProjection pr = path.projectGlobal(p.x_m, p.y_m);
+  const PathSample s = path.sampleAt(pr.s_m);
+  return {pr.lateral_m, wrapAngle(p.yaw_rad - s.heading_rad)};
+}
+
+// Counts, per step, every way the command can leave the actuator envelope (eq. 36).
+int limitViolations(const MpcConfig& c, double period_s, const Input& u, const Input& u_prev) {
+  int n = 0;
+  if (!std::isfinite(u(kV)) || !std::isfinite(u(kDelta))) return 1;
+  if (std::abs(u(kDelta)) > c.steer_max_rad + kLimitTolerance) ++n;
+  if (u(kV) < c.speed_min_mps - kLimitTolerance || u(kV) > c.speed_max_mps + kLimitTolerance) ++n;
+  if (std::abs(u(kDelta) - u_prev(kDelta)) > c.steer_rate_max_rps * period_s + kLimitTolerance) ++n;
+  if (std::abs(u(kV) - u_prev(kV)) > c.accel_max_mps2 * period_s + kLimitTolerance) ++n;
+  return n;
+}
+
+void finishMetrics(const RunSpec& spec, const std::vector<DriftSegment>& drift, RunResult& r) {
+  RunMetrics& m = r.metrics;
+  double sum = 0;
+  int count = 0;
+  double drift_end_s = -1;  // the last drift window's end: start of the recovery check
+  for (const DriftSegment& d : drift) drift_end_s = std::max(drift_end_s, std::min(d.t1_s, spec.duration_s));
+  int first_drift_step = -1;
+  double after_max = -1;
+  const double eps = 1e-9;
+  for (size_t k = 0; k < r.log.size(); ++k) {
+    const StepLog& s = r.log[k];
+    const double lat = std::abs(s.e_lat_m);
+    if (s.t_s >= spec.window_t0_s - eps && s.t_s <= spec.window_t1_s + eps) {
+      sum += lat;
+      ++count;
+    }
+    m.max_abs_lat_m = std::max(m.max_abs_lat_m, lat);
+    m.max_abs_heading_err_deg = std::max(m.max_abs_heading_err_deg, std::abs(s.e_heading_rad) * 180 / M_PI);
+    m.qp_iterations_max = std::max(m.qp_iterations_max, s.qp_iterations);
+    m.qp_status[s.qp_status] += 1;
+    m.dead_reckoning_max_s = std::max(m.dead_reckoning_max_s, s.dead_reckoning_s);
+    m.safe_stop_requested = m.safe_stop_requested || s.safe_stop;
+    m.step_time_max_us = std::max(m.step_time_max_us, s.step_time_us);
+    const MeasurementClass cls = classifyMeasurementError(s.drift_offset_m, s.drift_heading_offset_rad);
+    if (cls == MeasurementClass::Clean && s.drift_flag) ++m.false_alarms;
+    if (cls == MeasurementClass::Drifted && !s.drift_flag) ++m.misses;
+    if (cls == MeasurementClass::Drifted && first_drift_step < 0) first_drift_step = static_cast<int>(k);
+    if (first_drift_step >= 0 && !m.detection_latency_steps && s.drift_flag) {
+      m.detection_latency_steps = static_cast<int>(k) - first_drift_step;
+    }
+    if (drift_end_s >= 0 && s.t_s >= drift_end_s + 2 - eps) after_max = std::max(after_max, lat);
+  }
+  m.mean_abs_lat_window_m = count > 0 ? sum / count : 0;
+  m.final_abs_lat_m = r.log.empty() ? 0 : std::abs(r.log.back().e_lat_m);
+  m.steps = static_cast<int>(r.log.size());
+  if (after_max >= 0) m.max_abs_lat_after_drift_m = after_max;
+}
+
+}  // namespace
+
+bool runScenario(const RunSpec& spec, RunResult& out, std::string& error, QpDumpStream* dump) {
+  out = RunResult{};
+  out.spec = spec;
+  Polyline ctrl_poly, metric_poly;
+  if (!makePath(spec.path, kControllerPathSpacing_m, ctrl_poly, error)) return false;
+  if (!makePath(spec.path, kMetricPathSpacing_m, metric_poly, error)) return false;
+  if (spec.path != "dlc" && spec.path != "sine") metric_poly = ctrl_poly;  // a user path is what it is
+
+  auto metric = std::make_unique<MetricPath>();
+  PathStatus ps = metric->load(metric_poly.x_m.data(), metric_poly.y_m.data(),
+                               static_cast<int>(metric_poly.x_m.size()), 2.6);
+  if (ps != PathStatus::Ok) {
+    error = std::string("--path: ") + toString(ps);
+    return false;
+  }
+  DriftInjector drift(spec.drift, spec.seed ^ 0x9e3779b97f4a7c15ULL);
+  if (!drift.ok()) {
+    error = "--drift: " + drift.error();
+    return false;
+  }
+  std::unique_ptr<SimController> ctrl;
+  if (!makeController(spec, ctrl_poly, ctrl, error)) return false;
+
+  VehicleParams vp;
+  std::unique_ptr<Plant> plant;
+  if (spec.plant == PlantKind::Kinematic) plant = std::make_unique<KinematicPlant>(vp);
+  else plant = std::make_unique<DynamicPlant>(vp);
+  SensorModel sensors(spec.noise ? SensorNoise{} : SensorNoise::off(), spec.seed);
+
+  const double v_ref = spec.speed_kmh / 3.6;
+  const double period_s = spec.period_ms / 1000.0;
+  // Start on the path at x = 0, aligned with it, at the reference speed.
+  const PathProjection p0 = metric->projectGlobal(0, spec.path == "dlc" || spec.path == "sine"
+                                                         ? (spec.path == "dlc" ? dlcY(0) : sineY(0))
+                                                         : metric_poly.y_m[0]);
+  const double s0 = (spec.path == "dlc" || spec.path == "sine") ? p0.s_m : 0.0;
+  const PathSample start = metric->sampleAt(s0);
+  TruePose start_pose;
+  start_pose.x_m = start.x_m;
+  start_pose.y_m = start.y_m;
+  start_pose.yaw_rad = start.heading_rad;
+  start_pose.speed_mps = v_ref;
+  start_pose.steer_rad = start.steer_rad;
+  start_pose.yaw_rate_rps = v_ref * std::tan(start.steer_rad) / vp.wheelbase_m();
+  plant->reset(start_pose);
+  Input u_prev(v_ref, start.steer_rad);
+  ctrl->reset(State(start.x_m, start.y_m, start.heading_rad), u_prev, v_ref);
+
+  const int steps = static_cast<int>(std::llround(spec.duration_s / period_s));
+  out.log.reserve(steps + 1);
+  for (int k = 0; k <= steps; ++k) {
+    const double t = k * period_s;
+    const TruePose truth = plant->pose();
+    SensorReading meas = sensors.measure(truth);
+    const GnssMeasurement clean = meas.gnss;
+    drift.apply(t, meas.gnss);
+
+    const auto t_start = std::chrono::steady_clock::now();
+    const ControlOut c = ctrl->step(meas.gnss, meas.odometry, t);
+    const auto t_end = std::chrono::steady_clock::now();
+
+    StepLog s;
+    s.t_s = t;
+    s.x_true_m = truth.x_m;
+    s.y_true_m = truth.y_m;
+    s.yaw_true_rad = truth.yaw_rad;
+    s.speed_true_mps = truth.speed_mps;
+    s.steer_true_rad = truth.steer_rad;
+    s.x_meas_m = meas.gnss.x_m;
+    s.y_meas_m = meas.gnss.y_m;
+    s.heading_meas_rad = meas.gnss.heading_rad;
+    s.x_est_m = c.estimate(kX);
+    s.y_est_m = c.estimate(kY);
+    s.phi_est_rad = c.estimate(kPhi);
+    s.x_ref_m = c.ref_x_m;
+    s.y_ref_m = c.ref_y_m;
+    s.cmd_speed_mps = c.u(kV);
+    s.cmd_steer_rad = c.u(kDelta);
+    const TrackError te = trackError(*metric, truth);
+    s.e_lat_m = te.lat_m;
+    s.e_heading_rad = te.heading_rad;
+    // Distance of the measurement from the truth, as SCENARIOS.md classifies it.
+    s.drift_offset_m = std::hypot(meas.gnss.x_m - truth.x_m, meas.gnss.y_m - truth.y_m);
+    s.drift_heading_offset_rad = std::abs(wrapAngle(meas.gnss.heading_rad - truth.yaw_rad));
+    s.drift_active = std::hypot(meas.gnss.x_m - clean.x_m, meas.gnss.y_m - clean.y_m) > 0 ||
+                     meas.gnss.heading_rad != clean.heading_rad;
+    s.drift_flag = c.drift_flag;
+    s.reason = c.reason;
+    s.dead_reckoning_s = c.dead_reckoning_s;
+    s.safe_stop = c.safe_stop;
+    s.qp_status = toString(c.qp_status);
+    s.qp_iterations = c.qp_iterations;
+    s.qp_fallback = c.qp_fallback;
+    s.step_time_us = std::chrono::duration<double, std::micro>(t_end - t_start).count();
+    out.metrics.command_limit_violations += limitViolations(ctrl->config(), period_s, c.u, u_prev);
+    out.log.push_back(s);
+    if (dump) ctrl->dumpQp(*dump, k);
+
+    u_prev = c.u;
+    plant->step(Command{c.u(kV), c.u(kDelta)}, period_s);
+  }
+  finishMetrics(spec, drift.segments(), out);
+  return true;
+}
+
+}  // namespace lmpc::sim

@@ -1,0 +1,87 @@
+// In-process closed loop: plant -> sensors -> drift -> controller -> plant, in lockstep.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <optional>
+#include <ostream>
+#include <string>
+#include <vector>
+
+#include "control/mpc_config.hpp"
+
+namespace lmpc::sim {
+
+enum class ControllerKind { Mpc, Lmpc, LmpcPaper };
+enum class PlantKind { Kinematic, Dynamic };
+
+const char* toString(ControllerKind k);
+const char* toString(PlantKind k);
+
+struct RunSpec {
+  std::string path = "dlc";
+  double speed_kmh = 30;
+  ControllerKind controller = ControllerKind::Mpc;
+  PlantKind plant = PlantKind::Dynamic;
+  double duration_s = 10;
+  std::string drift = "none";
+  bool noise = false;
+  std::uint64_t seed = 1;
+  double window_t0_s = 5, window_t1_s = 6;
+  int period_ms = 100;  // 100 or 20: the compiled controller variants
+  Linearization linearization = Linearization::AlongHorizon;
+};
+
+// One control instant, everything the CSV and the metrics need.
+struct StepLog {
+  double t_s = 0;
+  double x_true_m = 0, y_true_m = 0, yaw_true_rad = 0, speed_true_mps = 0, steer_true_rad = 0;
+  double x_meas_m = 0, y_meas_m = 0, heading_meas_rad = 0;
+  double x_est_m = 0, y_est_m = 0, phi_est_rad = 0;
+  double x_ref_m = 0, y_ref_m = 0;
+  double cmd_speed_mps = 0, cmd_steer_rad = 0;
+  double e_lat_m = 0, e_heading_rad = 0;
+  bool drift_active = false;  // the injector offset the measurement this step
+  double drift_offset_m = 0, drift_heading_offset_rad = 0;
+  bool drift_flag = false;    // the controller's supervisor flagged this step
+  unsigned reason = 0;
+  double dead_reckoning_s = 0;
+  bool safe_stop = false;
+  std::string qp_status;
+  int qp_iterations = 0;
+  bool qp_fallback = false;
+  double step_time_us = 0;
+};
+
+struct RunMetrics {
+  double mean_abs_lat_window_m = 0;
+  double max_abs_lat_m = 0;
+  double max_abs_heading_err_deg = 0;
+  double final_abs_lat_m = 0;
+  int steps = 0;
+  int qp_iterations_max = 0;
+  std::map<std::string, int> qp_status;
+  int command_limit_violations = 0;
+  int false_alarms = 0;
+  int misses = 0;
+  std::optional<int> detection_latency_steps;
+  double dead_reckoning_max_s = 0;
+  bool safe_stop_requested = false;
+  std::optional<double> max_abs_lat_after_drift_m;
+  double step_time_max_us = 0;
+};
+
+struct RunResult {
+  RunSpec spec;
+  RunMetrics metrics;
+  std::vector<StepLog> log;
+};
+
+// Receives the QP of every step (--dump-qp), one JSON object per line.
+using QpDumpStream = std::ostream;
+
+// Runs one scenario. Returns false with a message for a bad spec (unknown path, bad drift).
+bool runScenario(const RunSpec& spec, RunResult& out, std::string& error, QpDumpStream* dump = nullptr);
+
+}  // namespace lmpc::sim
