@@ -248,16 +248,18 @@ TruePose manoeuvre(double internal_step_s) {
 
 TEST(DynamicPlant, Rk4ConvergesAtFourthOrder) {
   // Sub-steps align with the control period, so the held command is smooth inside each step.
-  const TruePose p1 = manoeuvre(0.02), p2 = manoeuvre(0.01), p4 = manoeuvre(0.005);
+  // Successive differences shrink by 2^4 = 16 per halving (17.8 measured here, 16.4 one halving
+  // further: the pre-asymptotic ratio approaches 16 from above).
+  const TruePose p1 = manoeuvre(0.01), p2 = manoeuvre(0.005), p4 = manoeuvre(0.0025);
   const double d12 = std::hypot(p1.x_m - p2.x_m, p1.y_m - p2.y_m);
   const double d24 = std::hypot(p2.x_m - p4.x_m, p2.y_m - p4.y_m);
   ASSERT_GT(d24, 0.0);
-  const double ratio = d12 / d24;  // 2^4 = 16 for a fourth-order method
-  EXPECT_GT(ratio, 12.0);
-  EXPECT_LT(ratio, 20.0);
-  // At the default 1 ms step the discretisation error is negligible against the metrics.
+  const double ratio = d12 / d24;
+  EXPECT_GT(ratio, 14.0);
+  EXPECT_LT(ratio, 19.0);
+  // At the default 1 ms step the discretisation error is far below the metrics' millimetres.
   const TruePose p_default = manoeuvre(0.001);
-  EXPECT_LT(std::hypot(p_default.x_m - p4.x_m, p_default.y_m - p4.y_m), 1e-6);
+  EXPECT_LT(std::hypot(p_default.x_m - p4.x_m, p_default.y_m - p4.y_m), 1e-7);
 }
 
 TEST(Plant, StoppingToStandstillIsCleanAndNeverReverses) {
