@@ -1,0 +1,106 @@
+// Prints the frame tables and a set of encoded sample frames as JSON, for test_dbc.py to check
+// against docs/lmpc.dbc with canmatrix. Sample values are chosen here, not read back.
+#include <cstdio>
+#include <initializer_list>
+#include <iterator>
+
+#include "protocol/messages.hpp"
+
+namespace {
+
+using namespace lmpc::protocol;
+
+struct Expect {
+  const char* signal;
+  double phys;
+};
+
+void printFrames() {
+  std::printf("\"frames\": [\n");
+  for (std::size_t i = 0; i < std::size(kFrames); ++i) {
+    const FrameSpec& f = *kFrames[i];
+    std::printf("  {\"name\": \"%s\", \"id\": %u, \"dlc\": %u, \"period_ms\": %u, \"timeout_ms\": %u, "
+                "\"data_id\": %u, \"sender\": \"%s\", \"signals\": [\n",
+                f.name, static_cast<unsigned>(f.id), f.dlc, f.period_ms, f.timeout_ms, f.data_id, f.sender);
+    for (std::uint8_t k = 0; k < f.signal_count; ++k) {
+      const SignalSpec& s = f.signals[k];
+      std::printf("    {\"name\": \"%s\", \"start_bit\": %u, \"length\": %u, \"is_signed\": %s, "
+                  "\"factor\": %.17g, \"offset\": %.17g, \"min\": %.17g, \"max\": %.17g, \"unit\": \"%s\", "
+                  "\"values\": {",
+                  s.name, s.start_bit, s.length, s.is_signed ? "true" : "false", s.factor, s.offset, s.min,
+                  s.max, s.unit);
+      for (std::uint8_t e = 0; e < s.value_count; ++e)
+        std::printf("%s\"%d\": \"%s\"", e ? ", " : "", static_cast<int>(s.values[e].value), s.values[e].name);
+      std::printf("}}%s\n", k + 1 < f.signal_count ? "," : "");
+    }
+    std::printf("  ]}%s\n", i + 1 < std::size(kFrames) ? "," : "");
+  }
+  std::printf("],\n");
+}
+
+bool first_sample = true;
+
+template <class Msg>
+void sample(const Msg& msg, std::uint8_t counter, std::initializer_list<Expect> expect) {
+  const EncodeResult r = encode(msg, counter);
+  if (r.status != Status::Ok) {
+    std::fprintf(stderr, "sample of %s failed to encode: %s\n", FrameOf<Msg>::spec.name, toString(r.status));
+    return;  // the python side counts samples per frame, so a missing one fails the test
+  }
+  std::printf("%s  {\"frame\": \"%s\", \"id\": %u, \"hex\": \"", first_sample ? "" : ",\n",
+              FrameOf<Msg>::spec.name, static_cast<unsigned>(r.frame.id));
+  first_sample = false;
+  for (std::uint8_t i = 0; i < r.frame.len; ++i) std::printf("%02X", r.frame.data[i]);
+  std::printf("\", \"values\": {\"Counter\": %u", counter);
+  for (const Expect& e : expect) std::printf(", \"%s\": %.17g", e.signal, e.phys);
+  std::printf("}}");
+}
+
+void printSamples() {
+  std::printf("\"samples\": [\n");
+  sample(GnssPosition{1234.567, -4321.001, FixQuality::RtkFixed}, 0,
+         {{"PosX", 1234.567}, {"PosY", -4321.001}, {"FixQuality", 4}});
+  sample(GnssPosition{-8388.608, 8388.607, FixQuality::DeadReckoning}, 14,
+         {{"PosX", -8388.608}, {"PosY", 8388.607}, {"FixQuality", 5}});
+  sample(GnssHeading{-3.14159, 0.0123, HeadingQuality::DualAntennaFixed}, 7,
+         {{"Heading", -3.14159}, {"HeadingAccuracy", 0.0123}, {"HeadingQuality", 3}});
+  sample(GnssHeading{3.1416, 6.5535, HeadingQuality::None}, 1,
+         {{"Heading", 3.1416}, {"HeadingAccuracy", 6.5535}, {"HeadingQuality", 0}});
+  sample(Odometry{13.89, -0.4321, 0.25}, 3, {{"WheelSpeed", 13.89}, {"YawRate", -0.4321}, {"SteerAngle", 0.25}});
+  sample(Odometry{-20, 3, -1}, 9, {{"WheelSpeed", -20}, {"YawRate", 3}, {"SteerAngle", -1}});
+  sample(SteeringCommand{-0.1234}, 5, {{"SteerAngleCmd", -0.1234}});
+  sample(SteeringCommand{1}, 14, {{"SteerAngleCmd", 1}});
+  sample(SpeedCommand{8.33}, 2, {{"SpeedCmd", 8.33}});
+  sample(SpeedCommand{80}, 0, {{"SpeedCmd", 80}});
+  ControllerStatus st;
+  st.verdict = Verdict::DeadReckoning;
+  st.reason = Reason::PositionJump;
+  st.safe_stop_request = true;
+  st.qp_status = QpStatusCode::MaxIterations;
+  st.dead_reckoning_s = 1.24;
+  st.qp_iterations = 37;
+  st.fault_flags = fault::kGnssE2e | fault::kOverrun;
+  st.step_time_us = 4711;
+  sample(st, 11,
+         {{"Verdict", 2}, {"Reason", 3}, {"SafeStopRequest", 1}, {"QpStatus", 1}, {"DeadReckoningTime", 1.24},
+          {"QpIterations", 37}, {"FaultFlags", 0x24}, {"StepTime", 4711}});
+  ControllerStatus top{Verdict::SafeStop, Reason::QpFailure, false, QpStatusCode::NotRun, 10.22, 255, 0xFF, 65535};
+  sample(top, 12,
+         {{"Verdict", 3}, {"Reason", 9}, {"SafeStopRequest", 0}, {"QpStatus", 5}, {"DeadReckoningTime", 10.22},
+          {"QpIterations", 255}, {"FaultFlags", 255}, {"StepTime", 65535}});
+  sample(Heartbeat{EcuState::Active, 123456789u, 20}, 4,
+         {{"EcuState", 2}, {"Uptime", 123456789}, {"ControlPeriod", 20}});
+  sample(Heartbeat{EcuState::Fault, 4294967295u, 255}, 13,
+         {{"EcuState", 4}, {"Uptime", 4294967295.0}, {"ControlPeriod", 255}});
+  std::printf("\n]\n");
+}
+
+}  // namespace
+
+int main() {
+  std::printf("{\n");
+  printFrames();
+  printSamples();
+  std::printf("}\n");
+  return 0;
+}
