@@ -69,5 +69,7 @@ TEST(KinematicBicycle, Rk4FollowsTheExactArcWithFourthOrderError) {
   };
   const Scalar e1 = errorWithSteps(5), e2 = errorWithSteps(10);
   EXPECT_LT(e1, 1e-3);
-  if (sizeof(Scalar) == 8) EXPECT_NEAR(e1 / e2, 16, 2);  // halving the step: 2^4
+  if (sizeof(Scalar) == 8) {
+    EXPECT_NEAR(e1 / e2, 16, 2);  // halving the step: 2^4
+  }
 }

@@ -1,0 +1,215 @@
+// LTV-MPC: the condensed QP against an independent rollout of the error model, the error model
+// against the nonlinear model (second-order agreement), closed loop on the controller's own
+// model, and the bounds of the applied input under every status.
+#include <gtest/gtest.h>
+
+#include <memory>
+#include <random>
+#include <vector>
+
+#include "control/ltv_mpc.hpp"
+
+using namespace lmpc;
+
+namespace {
+
+using Mpc = LtvMpc<PaperDims>;
+using Path = ReferencePath<2048>;
+constexpr Scalar kT = PaperDims::kPeriod_s;
+constexpr int kN = PaperDims::kVars;
+
+std::unique_ptr<Path> circlePath(Scalar radius) {
+  std::vector<Scalar> x, y;
+  for (Scalar th = 0; th < 1.5 * kPi; th += Scalar(0.25) / radius) {
+    x.push_back(radius * std::sin(th));
+    y.push_back(radius * (1 - std::cos(th)));
+  }
+  auto p = std::make_unique<Path>();
+  EXPECT_EQ(p->load(x.data(), y.data(), static_cast<int>(x.size()), Scalar(2.6)), PathStatus::Ok);
+  return p;
+}
+
+std::unique_ptr<Path> sinePath() {
+  std::vector<Scalar> x, y;
+  for (Scalar px = -10; px <= 400; px += Scalar(0.5)) {
+    x.push_back(px);
+    y.push_back(4 * std::sin(2 * kPi * px / 80));
+  }
+  auto p = std::make_unique<Path>();
+  EXPECT_EQ(p->load(x.data(), y.data(), static_cast<int>(x.size()), Scalar(2.6)), PathStatus::Ok);
+  return p;
+}
+
+struct Rollout {
+  Scalar cost;              // 0.5 sum chi_err' Q chi_err + 0.5 sum du' R du
+  std::vector<State> err;   // chi_err(1..Np)
+};
+
+// The error model written with absolute inputs, independently of the augmented-state recursion.
+Rollout rolloutLinear(const Path& path, const MpcConfig& cfg, const State& chi, const Input& u_prev, Scalar v_ref,
+                      const Eigen::Matrix<Scalar, kN, 1>& du) {
+  const KinematicBicycle m{cfg.wheelbase_m};
+  const PathProjection pr = path.projectGlobal(chi(kX), chi(kY));
+  auto ref = [&](int i) { return path.sampleAt(pr.s_m + v_ref * kT * i); };
+  auto xr = [&](int i) { const PathSample s = ref(i); return State(s.x_m, s.y_m, s.heading_rad); };
+  auto ur = [&](int i) { return Input(v_ref, ref(i).steer_rad); };
+  Rollout out{0, {}};
+  State e = chi - xr(0);
+  e(kPhi) = wrapAngle(e(kPhi));
+  Input u = u_prev;
+  for (int i = 0; i < PaperDims::Np; ++i) {
+    if (i < PaperDims::Nc) u += du.segment<kNu>(kNu * i);
+    MatA a;
+    MatB b;
+    m.discretize(xr(i), ur(i), kT, a, b);
+    State d = xr(i) + kT * m.f(xr(i), ur(i)) - xr(i + 1);
+    d(kPhi) = wrapAngle(d(kPhi));
+    e = a * e + b * (u - ur(i)) + d;
+    out.err.push_back(e);
+    out.cost += Scalar(0.5) * (cfg.q_x * e(0) * e(0) + cfg.q_y * e(1) * e(1) + cfg.q_phi * e(2) * e(2));
+  }
+  for (int i = 0; i < PaperDims::Nc; ++i)
+    out.cost += Scalar(0.5) * (cfg.r_dv * du(2 * i) * du(2 * i) + cfg.r_ddelta * du(2 * i + 1) * du(2 * i + 1));
+  return out;
+}
+
+}  // namespace
+
+TEST(LtvMpc, CondensedQpEqualsTheRolledOutCost) {
+  auto path = sinePath();
+  const MpcConfig cfg;
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> uni(-1, 1);
+  for (int trial = 0; trial < 20; ++trial) {
+    Mpc mpc(cfg);
+    const Scalar px = static_cast<Scalar>(20 + 150 * (uni(rng) + 1));
+    const State chi(px + Scalar(0.3 * uni(rng)), 4 * std::sin(2 * kPi * px / 80) + Scalar(0.5 * uni(rng)),
+                    std::atan(4 * 2 * kPi / 80 * std::cos(2 * kPi * px / 80)) + Scalar(0.1 * uni(rng)));
+    const Input u_prev(Scalar(8 + 5 * (uni(rng) + 1)), Scalar(0.1 * uni(rng)));
+    const Scalar v_ref = Scalar(8.33 + 3 * (uni(rng) + 1));
+    mpc.step(*path, chi, u_prev, v_ref);
+    const auto& qp = mpc.problem();
+    EXPECT_TRUE(qp.H.isApprox(qp.H.transpose()));
+    const Eigen::Matrix<Scalar, kN, 1> zero = Eigen::Matrix<Scalar, kN, 1>::Zero();
+    const Scalar j0 = rolloutLinear(*path, cfg, chi, u_prev, v_ref, zero).cost;
+    for (int k = 0; k < 5; ++k) {
+      Eigen::Matrix<Scalar, kN, 1> z;
+      for (int i = 0; i < kN; ++i) z(i) = Scalar(0.05 * uni(rng));
+      const Scalar direct = rolloutLinear(*path, cfg, chi, u_prev, v_ref, z).cost - j0;
+      const Scalar condensed = Scalar(0.5) * z.dot(qp.H * z) + qp.f.dot(z);
+      EXPECT_NEAR(condensed, direct, (sizeof(Scalar) == 8 ? 1e-9 : 2e-3) * (1 + std::abs(direct)));
+    }
+  }
+}
+
+// The linear error model must agree with the nonlinear Euler rollout to second order. On a
+// circle the reference input is constant, so both rollouts share the same base input.
+TEST(LtvMpc, ErrorModelMatchesTheNonlinearModelToSecondOrder) {
+  if (sizeof(Scalar) != 8) GTEST_SKIP() << "needs double precision to see the second-order term";
+  auto path = circlePath(40);
+  const MpcConfig cfg;
+  const KinematicBicycle m{cfg.wheelbase_m};
+  const Scalar v_ref = 11.1;
+  const PathSample s0 = path->sampleAt(60);
+  const Input u_ref(v_ref, s0.steer_rad);
+  Eigen::Matrix<Scalar, kN, 1> dir;
+  for (int i = 0; i < kN; ++i) dir(i) = (i % 2 ? 0.02 : 0.05) * std::cos(0.7 * i);
+  auto mismatch = [&](Scalar eps) {
+    const State chi(s0.x_m, s0.y_m + eps, s0.heading_rad + eps);
+    const Rollout lin = rolloutLinear(*path, cfg, chi, u_ref, v_ref, eps * dir);
+    State x = chi;
+    Input u = u_ref;
+    Scalar worst = 0;
+    const PathProjection pr = path->projectGlobal(chi(kX), chi(kY));
+    for (int i = 0; i < PaperDims::Np; ++i) {
+      if (i < PaperDims::Nc) u += eps * dir.segment<kNu>(kNu * i);
+      x = x + kT * m.f(x, u);  // eq. 9 applied to the nonlinear model
+      const PathSample r = path->sampleAt(pr.s_m + v_ref * kT * (i + 1));
+      State e = x - State(r.x_m, r.y_m, r.heading_rad);
+      e(kPhi) = wrapAngle(e(kPhi));
+      worst = std::max(worst, (e - lin.err[i]).norm());
+    }
+    return worst;
+  };
+  const Scalar m1 = mismatch(0.02), m2 = mismatch(0.01);
+  EXPECT_LT(m1, 0.05);
+  EXPECT_NEAR(m1 / m2, 4, 1.2);  // second order: halving the perturbation quarters the mismatch
+}
+
+TEST(LtvMpc, TracksTheSineOnItsOwnModel) {
+  auto path = sinePath();
+  for (Scalar kmh : {30, 40, 50}) {
+    Mpc mpc;
+    const KinematicBicycle m{2.6};
+    const Scalar v = kmh / Scalar(3.6);
+    const PathSample s0 = path->sampleAt(path->projectGlobal(0, 0).s_m);
+    State x(s0.x_m, s0.y_m, s0.heading_rad);
+    Input u(v, s0.steer_rad);
+    Scalar worst = 0;
+    for (int k = 0; k < 100; ++k) {
+      const MpcStepResult& r = mpc.step(*path, x, u, v);
+      ASSERT_EQ(r.status, QpStatus::Solved) << "step " << k;
+      u = r.u;
+      x = m.rk4Step(x, u, kT);
+      worst = std::max(worst, std::abs(path->projectGlobal(x(kX), x(kY)).lateral_m));
+    }
+    EXPECT_LT(worst, 0.10) << kmh << " km/h";
+  }
+}
+
+TEST(LtvMpc, AppliedInputStaysInBoundsWhateverTheStatus) {
+  auto path = sinePath();
+  const MpcConfig cfg;
+  Mpc mpc(cfg);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> uni(-1, 1);
+  Input u(8, 0);
+  const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
+  int fallbacks = 0;
+  for (int k = 0; k < 400; ++k) {
+    State chi(Scalar(100 + 40 * uni(rng)), Scalar(30 * uni(rng)), Scalar(3 * uni(rng)));
+    if (k % 7 == 0) chi(kY) = nan;
+    if (k % 11 == 0) chi(kX) = std::numeric_limits<Scalar>::infinity();
+    const Scalar v_ref = k % 13 == 0 ? nan : Scalar(5 + 10 * (uni(rng) + 1));
+    const MpcStepResult& r = mpc.step(*path, chi, u, v_ref);
+    fallbacks += r.fallback;
+    ASSERT_TRUE(std::isfinite(r.u(kV)) && std::isfinite(r.u(kDelta)));
+    EXPECT_LE(std::abs(r.u(kDelta)), cfg.steer_max_rad + 1e-6);
+    EXPECT_GE(r.u(kV), cfg.speed_min_mps - 1e-6);
+    EXPECT_LE(r.u(kV), cfg.speed_max_mps + 1e-6);
+    EXPECT_LE(std::abs(r.u(kDelta) - u(kDelta)), cfg.steer_rate_max_rps * kT * (1 + 1e-5));
+    EXPECT_LE(std::abs(r.u(kV) - u(kV)), cfg.accel_max_mps2 * kT * (1 + 1e-5));
+    u = r.u;
+  }
+  EXPECT_GT(fallbacks, 0);  // the non-finite inputs must have taken the fallback path
+}
+
+TEST(LtvMpc, PreviousInputOutsideTheRangeIsBroughtBackInside) {
+  auto path = sinePath();
+  const MpcConfig cfg;
+  Mpc mpc(cfg);
+  const PathSample s = path->sampleAt(50);
+  const MpcStepResult& r = mpc.step(*path, State(s.x_m, s.y_m, s.heading_rad), Input(40, 1.0), 11);
+  EXPECT_TRUE(r.projected);
+  EXPECT_LE(r.u(kV), cfg.speed_max_mps);
+  EXPECT_LE(std::abs(r.u(kDelta)), cfg.steer_max_rad);
+}
+
+TEST(LtvMpc, SinglePointLinearizationIsAvailableAndTracks) {
+  auto path = sinePath();
+  MpcConfig cfg;
+  cfg.linearization = Linearization::SinglePoint;
+  Mpc mpc(cfg);
+  const KinematicBicycle m{2.6};
+  const Scalar v = 30 / Scalar(3.6);
+  const PathSample s0 = path->sampleAt(path->projectGlobal(0, 0).s_m);
+  State x(s0.x_m, s0.y_m, s0.heading_rad);
+  Input u(v, s0.steer_rad);
+  Scalar worst = 0;
+  for (int k = 0; k < 100; ++k) {
+    u = mpc.step(*path, x, u, v).u;
+    x = m.rk4Step(x, u, kT);
+    worst = std::max(worst, std::abs(path->projectGlobal(x(kX), x(kY)).lateral_m));
+  }
+  EXPECT_LT(worst, 0.5);
+}
