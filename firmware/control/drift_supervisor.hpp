@@ -1,0 +1,323 @@
+// Localization drift supervisor (paper Section 3.1, eqs. 10-21) with the Robust extensions
+// described in docs/supervisor.md. Pure math: time comes in as period_s, state lives in the
+// object, nothing is allocated.
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+
+#include "control/bicycle.hpp"
+#include "control/drift_supervisor_params.hpp"
+#include "control/location_estimator.hpp"
+#include "control/scalar.hpp"
+
+namespace lmpc {
+
+class DriftSupervisor {
+ public:
+  explicit DriftSupervisor(const KinematicBicycle& model, const SupervisorParams& params = {})
+      : estimator_(model), params_(params) {}
+
+  const SupervisorParams& params() const { return params_; }
+  const LocationEstimator& estimator() const { return estimator_; }
+  bool deadReckoning() const { return dead_reckoning_; }
+
+  // Forgets all history, including a latched safe-stop request.
+  void reset() { *this = DriftSupervisor(estimator_.model(), params_); }
+
+  // meas: GNSS pose chi_meas(k); prev_estimate: the estimate this supervisor returned last step;
+  // applied_u: input applied over the last period; odo: odometry of the last period.
+  SupervisorVerdict update(const State& meas, const State& prev_estimate, const Input& applied_u,
+                           const Odometry& odo, Scalar period_s) {
+    return step(meas, prev_estimate, applied_u, odo, period_s, nullptr);
+  }
+
+  // Same, with the reference point of eq. 22 for PredictionModel::Linearized.
+  SupervisorVerdict update(const State& meas, const State& prev_estimate, const Input& applied_u,
+                           const Odometry& odo, Scalar period_s, const LinearizationPoint& ref) {
+    return step(meas, prev_estimate, applied_u, odo, period_s, &ref);
+  }
+
+ private:
+  struct Motion {  // what the prediction assumes over this period
+    Scalar speed_mps, yaw_rate_rps, dist_m;
+    bool odo;
+  };
+  struct Gates {
+    Scalar pos_m, heading_rad, behind_m;
+  };
+  struct CheckResult {
+    std::uint16_t reasons;
+    Scalar pos_innov_m, heading_innov_rad;
+  };
+
+  State predict(const State& from, const Input& u, const Odometry& odo, bool use_odo, Scalar t_s,
+                const LinearizationPoint* ref) const {
+    State p;
+    if (use_odo)
+      p = estimator_.predictOdometry(from, odo, t_s);
+    else if (ref != nullptr && params_.prediction == PredictionModel::Linearized)
+      p = estimator_.predictLinearized(from, u, *ref, t_s);
+    else
+      p = estimator_.predictNonlinear(from, u, t_s);
+    return allFinite(p.data(), kNx) ? p : from;  // e.g. delta at +-90 deg: hold the pose
+  }
+
+  // eqs. 10-11, 12, 20 for the Paper mode: box region around the eq. 19 position.
+  CheckResult paperChecks(const State& meas, const State& prev, const Input& u, Scalar t_s) const {
+    CheckResult r{drift_reason::kNone, 0, 0};
+    const Scalar c = std::cos(prev(kPhi)), s = std::sin(prev(kPhi));
+    const Scalar xl = c * (meas(kX) - prev(kX)) + s * (meas(kY) - prev(kY));  // eq. 10
+    if (xl < 0) r.reasons |= drift_reason::kPoseBehind;                        // eq. 11
+    const Scalar w = estimator_.model().yawRate(u);                            // eq. 13
+    r.heading_innov_rad = wrapAngle(meas(kPhi) - prev(kPhi));
+    if (std::fabs(r.heading_innov_rad) > (1 + params_.gamma) * std::fabs(w) * t_s)  // eq. 12
+      r.reasons |= drift_reason::kHeadingRate;
+    const Scalar d = u(kV) * t_s;  // eq. 18
+    const Scalar px = d * std::cos(prev(kPhi) + w * t_s / 2) + prev(kX);  // eq. 19
+    const Scalar py = d * std::sin(prev(kPhi) + w * t_s / 2) + prev(kY);
+    const Scalar ex = meas(kX) - px, ey = meas(kY) - py;
+    r.pos_innov_m = std::sqrt(ex * ex + ey * ey);
+    if (std::fabs(ex) > params_.eps_xy_m || std::fabs(ey) > params_.eps_xy_m)  // eq. 20
+      r.reasons |= drift_reason::kPositionRegion;
+    return r;
+  }
+
+  // Robust checks of meas against pred (predicted from base) with the given gates.
+  static CheckResult robustChecks(const State& meas, const State& base, const State& pred,
+                                  Scalar speed_mps, const Gates& g) {
+    CheckResult r{drift_reason::kNone, 0, 0};
+    const Scalar c = std::cos(base(kPhi)), s = std::sin(base(kPhi));
+    const Scalar xl = c * (meas(kX) - base(kX)) + s * (meas(kY) - base(kY));  // eq. 10
+    if (speed_mps >= 0 ? xl < -g.behind_m : xl > g.behind_m) r.reasons |= drift_reason::kPoseBehind;
+    r.heading_innov_rad = wrapAngle(meas(kPhi) - pred(kPhi));
+    if (std::fabs(r.heading_innov_rad) > g.heading_rad) r.reasons |= drift_reason::kHeadingRate;
+    const Scalar ex = meas(kX) - pred(kX), ey = meas(kY) - pred(kY);
+    r.pos_innov_m = std::sqrt(ex * ex + ey * ey);
+    if (r.pos_innov_m > g.pos_m) r.reasons |= drift_reason::kPositionRegion;
+    return r;
+  }
+
+  // Gates for a prediction whose start carries pos_unc/heading_unc of dead-reckoning error.
+  Gates robustGates(const Motion& m, Scalar t_s, Scalar pos_unc_next, Scalar heading_unc_next) const {
+    const SupervisorParams& p = params_;
+    const Scalar sig_pos = std::sqrt(2 * p.gnss_pos_sigma_m * p.gnss_pos_sigma_m +
+                                     (p.odo_speed_sigma_mps * t_s) * (p.odo_speed_sigma_mps * t_s));
+    const Scalar sig_head =
+        std::sqrt(2 * p.gnss_heading_sigma_rad * p.gnss_heading_sigma_rad +
+                  (p.odo_yaw_rate_sigma_rps * t_s) * (p.odo_yaw_rate_sigma_rps * t_s));
+    const Scalar allow = m.odo ? p.heading_rate_allow_rps : p.heading_rate_allow_no_odo_rps;
+    Gates g;
+    g.pos_m = std::fmax(p.eps_xy_m, p.n_sigma * sig_pos + pos_unc_next);
+    g.heading_rad = p.gamma * std::fabs(m.yaw_rate_rps * t_s) + p.n_sigma * sig_head +
+                    allow * t_s + heading_unc_next;  // eq. 12 with a noise floor
+    g.behind_m = p.n_sigma * static_cast<Scalar>(std::sqrt(2.0)) * p.gnss_pos_sigma_m + pos_unc_next;
+    return g;
+  }
+
+  Scalar slipAllow(const Motion& m) const {
+    return params_.slip_base_rad +
+           params_.slip_per_lat_accel_rad_per_mps2 * std::fabs(m.speed_mps * m.yaw_rate_rps);
+  }
+
+  // One step of the innovation tests on the step-to-step innovation, expressed in the frame of
+  // the previous fix: two-sided CUSUMs (longitudinal, lateral, heading) for drifts under the
+  // per-step gate, and an exponentially weighted variance for random walks.
+  void updateInnovationTests(const State& meas, const State& pred_from_last, const Motion& m,
+                             Scalar t_s) {
+    const SupervisorParams& p = params_;
+    const Scalar c = std::cos(last_meas_(kPhi)), s = std::sin(last_meas_(kPhi));
+    const Scalar ex = meas(kX) - pred_from_last(kX), ey = meas(kY) - pred_from_last(kY);
+    const Scalar e[3] = {c * ex + s * ey, -s * ex + c * ey,
+                         wrapAngle(meas(kPhi) - pred_from_last(kPhi))};
+    const Scalar v = std::fabs(m.speed_mps);
+    const Scalar k[3] = {(p.cusum_slack_mps + p.speed_err_frac * v) * t_s,
+                         (p.cusum_slack_mps + (slipAllow(m) - p.slip_base_rad) * v) * t_s,
+                         p.cusum_yaw_slack_rps * t_s};
+    const Scalar h[3] = {p.cusum_threshold_m, p.cusum_threshold_m, p.cusum_yaw_threshold_rad};
+    for (int i = 0; i < 3; ++i) {  // clamp at 2h: recovery after a drift stops is bounded
+      cusum_pos_[i] = clamp(cusum_pos_[i] + e[i] - k[i], 0, 2 * h[i]);
+      cusum_neg_[i] = clamp(cusum_neg_[i] - e[i] - k[i], 0, 2 * h[i]);
+    }
+    // Mean removed first, so a steady sideslip does not count as noise.
+    const Scalar alpha = p.variance_window_s > t_s ? t_s / p.variance_window_s : Scalar(1);
+    const Scalar sig2 = 2 * p.gnss_pos_sigma_m * p.gnss_pos_sigma_m +
+                        (p.odo_speed_sigma_mps * t_s) * (p.odo_speed_sigma_mps * t_s);
+    for (int i = 0; i < 2; ++i) {
+      innov_mean_[i] += alpha * (e[i] - innov_mean_[i]);
+      const Scalar d = e[i] - innov_mean_[i];
+      const Scalar cap = 100 * sig2;  // bounded memory: one outlier cannot hold the alarm
+      innov_var_[i] = clamp(innov_var_[i] + alpha * (d * d - innov_var_[i]), 0, cap);
+    }
+    variance_time_s_ += t_s;
+  }
+
+  Scalar cusumRatio() const {
+    const Scalar h[3] = {params_.cusum_threshold_m, params_.cusum_threshold_m,
+                         params_.cusum_yaw_threshold_rad};
+    Scalar r = 0;
+    for (int i = 0; i < 3; ++i) r = std::fmax(r, std::fmax(cusum_pos_[i], cusum_neg_[i]) / h[i]);
+    return r;
+  }
+
+  Scalar varianceRatio(Scalar t_s) const {
+    if (variance_time_s_ < params_.variance_window_s) return 0;  // still warming up
+    const Scalar sig2 = 2 * params_.gnss_pos_sigma_m * params_.gnss_pos_sigma_m +
+                        (params_.odo_speed_sigma_mps * t_s) * (params_.odo_speed_sigma_mps * t_s);
+    return (innov_var_[0] + innov_var_[1]) / (2 * sig2);
+  }
+
+  SupervisorVerdict step(const State& meas_in, const State& prev, const Input& u_in,
+                         const Odometry& odo, Scalar period_s, const LinearizationPoint* ref);
+
+  LocationEstimator estimator_;
+  SupervisorParams params_;
+  bool dead_reckoning_ = false;
+  Scalar dr_time_s_ = 0;
+  Scalar dr_dist_m_ = 0;
+  Scalar pos_unc_m_ = 0;        // bound on the dead-reckoned position error
+  Scalar heading_unc_rad_ = 0;  // bound on the dead-reckoned heading error
+  int consistent_count_ = 0;
+  bool last_meas_valid_ = false;
+  State last_meas_ = State::Zero();  // last finite raw measurement, for step consistency
+  Scalar cusum_pos_[3] = {0, 0, 0};
+  Scalar cusum_neg_[3] = {0, 0, 0};
+  Scalar innov_mean_[2] = {0, 0};
+  Scalar innov_var_[2] = {0, 0};
+  Scalar variance_time_s_ = 0;  // time the variance has been fed, for its warm-up
+  bool safe_stop_latched_ = false;
+};
+
+inline SupervisorVerdict DriftSupervisor::step(const State& meas_in, const State& prev,
+                                               const Input& u_in, const Odometry& odo,
+                                               Scalar period_s, const LinearizationPoint* ref) {
+  const SupervisorParams& p = params_;
+  const bool robust = p.mode == SupervisorMode::Robust;
+  const Scalar t_s = (std::isfinite(period_s) && period_s > 0) ? period_s : Scalar(0);
+  const bool meas_ok = allFinite(meas_in.data(), kNx);
+  State meas = meas_in;
+  if (meas_ok) meas(kPhi) = wrapAngle(meas(kPhi));
+  SupervisorVerdict v;
+
+  if (!allFinite(prev.data(), kNx)) {  // nothing to predict from: a finite fix restarts us
+    const bool keep_latch = safe_stop_latched_;
+    reset();
+    safe_stop_latched_ = keep_latch;
+    v.drifted = !meas_ok;
+    v.reasons = meas_ok ? drift_reason::kNone : drift_reason::kNonFinite;
+    v.estimate = meas_ok ? meas : prev;
+    last_meas_valid_ = meas_ok;
+    last_meas_ = meas_ok ? meas : State::Zero();
+    v.safe_stop_requested = safe_stop_latched_;
+    return v;
+  }
+
+  const Input u = allFinite(u_in.data(), kNu) ? u_in : Input::Zero();
+  const bool use_odo = robust && odometryUsable(odo);  // the paper has no odometry
+  Motion m;
+  m.odo = use_odo;
+  m.speed_mps = estimator_.speedUsed(u, use_odo ? odo : Odometry{});
+  m.yaw_rate_rps = estimator_.yawRateUsed(u, use_odo ? odo : Odometry{});
+  if (!std::isfinite(m.yaw_rate_rps)) m.yaw_rate_rps = 0;
+  m.dist_m = std::fabs(m.speed_mps) * t_s;
+  const State pred = predict(prev, u, odo, use_odo, t_s, ref);  // eqs. 22-23
+
+  std::uint16_t reasons = drift_reason::kNone;
+  bool accept = false;
+  Scalar pos_unc_next = 0, heading_unc_next = 0;
+
+  if (!robust) {
+    if (!meas_ok) {
+      reasons |= drift_reason::kNonFinite;
+    } else {
+      const CheckResult r = paperChecks(meas, prev, u, t_s);
+      reasons |= r.reasons;
+      v.position_innovation_m = r.pos_innov_m;
+      v.heading_innovation_rad = r.heading_innov_rad;
+      v.position_gate_m = p.eps_xy_m;
+      v.heading_gate_rad = (1 + p.gamma) * std::fabs(m.yaw_rate_rps) * t_s;
+    }
+    accept = reasons == drift_reason::kNone;
+  } else {
+    // Error the prediction may carry: what dead reckoning accumulated plus this step's share.
+    const Scalar speed_allow =
+        (use_odo ? p.speed_err_mps : p.speed_err_no_odo_mps) + p.speed_err_frac * std::fabs(m.speed_mps);
+    const Scalar yaw_allow = use_odo ? p.yaw_rate_err_rps : p.yaw_rate_err_no_odo_rps;
+    const Scalar pos0 = dead_reckoning_ ? pos_unc_m_ : Scalar(0);
+    const Scalar head0 = dead_reckoning_ ? heading_unc_rad_ : Scalar(0);
+    heading_unc_next = head0 + yaw_allow * t_s;
+    pos_unc_next = pos0 + speed_allow * t_s + (head0 + yaw_allow * t_s / 2 + slipAllow(m)) * m.dist_m;
+    const Scalar step_pos_unc = speed_allow * t_s + (yaw_allow * t_s / 2 + slipAllow(m)) * m.dist_m;
+
+    // Step-to-step consistency with the previous raw fix; feeds the CUSUM when it passes.
+    bool step_ok = false;
+    if (meas_ok && last_meas_valid_) {
+      const State pred_last = predict(last_meas_, u, odo, use_odo, t_s, ref);
+      const CheckResult sc = robustChecks(meas, last_meas_, pred_last, m.speed_mps,
+                                          robustGates(m, t_s, step_pos_unc, yaw_allow * t_s));
+      step_ok = sc.reasons == drift_reason::kNone;
+      if (step_ok && use_odo) updateInnovationTests(meas, pred_last, m, t_s);
+    }
+    v.cusum_ratio = cusumRatio();
+    v.variance_ratio = varianceRatio(t_s);
+
+    if (!meas_ok) {
+      reasons |= drift_reason::kNonFinite;
+    } else {
+      const Gates g = robustGates(m, t_s, pos_unc_next, heading_unc_next);
+      const CheckResult r = robustChecks(meas, prev, pred, m.speed_mps, g);
+      v.position_innovation_m = r.pos_innov_m;
+      v.heading_innovation_rad = r.heading_innov_rad;
+      v.position_gate_m = g.pos_m;
+      v.heading_gate_rad = g.heading_rad;
+      reasons |= r.reasons;
+      if (v.cusum_ratio > 1) reasons |= drift_reason::kInnovationCusum;
+      if (v.variance_ratio > p.variance_ratio_threshold) reasons |= drift_reason::kInnovationVariance;
+      if (!dead_reckoning_) {
+        accept = reasons == drift_reason::kNone;
+      } else if (reasons != drift_reason::kNone) {
+        consistent_count_ = 0;
+      } else {  // plausible against the dead-reckoned pose: count consistent fixes
+        consistent_count_ = (consistent_count_ > 0 && step_ok) ? consistent_count_ + 1 : 1;
+        accept = consistent_count_ >= p.reacquire_count;
+        if (!accept) reasons |= drift_reason::kReacquirePending;
+      }
+    }
+  }
+
+  if (accept) {
+    v.estimate = meas;
+    dead_reckoning_ = false;
+    dr_time_s_ = dr_dist_m_ = pos_unc_m_ = heading_unc_rad_ = 0;
+    consistent_count_ = 0;
+  } else {
+    v.estimate = pred;  // eq. 21
+    if (!dead_reckoning_) {
+      dead_reckoning_ = true;
+      dr_time_s_ = dr_dist_m_ = 0;
+      consistent_count_ = 0;
+    }
+    dr_time_s_ += t_s;
+    dr_dist_m_ += m.dist_m;
+    pos_unc_m_ = pos_unc_next;
+    heading_unc_rad_ = heading_unc_next;
+    const Scalar tol = static_cast<Scalar>(1e-4);  // sums of periods must reach the budget
+    if (robust && (dr_time_s_ >= p.dr_budget_time_s * (1 - tol) ||
+                   dr_dist_m_ >= p.dr_budget_distance_m * (1 - tol))) {
+      reasons |= drift_reason::kDeadReckonBudget;
+      safe_stop_latched_ = true;
+    }
+  }
+  last_meas_valid_ = meas_ok;
+  if (meas_ok) last_meas_ = meas;
+
+  v.drifted = !accept;
+  v.reasons = reasons;
+  v.dead_reckon_time_s = dr_time_s_;
+  v.dead_reckon_distance_m = dr_dist_m_;
+  v.safe_stop_requested = safe_stop_latched_;
+  v.reacquire_progress = consistent_count_;
+  return v;
+}
+
+}  // namespace lmpc

@@ -1,0 +1,101 @@
+// Parameters, reason bits and verdict of the localization drift supervisor (paper Section 3.1).
+// Every default is explained in docs/supervisor.md.
+#pragma once
+
+#include <cstdint>
+
+#include "control/bicycle.hpp"
+#include "control/scalar.hpp"
+
+namespace lmpc {
+
+enum class SupervisorMode : std::uint8_t {
+  Paper,   // eqs. 10-21 exactly, including their known false alarms and lock-out
+  Robust,  // noise floors, odometry, widening gate, re-acquisition, CUSUM, budget
+};
+
+// Model the supervisor uses for the commanded-input prediction (eq. 21 replacement).
+enum class PredictionModel : std::uint8_t {
+  Nonlinear,   // RK4 of eq. 3
+  Linearized,  // RK4 of eq. 22 about the LinearizationPoint passed to update()
+};
+
+// Reason bits of a verdict; several can be set at once.
+namespace drift_reason {
+constexpr std::uint16_t kNone = 0;
+constexpr std::uint16_t kPoseBehind = 1u << 0;        // eqs. 10-11
+constexpr std::uint16_t kHeadingRate = 1u << 1;       // eqs. 12-13
+constexpr std::uint16_t kPositionRegion = 1u << 2;    // eqs. 14-20
+constexpr std::uint16_t kInnovationCusum = 1u << 3;   // slow drift under the per-step gate
+constexpr std::uint16_t kNonFinite = 1u << 4;         // NaN/Inf in the measurement
+constexpr std::uint16_t kReacquirePending = 1u << 5;  // plausible again, not yet consistent
+constexpr std::uint16_t kDeadReckonBudget = 1u << 6;  // dead-reckoned too long or too far
+constexpr std::uint16_t kInnovationVariance = 1u << 7;  // step innovation too noisy (random walk)
+}  // namespace drift_reason
+
+struct SupervisorParams {
+  SupervisorMode mode = SupervisorMode::Robust;
+  PredictionModel prediction = PredictionModel::Nonlinear;
+
+  // Paper (both modes).
+  Scalar eps_xy_m = static_cast<Scalar>(0.35);  // eq. 20 region; paper/SCENARIOS value
+  Scalar gamma = static_cast<Scalar>(0.5);      // eq. 12 sensitivity in [0, 1]; paper gives none
+
+  // Sensor noise, 1 sigma (SCENARIOS.md "noisy" run).
+  Scalar gnss_pos_sigma_m = static_cast<Scalar>(0.02);
+  Scalar gnss_heading_sigma_rad = degToRad(static_cast<Scalar>(0.1));
+  Scalar odo_speed_sigma_mps = static_cast<Scalar>(0.05);
+  Scalar odo_yaw_rate_sigma_rps = degToRad(static_cast<Scalar>(0.2));
+  Scalar n_sigma = 5;  // width of the white-noise part of every per-step gate
+
+  // Heading check floor (Robust): yaw-rate / sideslip-rate change not seen by the model.
+  Scalar heading_rate_allow_rps = degToRad(static_cast<Scalar>(3));
+  Scalar heading_rate_allow_no_odo_rps = degToRad(static_cast<Scalar>(10));
+
+  // Model error while dead reckoning (Robust): widens the gate, so true fixes are re-acquired.
+  Scalar speed_err_mps = static_cast<Scalar>(0.1);        // wheel-speed bias allowance
+  Scalar speed_err_no_odo_mps = static_cast<Scalar>(1.0); // commanded vs actual (speed lag)
+  Scalar speed_err_frac = static_cast<Scalar>(0.01);      // wheel radius / scale error
+  Scalar yaw_rate_err_rps = degToRad(static_cast<Scalar>(0.5));         // gyro bias allowance
+  Scalar yaw_rate_err_no_odo_rps = degToRad(static_cast<Scalar>(5));    // commanded yaw rate
+  Scalar slip_base_rad = degToRad(static_cast<Scalar>(0.5));            // rear slip at a_y = 0
+  Scalar slip_per_lat_accel_rad_per_mps2 = static_cast<Scalar>(0.0062); // m lf / (L C_r)
+
+  // Slow-drift CUSUM on the step-to-step innovation (Robust, needs odometry).
+  Scalar cusum_slack_mps = static_cast<Scalar>(0.1);
+  Scalar cusum_threshold_m = static_cast<Scalar>(0.2);
+  Scalar cusum_yaw_slack_rps = degToRad(static_cast<Scalar>(1));
+  Scalar cusum_yaw_threshold_rad = degToRad(static_cast<Scalar>(2));
+
+  // Innovation variance test (Robust, needs odometry): exponentially weighted variance of the
+  // step-to-step position innovation over its white-noise value.
+  Scalar variance_window_s = 2;
+  Scalar variance_ratio_threshold = 3;
+
+  int reacquire_count = 3;  // consecutive plausible, step-consistent fixes to end dead reckoning
+
+  // Dead-reckoning budget (Robust): beyond it safe_stop_requested latches.
+  Scalar dr_budget_time_s = 3;
+  Scalar dr_budget_distance_m = 40;
+};
+
+struct SupervisorVerdict {
+  bool drifted = false;               // true: estimate is the prediction, not the measurement
+  std::uint16_t reasons = drift_reason::kNone;
+  State estimate = State::Zero();     // pose to give the MPC (eq. 21)
+  Scalar dead_reckon_time_s = 0;      // since the last accepted measurement
+  Scalar dead_reckon_distance_m = 0;  // path length since the last accepted measurement
+  bool safe_stop_requested = false;   // latched until DriftSupervisor::reset()
+  // Diagnostics of this step's checks against the prediction.
+  Scalar position_innovation_m = 0;
+  Scalar position_gate_m = 0;
+  Scalar heading_innovation_rad = 0;
+  Scalar heading_gate_rad = 0;
+  int reacquire_progress = 0;  // consistent fixes collected while dead reckoning
+  Scalar cusum_ratio = 0;      // largest CUSUM sum over its threshold (alarm above 1)
+  Scalar variance_ratio = 0;   // innovation variance over its white-noise value
+
+  bool has(std::uint16_t reason) const { return (reasons & reason) != 0; }
+};
+
+}  // namespace lmpc

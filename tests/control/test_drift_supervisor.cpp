@@ -1,0 +1,482 @@
+// Drift supervisor: each check alone on constructed poses, the clean and drifted scenarios of
+// SCENARIOS.md on a kinematic truth with sideslip, the Paper mode's documented failures.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <random>
+
+#include "control/drift_supervisor.hpp"
+
+namespace lmpc {
+namespace {
+
+namespace dr = drift_reason;
+const KinematicBicycle kCar{static_cast<Scalar>(2.6)};
+constexpr Scalar kT = static_cast<Scalar>(0.1);
+
+Scalar kmh(Scalar v) { return v / static_cast<Scalar>(3.6); }
+
+SupervisorParams paperParams() {
+  SupervisorParams p;
+  p.mode = SupervisorMode::Paper;
+  return p;
+}
+
+Odometry odoOf(Scalar v, Scalar r) {
+  Odometry o;
+  o.wheel_speed_mps = v;
+  o.yaw_rate_rps = r;
+  o.valid = true;
+  return o;
+}
+
+// ---- each check alone on constructed poses ------------------------------------------------
+
+struct OneStep {
+  State prev = State(0, 0, 0);
+  Input u = Input(1, 0);  // 1 m/s straight: d = 0.1 m
+  Odometry odo = odoOf(1, 0);
+};
+
+TEST(DriftSupervisorChecks, CleanStepPassesInBothModes) {
+  OneStep s;
+  for (SupervisorMode mode : {SupervisorMode::Paper, SupervisorMode::Robust}) {
+    SupervisorParams p;
+    p.mode = mode;
+    DriftSupervisor sup(kCar, p);
+    const SupervisorVerdict v = sup.update(State(kT, 0, 0), s.prev, s.u, s.odo, kT);
+    EXPECT_FALSE(v.drifted);
+    EXPECT_EQ(v.reasons, dr::kNone);
+    EXPECT_NEAR(v.estimate(kX), kT, 1e-6);
+  }
+}
+
+TEST(DriftSupervisorChecks, PoseBehindFiresAlone) {
+  OneStep s;
+  // 0.2 m behind: eq. 11 fires (Robust tolerance 5 sqrt(2) 0.02 = 0.14 m), and the 0.3 m
+  // offset from the predicted position stays inside eps_xy = 0.35 m.
+  for (SupervisorMode mode : {SupervisorMode::Paper, SupervisorMode::Robust}) {
+    SupervisorParams p;
+    p.mode = mode;
+    DriftSupervisor sup(kCar, p);
+    const SupervisorVerdict v =
+        sup.update(State(static_cast<Scalar>(-0.2), 0, 0), s.prev, s.u, s.odo, kT);
+    EXPECT_TRUE(v.drifted);
+    EXPECT_EQ(v.reasons, dr::kPoseBehind) << static_cast<int>(mode);
+    EXPECT_NEAR(v.estimate(kX), kT, 1e-5);  // eq. 21: the prediction replaces it
+  }
+}
+
+TEST(DriftSupervisorChecks, HeadingJumpFiresAlone) {
+  OneStep s;
+  for (SupervisorMode mode : {SupervisorMode::Paper, SupervisorMode::Robust}) {
+    SupervisorParams p;
+    p.mode = mode;
+    DriftSupervisor sup(kCar, p);
+    const SupervisorVerdict v = sup.update(State(kT, 0, degToRad(5)), s.prev, s.u, s.odo, kT);
+    EXPECT_EQ(v.reasons, dr::kHeadingRate) << static_cast<int>(mode);
+    EXPECT_TRUE(v.drifted);
+  }
+}
+
+TEST(DriftSupervisorChecks, PositionJumpFiresAlone) {
+  OneStep s;
+  for (SupervisorMode mode : {SupervisorMode::Paper, SupervisorMode::Robust}) {
+    SupervisorParams p;
+    p.mode = mode;
+    DriftSupervisor sup(kCar, p);
+    const SupervisorVerdict v = sup.update(State(kT, 1, 0), s.prev, s.u, s.odo, kT);  // 1 m lateral
+    EXPECT_EQ(v.reasons, dr::kPositionRegion) << static_cast<int>(mode);
+  }
+}
+
+TEST(DriftSupervisorChecks, NonFiniteMeasurementFlaggedAndNeverPropagated) {
+  OneStep s;
+  for (SupervisorMode mode : {SupervisorMode::Paper, SupervisorMode::Robust}) {
+    SupervisorParams p;
+    p.mode = mode;
+    DriftSupervisor sup(kCar, p);
+    State est = s.prev;
+    for (int k = 0; k < 5; ++k) {
+      const State bad(std::nan(""), 0, static_cast<Scalar>(INFINITY));
+      const SupervisorVerdict v = sup.update(bad, est, s.u, s.odo, kT);
+      EXPECT_EQ(v.reasons & ~dr::kDeadReckonBudget, dr::kNonFinite);
+      ASSERT_TRUE(v.estimate.allFinite());
+      est = v.estimate;
+    }
+    EXPECT_NEAR(est(kX), 5 * kT, 1e-4);
+  }
+}
+
+TEST(DriftSupervisorChecks, NonFiniteInputsAndOdometryKeepTheEstimateFinite) {
+  DriftSupervisor sup(kCar);
+  const State prev(0, 0, 0);
+  Odometry odo = odoOf(std::nan(""), 0);
+  const Input u_bad(std::nan(""), static_cast<Scalar>(INFINITY));
+  SupervisorVerdict v = sup.update(State(std::nan(""), 0, 0), prev, u_bad, odo, kT);
+  EXPECT_TRUE(v.estimate.allFinite());
+  v = sup.update(State(std::nan(""), 0, 0), v.estimate, u_bad, odo, std::nan(""));
+  EXPECT_TRUE(v.estimate.allFinite());
+  v = sup.update(State(std::nan(""), 0, 0), v.estimate, Input(10, kPi / 2), Odometry{}, kT);
+  EXPECT_TRUE(v.estimate.allFinite());
+}
+
+// ---- closed scenarios on a kinematic truth ------------------------------------------------
+
+struct Scenario {
+  Scalar speed_mps = kmh(50);
+  Scalar radius_m = 0;  // 0: straight along +x
+  Scalar slip_rad = 0;  // constant rear-axle sideslip of the truth (a real car's)
+  Scalar period_s = kT;
+  Scalar duration_s = 60;
+  bool noise = true;
+  bool odometry = true;
+  Scalar actual_speed_ratio = 1;  // truth speed / commanded speed (speed-loop lag)
+  unsigned seed = 1;
+  // Measured minus true position as a function of time.
+  Scalar jump_m = 0, jump_start_s = 5, jump_end_s = 6;  // SCENARIOS.md: [5.0, 6.0)
+  Scalar ramp_x_mps = 0, ramp_y_mps = 0, ramp_start_s = 5;
+  Scalar walk_sigma_m = 0;  // random walk per step, from t = 5 s
+};
+
+struct Outcome {
+  int steps = 0, flags = 0, false_alarms = 0, misses = 0;
+  int first_flag_step = -1;     // first flagged step index (time = (index+1) T)
+  int first_flag_reasons = 0;
+  int last_flag_step = -1;
+  int flags_after = 0;          // flags after (jump_end + reacquire window)
+  bool safe_stop = false;
+  Scalar max_est_err_m = 0;
+  Scalar final_est_err_m = 0;
+  Scalar max_cusum_ratio = 0, max_variance_ratio = 0;  // margins of the slow-drift tests
+};
+
+Outcome run(const Scenario& sc, const SupervisorParams& params) {
+  std::mt19937 rng(sc.seed);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  auto gauss = [&](double s) { return static_cast<Scalar>(s * n01(rng)); };
+  const Scalar v_cmd = sc.speed_mps;
+  const Scalar v = v_cmd * sc.actual_speed_ratio;
+  const Scalar w = sc.radius_m > 0 ? v / sc.radius_m : 0;
+  const Input u(v_cmd, sc.radius_m > 0 ? std::atan(kCar.wheelbase_m / sc.radius_m) : 0);
+  const Scalar t_s = sc.period_s;
+  const int n = static_cast<int>(std::lround(sc.duration_s / t_s));
+
+  DriftSupervisor sup(kCar, params);
+  State truth(0, 0, 0);
+  State est = truth;
+  Scalar walk_x = 0, walk_y = 0;
+  Outcome o;
+  for (int k = 0; k < n; ++k) {
+    // Exact motion of the rear axle moving along phi + slip at constant yaw rate w.
+    const Scalar c0 = truth(kPhi) + sc.slip_rad;
+    if (w != 0) {
+      truth(kX) += v / w * (std::sin(c0 + w * t_s) - std::sin(c0));
+      truth(kY) -= v / w * (std::cos(c0 + w * t_s) - std::cos(c0));
+    } else {
+      truth(kX) += v * t_s * std::cos(c0);
+      truth(kY) += v * t_s * std::sin(c0);
+    }
+    truth(kPhi) = wrapAngle(truth(kPhi) + w * t_s);
+    const Scalar t = static_cast<Scalar>(k + 1) * t_s;
+
+    State meas = truth;
+    if (sc.noise) {
+      meas(kX) += gauss(0.02);
+      meas(kY) += gauss(0.02);
+      meas(kPhi) = wrapAngle(meas(kPhi) + gauss(0.1 * kPi / 180));
+    }
+    const bool in_jump = sc.jump_m != 0 && t >= sc.jump_start_s - t_s / 4 && t < sc.jump_end_s - t_s / 4;
+    if (in_jump) {
+      meas(kX) += sc.jump_m;
+      meas(kY) += sc.jump_m;
+    }
+    if (t > sc.ramp_start_s) {
+      meas(kX) += sc.ramp_x_mps * (t - sc.ramp_start_s);
+      meas(kY) += sc.ramp_y_mps * (t - sc.ramp_start_s);
+      if (sc.walk_sigma_m > 0) {
+        walk_x += gauss(sc.walk_sigma_m);
+        walk_y += gauss(sc.walk_sigma_m);
+        meas(kX) += walk_x;
+        meas(kY) += walk_y;
+      }
+    }
+    Odometry odo;
+    if (sc.odometry) {
+      odo = odoOf(v + (sc.noise ? gauss(0.05) : 0),
+                  w + (sc.noise ? gauss(0.2 * kPi / 180) : 0));
+    }
+
+    const SupervisorVerdict verdict = sup.update(meas, est, u, odo, t_s);
+    est = verdict.estimate;
+    EXPECT_TRUE(est.allFinite());
+    o.max_cusum_ratio = std::fmax(o.max_cusum_ratio, verdict.cusum_ratio);
+    o.max_variance_ratio = std::fmax(o.max_variance_ratio, verdict.variance_ratio);
+
+    const Scalar mex = meas(kX) - truth(kX), mey = meas(kY) - truth(kY);
+    const Scalar meas_err = std::sqrt(mex * mex + mey * mey);
+    const Scalar meas_herr = std::fabs(wrapAngle(meas(kPhi) - truth(kPhi)));
+    const Scalar eex = est(kX) - truth(kX), eey = est(kY) - truth(kY);
+    const Scalar est_err = std::sqrt(eex * eex + eey * eey);
+    o.max_est_err_m = std::fmax(o.max_est_err_m, est_err);
+    o.final_est_err_m = est_err;
+    ++o.steps;
+    if (verdict.drifted) {
+      ++o.flags;
+      if (o.first_flag_step < 0) {
+        o.first_flag_step = k;
+        o.first_flag_reasons = verdict.reasons;
+      }
+      o.last_flag_step = k;
+      if (meas_err <= static_cast<Scalar>(0.5) && meas_herr <= degToRad(2)) ++o.false_alarms;
+    } else if (meas_err > 1 || meas_herr > degToRad(5)) {
+      ++o.misses;
+    }
+    if (verdict.safe_stop_requested) o.safe_stop = true;
+  }
+  return o;
+}
+
+int stepOf(Scalar t_s, Scalar period_s) { return static_cast<int>(std::lround(t_s / period_s)) - 1; }
+
+TEST(DriftSupervisorScenarios, RobustHasNoFalseAlarmOnCleanStraightAndCircle) {
+  Scalar worst_cusum = 0, worst_variance = 0;
+  for (Scalar period : {kT, static_cast<Scalar>(0.02)}) {
+    for (Scalar kmh_v : {30, 40, 50}) {
+      for (Scalar radius : {Scalar(0), Scalar(50)}) {
+        for (unsigned seed = 1; seed <= 5; ++seed) {
+          Scenario sc;
+          sc.speed_mps = kmh(kmh_v);
+          sc.radius_m = radius;
+          sc.slip_rad = radius > 0 ? degToRad(1) : 0;
+          sc.period_s = period;
+          sc.seed = seed;
+          const Outcome o = run(sc, SupervisorParams{});
+          EXPECT_EQ(o.flags, 0) << "T=" << period << " v=" << kmh_v << " R=" << radius
+                                << " seed=" << seed << " first at step " << o.first_flag_step
+                                << " reasons " << o.first_flag_reasons;
+          EXPECT_FALSE(o.safe_stop);
+          worst_cusum = std::fmax(worst_cusum, o.max_cusum_ratio);
+          worst_variance = std::fmax(worst_variance, o.max_variance_ratio);
+        }
+      }
+    }
+  }
+  // Margins of the slow-drift tests on clean runs (alarm at 1 and at the variance threshold).
+  std::printf("clean runs: max CUSUM ratio %.3f, max variance ratio %.3f\n",
+              static_cast<double>(worst_cusum), static_cast<double>(worst_variance));
+  EXPECT_LT(worst_cusum, 1);
+}
+
+TEST(DriftSupervisorScenarios, RobustWithoutOdometryHasNoFalseAlarmOnCleanRuns) {
+  for (Scalar kmh_v : {30, 50}) {
+    for (Scalar radius : {Scalar(0), Scalar(50)}) {
+      Scenario sc;
+      sc.speed_mps = kmh(kmh_v);
+      sc.radius_m = radius;
+      sc.slip_rad = radius > 0 ? degToRad(1) : 0;
+      sc.odometry = false;
+      const Outcome o = run(sc, SupervisorParams{});
+      EXPECT_EQ(o.flags, 0) << kmh_v << " " << radius;
+    }
+  }
+}
+
+TEST(DriftSupervisorScenarios, PaperModeFalseAlarmsOnTheNoisyStraight) {
+  // Known failure (DESIGN.md): the eq. 12 bound (1+gamma)|w|T is zero on a straight, so GNSS
+  // heading noise alone trips it.
+  Scenario sc;
+  sc.duration_s = 10;
+  const Outcome o = run(sc, paperParams());
+  EXPECT_GT(o.false_alarms, o.steps / 2);
+  EXPECT_LE(o.first_flag_step, 1);
+  EXPECT_EQ(o.first_flag_reasons & dr::kHeadingRate, dr::kHeadingRate);
+  // Without noise the same straight is clean: the alarms are the noise, not the check logic.
+  sc.noise = false;
+  EXPECT_EQ(run(sc, paperParams()).flags, 0);
+}
+
+TEST(DriftSupervisorScenarios, RobustFlagsTheTenMetreJumpFromItsFirstStepAndReleasesIt) {
+  for (Scalar period : {kT, static_cast<Scalar>(0.02)}) {
+    for (Scalar kmh_v : {30, 40, 50}) {
+      for (Scalar radius : {Scalar(0), Scalar(50)}) {
+        for (unsigned seed = 1; seed <= 3; ++seed) {
+          Scenario sc;
+          sc.speed_mps = kmh(kmh_v);
+          sc.radius_m = radius;
+          sc.slip_rad = radius > 0 ? degToRad(1) : 0;
+          sc.period_s = period;
+          sc.duration_s = 10;
+          sc.jump_m = 10;
+          sc.seed = seed;
+          const Outcome o = run(sc, SupervisorParams{});
+          const int start = stepOf(5, period), end = stepOf(6, period);
+          EXPECT_EQ(o.first_flag_step, start);
+          EXPECT_EQ(o.first_flag_reasons & dr::kPositionRegion, dr::kPositionRegion);
+          EXPECT_EQ(o.misses, 0);
+          // Released on the reacquire_count-th true fix: flags at 6.0 and 6.0 + T only.
+          EXPECT_EQ(o.last_flag_step, end + 1) << period << " " << kmh_v << " " << radius;
+          EXPECT_EQ(o.flags, end - start + 2);
+          EXPECT_LT(o.max_est_err_m, 0.5);
+          EXPECT_FALSE(o.safe_stop);
+        }
+      }
+    }
+  }
+}
+
+// Noise-free straight at 50 km/h, the car doing 3.6 % less than commanded (speed-loop lag):
+// dead reckoning with the commanded speed runs 0.05 m per step ahead of the truth.
+Scenario lockOutScenario() {
+  Scenario sc;
+  sc.noise = false;
+  sc.actual_speed_ratio = static_cast<Scalar>(1 - 0.5 / kmh(50));
+  sc.duration_s = 10;
+  sc.jump_m = 10;
+  return sc;
+}
+
+TEST(DriftSupervisorScenarios, PaperModeLocksOutWhenDeadReckoningDriftsPastEpsXy) {
+  const Outcome o = run(lockOutScenario(), paperParams());
+  EXPECT_EQ(o.first_flag_step, stepOf(5, kT));
+  // Every step from the jump to the end is rejected, though the last 4 s of fixes are true.
+  EXPECT_EQ(o.last_flag_step, o.steps - 1);
+  EXPECT_EQ(o.flags, o.steps - stepOf(5, kT));
+  EXPECT_GT(o.false_alarms, 35);
+  EXPECT_GT(o.final_est_err_m, 2.0);
+}
+
+TEST(DriftSupervisorScenarios, RobustReacquiresInTheLockOutScenarioWithAndWithoutOdometry) {
+  for (bool odometry : {true, false}) {
+    Scenario sc = lockOutScenario();
+    sc.odometry = odometry;
+    const Outcome o = run(sc, SupervisorParams{});
+    EXPECT_EQ(o.first_flag_step, stepOf(5, kT));
+    EXPECT_EQ(o.last_flag_step, stepOf(6, kT) + 1) << odometry;
+    EXPECT_LT(o.final_est_err_m, 1e-3);
+    EXPECT_FALSE(o.safe_stop);
+  }
+}
+
+TEST(DriftSupervisorScenarios, SlowRampIsFlaggedByCusumWithinOneSecond) {
+  for (Scalar kmh_v : {30, 50}) {
+    for (int dir = 0; dir < 2; ++dir) {  // along the motion and across it
+      for (unsigned seed = 1; seed <= 3; ++seed) {
+        Scenario sc;
+        sc.speed_mps = kmh(kmh_v);
+        sc.duration_s = 10;
+        sc.seed = seed;
+        (dir == 0 ? sc.ramp_x_mps : sc.ramp_y_mps) = static_cast<Scalar>(0.5);
+        const Outcome o = run(sc, SupervisorParams{});
+        const int start = stepOf(5, kT);
+        ASSERT_GE(o.first_flag_step, start) << kmh_v << " " << dir << " " << seed;
+        EXPECT_LE(o.first_flag_step - start, 10) << kmh_v << " " << dir << " " << seed;
+        EXPECT_EQ(o.first_flag_reasons, dr::kInnovationCusum);  // under the per-step gate
+        // A ramp that never stops is never re-acquired: the budget ends it in a safe stop.
+        EXPECT_TRUE(o.safe_stop);
+      }
+    }
+  }
+}
+
+TEST(DriftSupervisorScenarios, RandomWalkIsFlagged) {
+  for (unsigned seed = 1; seed <= 5; ++seed) {
+    Scenario sc;
+    sc.duration_s = 15;
+    sc.walk_sigma_m = static_cast<Scalar>(0.05);
+    sc.seed = seed;
+    const Outcome o = run(sc, SupervisorParams{});
+    EXPECT_GE(o.first_flag_step, stepOf(5, kT));
+    EXPECT_LE(o.first_flag_step, stepOf(10, kT)) << seed;
+  }
+}
+
+TEST(DriftSupervisorScenarios, DeadReckoningBudgetRequestsSafeStop) {
+  // A jump that never ends: time budget (3 s at 0.1 s = 30 dead-reckoned steps).
+  DriftSupervisor sup(kCar);
+  State est(0, 0, 0);
+  const Input u(10, 0);
+  const Odometry odo = odoOf(10, 0);
+  int first_stop = -1;
+  for (int k = 0; k < 40; ++k) {
+    const State truth(static_cast<Scalar>(k + 1), 0, 0);
+    const SupervisorVerdict v = sup.update(truth + State(10, 10, 0), est, u, odo, kT);
+    est = v.estimate;
+    EXPECT_TRUE(v.drifted);
+    EXPECT_NEAR(v.dead_reckon_time_s, (k + 1) * kT, 1e-4);
+    EXPECT_NEAR(v.dead_reckon_distance_m, (k + 1) * 1.0, 1e-3);
+    if (v.safe_stop_requested && first_stop < 0) {
+      first_stop = k;
+      EXPECT_TRUE(v.has(dr::kDeadReckonBudget));
+    }
+  }
+  EXPECT_EQ(first_stop, 29);
+  // The request is latched, even when fixes come back, until reset().
+  for (int k = 40; k < 50; ++k) {
+    const SupervisorVerdict v = sup.update(State(static_cast<Scalar>(k + 1), 0, 0), est, u, odo, kT);
+    est = v.estimate;
+    EXPECT_TRUE(v.safe_stop_requested);
+  }
+  EXPECT_FALSE(sup.deadReckoning());
+  sup.reset();
+  EXPECT_FALSE(sup.update(State(51, 0, 0), est, u, odo, kT).safe_stop_requested);
+
+  // Distance budget: 40 m at 25 m/s is reached after 1.6 s.
+  DriftSupervisor fast(kCar);
+  est = State(0, 0, 0);
+  first_stop = -1;
+  for (int k = 0; k < 30 && first_stop < 0; ++k) {
+    const State meas(static_cast<Scalar>(2.5 * (k + 1) + 10), 10, 0);
+    const SupervisorVerdict v = fast.update(meas, est, Input(25, 0), odoOf(25, 0), kT);
+    est = v.estimate;
+    if (v.safe_stop_requested) first_stop = k;
+  }
+  EXPECT_EQ(first_stop, 15);
+}
+
+TEST(DriftSupervisorScenarios, PaperModeHasNoBudget) {
+  DriftSupervisor sup(kCar, paperParams());
+  State est(0, 0, 0);
+  for (int k = 0; k < 100; ++k) {
+    const SupervisorVerdict v = sup.update(State(20, 20, 0), est, Input(10, 0), Odometry{}, kT);
+    est = v.estimate;
+    EXPECT_FALSE(v.safe_stop_requested);
+    EXPECT_EQ(v.reasons & dr::kDeadReckonBudget, 0);
+  }
+}
+
+TEST(DriftSupervisorScenarios, TwoInstancesRunSideBySideIndependently) {
+  DriftSupervisor a(kCar), b(kCar);
+  State ea(0, 0, 0), eb(0, 0, 0);
+  const Input u(10, 0);
+  const Odometry odo = odoOf(10, 0);
+  for (int k = 0; k < 20; ++k) {
+    const State truth(static_cast<Scalar>(k + 1), 0, 0);
+    const SupervisorVerdict va = a.update(truth + State(10, 0, 0), ea, u, odo, kT);
+    const SupervisorVerdict vb = b.update(truth, eb, u, odo, kT);
+    ea = va.estimate;
+    eb = vb.estimate;
+    EXPECT_TRUE(va.drifted);
+    EXPECT_FALSE(vb.drifted);
+  }
+  EXPECT_TRUE(a.deadReckoning());
+  EXPECT_FALSE(b.deadReckoning());
+}
+
+TEST(DriftSupervisorScenarios, PaperModeCanPredictWithTheLinearizedModel) {
+  SupervisorParams p = paperParams();
+  p.prediction = PredictionModel::Linearized;
+  DriftSupervisor sup(kCar, p);
+  LinearizationPoint ref;
+  ref.chi_r = State(0, 0, 0);
+  ref.u_r = Input(10, 0);
+  const SupervisorVerdict v =
+      sup.update(State(20, 20, 0), State(0, 0, 0), Input(10, 0), Odometry{}, kT, ref);
+  EXPECT_TRUE(v.drifted);
+  EXPECT_NEAR(v.estimate(kX), 1.0, 1e-5);
+  EXPECT_NEAR(v.estimate(kY), 0.0, 1e-5);
+}
+
+}  // namespace
+}  // namespace lmpc
