@@ -2,6 +2,7 @@
 // SCENARIOS.md on a kinematic truth with sideslip, the Paper mode's documented failures.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <random>
@@ -290,6 +291,7 @@ TEST(DriftSupervisorScenarios, PaperModeFalseAlarmsOnTheNoisyStraight) {
   sc.duration_s = 10;
   const Outcome o = run(sc, paperParams());
   EXPECT_GT(o.false_alarms, o.steps / 2);
+  std::printf("Paper, noisy straight: %d false alarms in %d steps\n", o.false_alarms, o.steps);
   EXPECT_LE(o.first_flag_step, 1);
   EXPECT_EQ(o.first_flag_reasons & dr::kHeadingRate, dr::kHeadingRate);
   // Without noise the same straight is clean: the alarms are the noise, not the check logic.
@@ -345,6 +347,8 @@ TEST(DriftSupervisorScenarios, PaperModeLocksOutWhenDeadReckoningDriftsPastEpsXy
   EXPECT_EQ(o.flags, o.steps - stepOf(5, kT));
   EXPECT_GT(o.false_alarms, 35);
   EXPECT_GT(o.final_est_err_m, 2.0);
+  std::printf("Paper lock-out: %d of %d steps flagged, final estimate error %.2f m\n", o.flags,
+              o.steps, static_cast<double>(o.final_est_err_m));
 }
 
 TEST(DriftSupervisorScenarios, RobustReacquiresInTheLockOutScenarioWithAndWithoutOdometry) {
@@ -360,6 +364,7 @@ TEST(DriftSupervisorScenarios, RobustReacquiresInTheLockOutScenarioWithAndWithou
 }
 
 TEST(DriftSupervisorScenarios, SlowRampIsFlaggedByCusumWithinOneSecond) {
+  int worst = 0;
   for (Scalar kmh_v : {30, 50}) {
     for (int dir = 0; dir < 2; ++dir) {  // along the motion and across it
       for (unsigned seed = 1; seed <= 3; ++seed) {
@@ -372,15 +377,18 @@ TEST(DriftSupervisorScenarios, SlowRampIsFlaggedByCusumWithinOneSecond) {
         const int start = stepOf(5, kT);
         ASSERT_GE(o.first_flag_step, start) << kmh_v << " " << dir << " " << seed;
         EXPECT_LE(o.first_flag_step - start, 10) << kmh_v << " " << dir << " " << seed;
+        worst = std::max(worst, o.first_flag_step - start);
         EXPECT_EQ(o.first_flag_reasons, dr::kInnovationCusum);  // under the per-step gate
         // A ramp that never stops is never re-acquired: the budget ends it in a safe stop.
         EXPECT_TRUE(o.safe_stop);
       }
     }
   }
+  std::printf("0.5 m/s ramp: worst detection latency %d steps of 0.1 s\n", worst);
 }
 
 TEST(DriftSupervisorScenarios, RandomWalkIsFlagged) {
+  int worst = 0;
   for (unsigned seed = 1; seed <= 5; ++seed) {
     Scenario sc;
     sc.duration_s = 15;
@@ -389,7 +397,11 @@ TEST(DriftSupervisorScenarios, RandomWalkIsFlagged) {
     const Outcome o = run(sc, SupervisorParams{});
     EXPECT_GE(o.first_flag_step, stepOf(5, kT));
     EXPECT_LE(o.first_flag_step, stepOf(10, kT)) << seed;
+    EXPECT_NE(o.first_flag_reasons & (dr::kInnovationVariance | dr::kInnovationCusum), 0);
+    EXPECT_EQ(o.first_flag_reasons & dr::kPositionRegion, 0);  // under the per-step gate
+    worst = std::max(worst, o.first_flag_step - stepOf(5, kT));
   }
+  std::printf("0.05 m/step random walk: worst detection latency %d steps of 0.1 s\n", worst);
 }
 
 TEST(DriftSupervisorScenarios, DeadReckoningBudgetRequestsSafeStop) {
