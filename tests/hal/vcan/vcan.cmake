@@ -1,0 +1,31 @@
+# Tests that need a SocketCAN vcan0 share ONE CTest test (label vcan): one tools/vcan-run call,
+# so CI boots the VM once for all of them. Any module registers its test executables with
+#   lmpc_add_vcan_test(TARGET target)
+# and the suite test is created when the top-level directory has been read.
+
+function(lmpc_add_vcan_test)
+  cmake_parse_arguments(V "" "TARGET" "" ${ARGN})
+  set_property(GLOBAL APPEND PROPERTY LMPC_VCAN_TESTS "$<TARGET_FILE:${V_TARGET}>")
+endfunction()
+
+function(lmpc_register_vcan_suite)
+  get_property(binaries GLOBAL PROPERTY LMPC_VCAN_TESTS)
+  if(NOT binaries)
+    return()
+  endif()
+  add_test(NAME vcan_suite
+    COMMAND ${PROJECT_SOURCE_DIR}/tools/vcan-run --timeout 420 --
+            ${PROJECT_SOURCE_DIR}/tests/hal/vcan/run-suite ${binaries})
+  set_tests_properties(vcan_suite PROPERTIES LABELS vcan TIMEOUT 480 RUN_SERIAL TRUE)
+endfunction()
+
+get_property(lmpc_vcan_deferred GLOBAL PROPERTY LMPC_VCAN_DEFERRED)
+if(NOT lmpc_vcan_deferred)
+  set_property(GLOBAL PROPERTY LMPC_VCAN_DEFERRED TRUE)
+  cmake_language(DEFER DIRECTORY ${PROJECT_SOURCE_DIR} CALL lmpc_register_vcan_suite)
+endif()
+
+add_executable(hal_vcan_socketcan ${CMAKE_CURRENT_LIST_DIR}/test_vcan_socketcan.cpp)
+target_link_libraries(hal_vcan_socketcan PRIVATE lmpc_hal_socketcan lmpc_host_flags
+  GTest::gtest GTest::gtest_main)
+lmpc_add_vcan_test(TARGET hal_vcan_socketcan)
