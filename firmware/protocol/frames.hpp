@@ -12,34 +12,23 @@ namespace lmpc::protocol {
 enum class FixQuality : std::uint8_t { NoFix = 0, Single = 1, Dgnss = 2, RtkFloat = 3, RtkFixed = 4, DeadReckoning = 5 };
 enum class HeadingQuality : std::uint8_t { None = 0, CourseOverGround = 1, DualAntennaFloat = 2, DualAntennaFixed = 3 };
 enum class Verdict : std::uint8_t { Init = 0, Trusted = 1, DeadReckoning = 2, SafeStop = 3 };
-enum class Reason : std::uint8_t {
-  None = 0,
-  PoseBehind = 1,       // measured pose behind the predicted one, x^l < 0 (eqs. 10-11)
-  HeadingJump = 2,      // heading change above the bound (eqs. 12-13)
-  PositionJump = 3,     // position outside the eps_xy region (eqs. 14-20)
-  GnssQuality = 4,
-  GnssTimeout = 5,
-  OdometryTimeout = 6,
-  E2eFault = 7,
-  DeadReckoningLimit = 8,
-  QpFailure = 9,
-};
 enum class QpStatusCode : std::uint8_t {  // lmpc::QpStatus values, plus NotRun
   Solved = 0, MaxIterations = 1, Infeasible = 2, NumericalFailure = 3, InvalidProblem = 4, NotRun = 5
 };
 enum class EcuState : std::uint8_t { Init = 0, Standby = 1, Active = 2, SafeStop = 3, Fault = 4 };
 
-// ControllerStatus.FaultFlags bits.
+// ControllerStatus.FaultFlags bits (6). QP failures are in QpStatus, the dead-reckoning limit in
+// DriftReasons.
 namespace fault {
 inline constexpr std::uint8_t kGnssTimeout = 1u << 0;
 inline constexpr std::uint8_t kOdometryTimeout = 1u << 1;
-inline constexpr std::uint8_t kGnssE2e = 1u << 2;
-inline constexpr std::uint8_t kOdometryE2e = 1u << 3;
-inline constexpr std::uint8_t kQpFailure = 1u << 4;
-inline constexpr std::uint8_t kOverrun = 1u << 5;
-inline constexpr std::uint8_t kCommandRejected = 1u << 6;
-inline constexpr std::uint8_t kDeadReckoningLimit = 1u << 7;
+inline constexpr std::uint8_t kGnssE2e = 1u << 2;      // a GNSS frame was rejected this step
+inline constexpr std::uint8_t kOdometryE2e = 1u << 3;  // an odometry frame was rejected this step
+inline constexpr std::uint8_t kOverrun = 1u << 4;      // step time above the period (or 65535 us)
+inline constexpr std::uint8_t kCommandRejected = 1u << 5;  // encode() refused a command
 }  // namespace fault
+// ControllerStatus.DriftReasons carries bits 0..7 of lmpc::drift_reason (the supervisor's
+// SupervisorVerdict::reasons) unchanged; see docs/can.md for the list.
 
 // 3 periods: two consecutive losses are tolerated, the third declares the frame lost. At 100 ms
 // that is 300 ms (6 m blind at 20 m/s); openpilot's max(10 periods, 1 s) would be 1 s here.
@@ -64,17 +53,6 @@ inline constexpr ValueName kHeadingQualityNames[] = {
 inline constexpr ValueName kVerdictNames[] = {
     {enumValue(Verdict::Init), "Init"}, {enumValue(Verdict::Trusted), "Trusted"},
     {enumValue(Verdict::DeadReckoning), "DeadReckoning"}, {enumValue(Verdict::SafeStop), "SafeStop"}};
-inline constexpr ValueName kReasonNames[] = {
-    {enumValue(Reason::None), "None"},
-    {enumValue(Reason::PoseBehind), "PoseBehind"},
-    {enumValue(Reason::HeadingJump), "HeadingJump"},
-    {enumValue(Reason::PositionJump), "PositionJump"},
-    {enumValue(Reason::GnssQuality), "GnssQuality"},
-    {enumValue(Reason::GnssTimeout), "GnssTimeout"},
-    {enumValue(Reason::OdometryTimeout), "OdometryTimeout"},
-    {enumValue(Reason::E2eFault), "E2eFault"},
-    {enumValue(Reason::DeadReckoningLimit), "DeadReckoningLimit"},
-    {enumValue(Reason::QpFailure), "QpFailure"}};
 inline constexpr ValueName kQpStatusNames[] = {
     {enumValue(QpStatusCode::Solved), "Solved"},
     {enumValue(QpStatusCode::MaxIterations), "MaxIterations"},
@@ -122,13 +100,13 @@ inline constexpr SignalSpec kSpeedCommandSignals[] = {
 };
 inline constexpr SignalSpec kControllerStatusSignals[] = {
     LMPC_E2E_SIGNALS,
-    {"Verdict", 12, 3, false, 1, 0, 0, 3, "", LMPC_ENUM(kVerdictNames)},
-    {"SafeStopRequest", 15, 1, false, 1, 0, 0, 1, "", LMPC_ENUM(kNoYesNames)},
-    {"Reason", 16, 4, false, 1, 0, 0, 9, "", LMPC_ENUM(kReasonNames)},
-    {"QpStatus", 20, 3, false, 1, 0, 0, 5, "", LMPC_ENUM(kQpStatusNames)},
-    {"DeadReckoningTime", 23, 9, false, 0.02, 0, 0, 10.22, "s"},
-    {"QpIterations", 32, 8, false, 1, 0, 0, 255, ""},
-    {"FaultFlags", 40, 8, false, 1, 0, 0, 255, ""},
+    {"Verdict", 12, 2, false, 1, 0, 0, 3, "", LMPC_ENUM(kVerdictNames)},
+    {"SafeStopRequest", 14, 1, false, 1, 0, 0, 1, "", LMPC_ENUM(kNoYesNames)},
+    {"QpStatus", 15, 3, false, 1, 0, 0, 5, "", LMPC_ENUM(kQpStatusNames)},
+    {"FaultFlags", 18, 6, false, 1, 0, 0, 63, ""},
+    {"DriftReasons", 24, 8, false, 1, 0, 0, 255, ""},
+    {"DeadReckoningTime", 32, 8, false, 0.05, 0, 0, 12.75, "s"},
+    {"QpIterations", 40, 8, false, 1, 0, 0, 255, ""},
     {"StepTime", 48, 16, false, 1, 0, 0, 65535, "us"},
 };
 inline constexpr SignalSpec kHeartbeatSignals[] = {

@@ -73,14 +73,14 @@ template <> struct Mapping<SpeedCommand> {
 template <> struct Mapping<ControllerStatus> {
   static constexpr const FrameSpec& f = kControllerStatus;
   static constexpr std::uint8_t kVerdict = idx(f, "Verdict"), kStop = idx(f, "SafeStopRequest"),
-                                kReason = idx(f, "Reason"), kQp = idx(f, "QpStatus"),
-                                kDr = idx(f, "DeadReckoningTime"), kIter = idx(f, "QpIterations"),
-                                kFault = idx(f, "FaultFlags"), kStep = idx(f, "StepTime");
-  static_assert(found(f, kVerdict, kStop, kReason, kQp, kDr, kIter, kFault, kStep));
+                                kQp = idx(f, "QpStatus"), kFault = idx(f, "FaultFlags"),
+                                kReasons = idx(f, "DriftReasons"), kDr = idx(f, "DeadReckoningTime"),
+                                kIter = idx(f, "QpIterations"), kStep = idx(f, "StepTime");
+  static_assert(found(f, kVerdict, kStop, kQp, kFault, kReasons, kDr, kIter, kStep));
   static void put(const ControllerStatus& m, SignalValues& s) {
     s.v[kVerdict] = static_cast<double>(m.verdict);
     s.v[kStop] = m.safe_stop_request ? 1.0 : 0.0;
-    s.v[kReason] = static_cast<double>(m.reason);
+    s.v[kReasons] = static_cast<double>(m.drift_reasons);
     s.v[kQp] = static_cast<double>(m.qp_status);
     s.v[kDr] = m.dead_reckoning_s;
     s.v[kIter] = static_cast<double>(m.qp_iterations);
@@ -91,7 +91,7 @@ template <> struct Mapping<ControllerStatus> {
     ControllerStatus m;
     m.verdict = toEnum<Verdict>(s.v[kVerdict]);
     m.safe_stop_request = s.v[kStop] != 0.0;
-    m.reason = toEnum<Reason>(s.v[kReason]);
+    m.drift_reasons = toUnsigned<std::uint16_t>(s.v[kReasons]);
     m.qp_status = toEnum<QpStatusCode>(s.v[kQp]);
     m.dead_reckoning_s = s.v[kDr];
     m.qp_iterations = toUnsigned<std::uint16_t>(s.v[kIter]);

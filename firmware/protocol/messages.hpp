@@ -40,13 +40,13 @@ struct SpeedCommand {
 
 struct ControllerStatus {
   Verdict verdict = Verdict::Init;
-  Reason reason = Reason::None;
   bool safe_stop_request = false;
   QpStatusCode qp_status = QpStatusCode::NotRun;
-  double dead_reckoning_s = 0;     // time since the last trusted measurement, 0..10.22 s
-  std::uint16_t qp_iterations = 0;  // 0..255
-  std::uint8_t fault_flags = 0;     // fault::k* bits
-  std::uint32_t step_time_us = 0;   // 0..65535; saturate and set fault::kOverrun above
+  std::uint8_t fault_flags = 0;      // fault::k* bits, 0..63
+  std::uint16_t drift_reasons = 0;   // SupervisorVerdict::reasons, bits 0..7 only
+  double dead_reckoning_s = 0;       // since the last trusted measurement, 0..12.75 s
+  std::uint16_t qp_iterations = 0;   // 0..255
+  std::uint32_t step_time_us = 0;    // 0..65535; saturate and set fault::kOverrun above
 };
 
 struct Heartbeat {

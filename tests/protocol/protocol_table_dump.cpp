@@ -74,20 +74,20 @@ void printSamples() {
   sample(SpeedCommand{80}, 0, {{"SpeedCmd", 80}});
   ControllerStatus st;
   st.verdict = Verdict::DeadReckoning;
-  st.reason = Reason::PositionJump;
   st.safe_stop_request = true;
   st.qp_status = QpStatusCode::MaxIterations;
-  st.dead_reckoning_s = 1.24;
-  st.qp_iterations = 37;
   st.fault_flags = fault::kGnssE2e | fault::kOverrun;
+  st.drift_reasons = 0x44;  // position region + dead-reckoning budget
+  st.dead_reckoning_s = 1.25;
+  st.qp_iterations = 37;
   st.step_time_us = 4711;
   sample(st, 11,
-         {{"Verdict", 2}, {"Reason", 3}, {"SafeStopRequest", 1}, {"QpStatus", 1}, {"DeadReckoningTime", 1.24},
-          {"QpIterations", 37}, {"FaultFlags", 0x24}, {"StepTime", 4711}});
-  ControllerStatus top{Verdict::SafeStop, Reason::QpFailure, false, QpStatusCode::NotRun, 10.22, 255, 0xFF, 65535};
+         {{"Verdict", 2}, {"SafeStopRequest", 1}, {"QpStatus", 1}, {"FaultFlags", 0x14}, {"DriftReasons", 0x44},
+          {"DeadReckoningTime", 1.25}, {"QpIterations", 37}, {"StepTime", 4711}});
+  const ControllerStatus top{Verdict::SafeStop, false, QpStatusCode::NotRun, 63, 255, 12.75, 255, 65535};
   sample(top, 12,
-         {{"Verdict", 3}, {"Reason", 9}, {"SafeStopRequest", 0}, {"QpStatus", 5}, {"DeadReckoningTime", 10.22},
-          {"QpIterations", 255}, {"FaultFlags", 255}, {"StepTime", 65535}});
+         {{"Verdict", 3}, {"SafeStopRequest", 0}, {"QpStatus", 5}, {"FaultFlags", 63}, {"DriftReasons", 255},
+          {"DeadReckoningTime", 12.75}, {"QpIterations", 255}, {"StepTime", 65535}});
   sample(Heartbeat{EcuState::Active, 123456789u, 20}, 4,
          {{"EcuState", 2}, {"Uptime", 123456789}, {"ControlPeriod", 20}});
   sample(Heartbeat{EcuState::Fault, 4294967295u, 255}, 13,

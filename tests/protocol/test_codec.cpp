@@ -14,7 +14,7 @@ namespace {
 using namespace lmpc::protocol;
 using lmpc::hal::CanFrame;
 
-TEST(Bits, GivenFieldAcrossBytes_WhenWritten_ThenIntelLayoutAndNeighboursUntouched) {
+TEST(ProtocolBits, GivenFieldAcrossBytes_WhenWritten_ThenIntelLayoutAndNeighboursUntouched) {
   std::uint8_t d[8] = {0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF};
   writeBits(d, 12, 8, 0x00);  // high nibble of byte 1, low nibble of byte 2
   EXPECT_EQ(d[1], 0x0F);
@@ -27,7 +27,7 @@ TEST(Bits, GivenFieldAcrossBytes_WhenWritten_ThenIntelLayoutAndNeighboursUntouch
   EXPECT_EQ(readBits(d, 12, 8), 0xA5u);
 }
 
-TEST(Bits, Given24BitAtByte2_WhenWritten_ThenLittleEndianBytes) {
+TEST(ProtocolBits, Given24BitAtByte2_WhenWritten_ThenLittleEndianBytes) {
   std::uint8_t d[8] = {};
   writeBits(d, 16, 24, 0x123456);
   EXPECT_EQ(d[2], 0x56);
@@ -39,7 +39,7 @@ TEST(Bits, Given24BitAtByte2_WhenWritten_ThenLittleEndianBytes) {
   EXPECT_EQ(d[4], 0x12);
 }
 
-TEST(Raw, GivenSignedField_WhenTopBitSet_ThenSignExtended) {
+TEST(ProtocolRaw, GivenSignedField_WhenTopBitSet_ThenSignExtended) {
   const SignalSpec s{"S", 16, 24, true, 1, 0, -8388608, 8388607, ""};
   std::uint8_t d[8] = {};
   writeBits(d, 16, 24, 0xFFFFFF);
@@ -50,7 +50,7 @@ TEST(Raw, GivenSignedField_WhenTopBitSet_ThenSignExtended) {
   EXPECT_EQ(readRaw(s, d), 8388607);
 }
 
-TEST(PhysToRaw, GivenValues_ThenRoundedToNearestStep) {
+TEST(ProtocolPhysToRaw, GivenValues_ThenRoundedToNearestStep) {
   const SignalSpec& x = kGnssPositionSignals[3];  // PosX, 1 mm
   std::int64_t raw = 0;
   ASSERT_EQ(physToRaw(x, 1.0004, raw), Status::Ok);
@@ -63,7 +63,7 @@ TEST(PhysToRaw, GivenValues_ThenRoundedToNearestStep) {
   EXPECT_EQ(raw, -8388608);
 }
 
-TEST(PhysToRaw, GivenNonFiniteOrOutOfRange_ThenErrorNotClamped) {
+TEST(ProtocolPhysToRaw, GivenNonFiniteOrOutOfRange_ThenErrorNotClamped) {
   const SignalSpec& v = kOdometrySignals[2];  // WheelSpeed [-20, 80]
   std::int64_t raw = 77;
   EXPECT_EQ(physToRaw(v, std::numeric_limits<double>::quiet_NaN(), raw), Status::NonFinite);
@@ -78,7 +78,7 @@ TEST(PhysToRaw, GivenNonFiniteOrOutOfRange_ThenErrorNotClamped) {
   EXPECT_EQ(raw, 8000);
 }
 
-TEST(RawToPhys, GivenRawOutsideLimits_ThenOutOfRange) {
+TEST(ProtocolRawToPhys, GivenRawOutsideLimits_ThenOutOfRange) {
   const SignalSpec& v = kOdometrySignals[2];
   double phys = 0;
   EXPECT_EQ(rawToPhys(v, 8001, phys), Status::OutOfRange);
@@ -93,7 +93,7 @@ SignalValues speedValues(double speed) {
   return v;
 }
 
-TEST(EncodeFrame, GivenValidValues_ThenIdLenCounterAndCrcSet) {
+TEST(ProtocolEncodeFrame, GivenValidValues_ThenIdLenCounterAndCrcSet) {
   CanFrame f;
   ASSERT_EQ(encodeFrame(kSpeedCommand, speedValues(8.33), 14, f), Status::Ok);
   EXPECT_EQ(f.id, 0x201u);
@@ -106,7 +106,7 @@ TEST(EncodeFrame, GivenValidValues_ThenIdLenCounterAndCrcSet) {
   EXPECT_EQ(f.stamp_us, 0u);
 }
 
-TEST(EncodeFrame, GivenBadValueOrCounter15_ThenEmptyFrame) {
+TEST(ProtocolEncodeFrame, GivenBadValueOrCounter15_ThenEmptyFrame) {
   CanFrame f;
   f.id = 0x123;
   f.len = 8;
@@ -127,7 +127,7 @@ CanFrame validSpeedFrame(std::uint8_t counter = 3) {
 
 void reseal(const FrameSpec& spec, CanFrame& f) { f.data[0] = e2eCrc(spec.data_id, f.data, f.len); }
 
-TEST(DecodeFrame, GivenValidFrame_ThenValuesIncludingE2eSignals) {
+TEST(ProtocolDecodeFrame, GivenValidFrame_ThenValuesIncludingE2eSignals) {
   SignalValues v;
   const CanFrame f = validSpeedFrame(3);
   ASSERT_EQ(decodeFrame(kSpeedCommand, f, v), Status::Ok);
@@ -136,7 +136,7 @@ TEST(DecodeFrame, GivenValidFrame_ThenValuesIncludingE2eSignals) {
   EXPECT_NEAR(v.v[signalIndex(kSpeedCommand, "SpeedCmd")], -1.5, 0.005);
 }
 
-TEST(DecodeFrame, GivenEachDefect_ThenItsStatusInCheckOrder) {
+TEST(ProtocolDecodeFrame, GivenEachDefect_ThenItsStatusInCheckOrder) {
   SignalValues v;
   CanFrame f = validSpeedFrame();
   f.id = 0x200;
@@ -170,7 +170,7 @@ TEST(DecodeFrame, GivenEachDefect_ThenItsStatusInCheckOrder) {
   EXPECT_EQ(decodeFrame(kSpeedCommand, f, v), Status::OutOfRange);
 }
 
-TEST(Receive, GivenStream_ThenEveryOutcomeCountedAndStampKept) {
+TEST(ProtocolReceive, GivenStream_ThenEveryOutcomeCountedAndStampKept) {
   E2eReceiver rx;
   SignalValues v;
   CanFrame f = validSpeedFrame(5);
@@ -188,7 +188,7 @@ TEST(Receive, GivenStream_ThenEveryOutcomeCountedAndStampKept) {
   EXPECT_EQ(rx.bad_crc, 1u);
 }
 
-TEST(FindFrame, GivenIds_ThenTableOrNull) {
+TEST(ProtocolFindFrame, GivenIds_ThenTableOrNull) {
   for (const FrameSpec* f : kFrames) EXPECT_EQ(findFrame(f->id), f);
   EXPECT_EQ(findFrame(0x7FF), nullptr);
   EXPECT_EQ(findFrame(0x000), nullptr);
@@ -219,7 +219,7 @@ static_assert(!isValidFrame(frameOf(kNoCounter, 2)));
 static_assert(!isValidFrame(frameOf(kDuplicate, 4)));
 static_assert(isValidFrame(frameOf(kOverlap, 3)));
 
-TEST(Tables, GivenAllFrames_ThenTimeoutIsThreePeriodsAndIdsInTheirBlocks) {
+TEST(ProtocolTables, GivenAllFrames_ThenTimeoutIsThreePeriodsAndIdsInTheirBlocks) {
   for (const FrameSpec* f : kFrames) {
     EXPECT_EQ(f->timeout_ms, 3 * f->period_ms) << f->name;
     EXPECT_TRUE(isValidFrame(*f)) << f->name;

@@ -41,20 +41,20 @@ const CheckValue kCheckValues[] = {
     {{0xFF, 0xFF, 0xFF, 0xFF}, 0x74},
 };
 
-TEST(Crc8J1850, GivenAutosarCheckValues_WhenComputed_ThenBothImplementationsMatchThem) {
+TEST(ProtocolCrc8J1850, GivenAutosarCheckValues_WhenComputed_ThenBothImplementationsMatchThem) {
   for (const CheckValue& c : kCheckValues) {
     EXPECT_EQ(referenceCrc(c.data), c.crc);
     EXPECT_EQ(crc8J1850(c.data.data(), c.data.size()), c.crc);
   }
 }
 
-TEST(Crc8J1850, GivenStandardCheckString_WhenComputed_ThenCatalogueCheckIs0x4B) {
+TEST(ProtocolCrc8J1850, GivenStandardCheckString_WhenComputed_ThenCatalogueCheckIs0x4B) {
   const std::vector<std::uint8_t> s = {'1', '2', '3', '4', '5', '6', '7', '8', '9'};
   EXPECT_EQ(crc8J1850(s.data(), s.size()), 0x4B);  // CRC-8/SAE-J1850 "check" parameter
   EXPECT_EQ(referenceCrc(s), 0x4B);
 }
 
-TEST(Crc8J1850, GivenEverySingleByteAndPairs_WhenComputed_ThenTableMatchesBitwise) {
+TEST(ProtocolCrc8J1850, GivenEverySingleByteAndPairs_WhenComputed_ThenTableMatchesBitwise) {
   for (unsigned a = 0; a < 256; ++a) {
     const std::vector<std::uint8_t> one = {static_cast<std::uint8_t>(a)};
     ASSERT_EQ(crc8J1850(one.data(), 1), referenceCrc(one)) << a;
@@ -63,7 +63,7 @@ TEST(Crc8J1850, GivenEverySingleByteAndPairs_WhenComputed_ThenTableMatchesBitwis
   }
 }
 
-TEST(E2eCrc, GivenFrame_WhenComputed_ThenEqualsCrcOverDataIdLowHighAndBytes1To7) {
+TEST(ProtocolE2eCrc, GivenFrame_WhenComputed_ThenEqualsCrcOverDataIdLowHighAndBytes1To7) {
   const std::uint8_t frame[8] = {0xAA, 0x13, 0x22, 0x33, 0x44, 0x55, 0x66, 0x77};
   const std::vector<std::uint8_t> stream = {0x10, 0x4C, 0x13, 0x22, 0x33, 0x44, 0x55, 0x66, 0x77};
   EXPECT_EQ(e2eCrc(0x4C10, frame, 8), referenceCrc(stream));
@@ -76,7 +76,7 @@ TEST(E2eCrc, GivenFrame_WhenComputed_ThenEqualsCrcOverDataIdLowHighAndBytes1To7)
   EXPECT_NE(e2eCrc(0x104C, frame, 8), e2eCrc(0x4C10, frame, 8));  // byte order of the data ID matters
 }
 
-TEST(AliveCounter, GivenCounter14_WhenAdvanced_ThenWrapsTo0AndDeltaIs1) {
+TEST(ProtocolAliveCounter, GivenCounter14_WhenAdvanced_ThenWrapsTo0AndDeltaIs1) {
   EXPECT_EQ(nextCounter(0), 1);
   EXPECT_EQ(nextCounter(13), 14);
   EXPECT_EQ(nextCounter(14), 0);
@@ -86,21 +86,21 @@ TEST(AliveCounter, GivenCounter14_WhenAdvanced_ThenWrapsTo0AndDeltaIs1) {
   EXPECT_EQ(counterDelta(0, 14), 14);
 }
 
-TEST(CheckSequence, GivenFirstFrame_WhenAnyCounter_ThenAcceptedAsStart) {
+TEST(ProtocolCheckSequence, GivenFirstFrame_WhenAnyCounter_ThenAcceptedAsStart) {
   E2eReceiver rx;
   EXPECT_EQ(checkSequence(rx, 9), Status::Ok);
   EXPECT_TRUE(rx.have_counter);
   EXPECT_EQ(rx.last_counter, 9);
 }
 
-TEST(CheckSequence, GivenRunningStream_WhenCounterWrapsFrom14_ThenOk) {
+TEST(ProtocolCheckSequence, GivenRunningStream_WhenCounterWrapsFrom14_ThenOk) {
   E2eReceiver rx;
   std::uint8_t c = 10;
   for (int i = 0; i < 40; ++i, c = nextCounter(c)) ASSERT_EQ(checkSequence(rx, c), Status::Ok) << i;
   EXPECT_EQ(rx.lost_frames, 0u);
 }
 
-TEST(CheckSequence, GivenRepeatedCounter_ThenCounterRepeatedAndStateKept) {
+TEST(ProtocolCheckSequence, GivenRepeatedCounter_ThenCounterRepeatedAndStateKept) {
   E2eReceiver rx;
   ASSERT_EQ(checkSequence(rx, 4), Status::Ok);
   EXPECT_EQ(checkSequence(rx, 4), Status::CounterRepeated);
@@ -108,21 +108,21 @@ TEST(CheckSequence, GivenRepeatedCounter_ThenCounterRepeatedAndStateKept) {
   EXPECT_EQ(checkSequence(rx, 5), Status::Ok);
 }
 
-TEST(CheckSequence, GivenLossesWithinMaxDelta_ThenOkAndLostFramesCounted) {
+TEST(ProtocolCheckSequence, GivenLossesWithinMaxDelta_ThenOkAndLostFramesCounted) {
   E2eReceiver rx;
   ASSERT_EQ(checkSequence(rx, 13), Status::Ok);
   EXPECT_EQ(checkSequence(rx, 1), Status::Ok);  // 14 and 0 lost: delta 3 = default max
   EXPECT_EQ(rx.lost_frames, 2u);
 }
 
-TEST(CheckSequence, GivenJumpBeyondMaxDelta_ThenCounterJumpAndResynchronised) {
+TEST(ProtocolCheckSequence, GivenJumpBeyondMaxDelta_ThenCounterJumpAndResynchronised) {
   E2eReceiver rx;
   ASSERT_EQ(checkSequence(rx, 0), Status::Ok);
   EXPECT_EQ(checkSequence(rx, 4), Status::CounterJump);  // delta 4 > 3
   EXPECT_EQ(checkSequence(rx, 5), Status::Ok);            // next in sequence after the new start
 }
 
-TEST(CheckSequence, GivenMaxDelta1_WhenOneFrameLost_ThenCounterJump) {
+TEST(ProtocolCheckSequence, GivenMaxDelta1_WhenOneFrameLost_ThenCounterJump) {
   E2eReceiver rx;
   rx.max_delta_counter = 1;
   ASSERT_EQ(checkSequence(rx, 14), Status::Ok);
@@ -130,7 +130,7 @@ TEST(CheckSequence, GivenMaxDelta1_WhenOneFrameLost_ThenCounterJump) {
   EXPECT_EQ(checkSequence(rx, 2), Status::CounterJump);
 }
 
-TEST(CheckTimeout, GivenValidFrameAt1s_WhenChecked_ThenTimeoutOnlyAfterTimeoutAndCountedOnce) {
+TEST(ProtocolCheckTimeout, GivenValidFrameAt1s_WhenChecked_ThenTimeoutOnlyAfterTimeoutAndCountedOnce) {
   E2eReceiver rx;
   ASSERT_EQ(checkSequence(rx, 3), Status::Ok);
   rx.last_valid_us = 1'000'000;
@@ -143,13 +143,13 @@ TEST(CheckTimeout, GivenValidFrameAt1s_WhenChecked_ThenTimeoutOnlyAfterTimeoutAn
   EXPECT_EQ(checkSequence(rx, 12), Status::Ok);
 }
 
-TEST(CheckTimeout, GivenNothingEverReceived_WhenTimeoutSinceStartUp_ThenTimeout) {
+TEST(ProtocolCheckTimeout, GivenNothingEverReceived_WhenTimeoutSinceStartUp_ThenTimeout) {
   E2eReceiver rx;
   EXPECT_EQ(checkTimeout(rx, 300, 200'000), Status::Ok);
   EXPECT_EQ(checkTimeout(rx, 300, 400'000), Status::Timeout);
 }
 
-TEST(Count, GivenEachStatus_ThenExactlyItsCounterMoves) {
+TEST(ProtocolCount, GivenEachStatus_ThenExactlyItsCounterMoves) {
   E2eReceiver rx;
   count(rx, Status::Ok);
   count(rx, Status::UnknownId);

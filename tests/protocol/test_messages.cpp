@@ -33,14 +33,14 @@ double at(const FrameSpec& f, const char* name, double t) {
   return s.min + t * (s.max - s.min);
 }
 
-class RoundTrip : public ::testing::TestWithParam<double> {};  // 0 = min, 1 = max, else random
+class ProtocolRoundTrip : public ::testing::TestWithParam<double> {};  // 0 = min, 1 = max, else random
 
 double fraction(double p, std::mt19937& rng) {
   std::uniform_real_distribution<double> u(0.0, 1.0);
   return (p >= 0.0) ? p : u(rng);
 }
 
-TEST_P(RoundTrip, GnssPosition) {
+TEST_P(ProtocolRoundTrip, GnssPosition) {
   std::mt19937 rng(1);
   for (int i = 0; i < (GetParam() < 0 ? 500 : 1); ++i) {
     const auto& f = kGnssPosition;
@@ -53,7 +53,7 @@ TEST_P(RoundTrip, GnssPosition) {
   }
 }
 
-TEST_P(RoundTrip, GnssHeading) {
+TEST_P(ProtocolRoundTrip, GnssHeading) {
   std::mt19937 rng(2);
   for (int i = 0; i < (GetParam() < 0 ? 500 : 1); ++i) {
     const auto& f = kGnssHeading;
@@ -66,7 +66,7 @@ TEST_P(RoundTrip, GnssHeading) {
   }
 }
 
-TEST_P(RoundTrip, Odometry) {
+TEST_P(ProtocolRoundTrip, Odometry) {
   std::mt19937 rng(3);
   for (int i = 0; i < (GetParam() < 0 ? 500 : 1); ++i) {
     const auto& f = kOdometry;
@@ -79,7 +79,7 @@ TEST_P(RoundTrip, Odometry) {
   }
 }
 
-TEST_P(RoundTrip, Commands) {
+TEST_P(ProtocolRoundTrip, Commands) {
   std::mt19937 rng(4);
   for (int i = 0; i < (GetParam() < 0 ? 500 : 1); ++i) {
     const SteeringCommand s{at(kSteeringCommand, "SteerAngleCmd", fraction(GetParam(), rng))};
@@ -89,7 +89,7 @@ TEST_P(RoundTrip, Commands) {
   }
 }
 
-TEST_P(RoundTrip, ControllerStatus) {
+TEST_P(ProtocolRoundTrip, ControllerStatus) {
   std::mt19937 rng(5);
   for (int i = 0; i < (GetParam() < 0 ? 500 : 1); ++i) {
     const auto& f = kControllerStatus;
@@ -97,8 +97,8 @@ TEST_P(RoundTrip, ControllerStatus) {
     ControllerStatus m;
     m.verdict = static_cast<Verdict>(pick("Verdict"));
     m.safe_stop_request = pick("SafeStopRequest") != 0;
-    m.reason = static_cast<Reason>(pick("Reason"));
     m.qp_status = static_cast<QpStatusCode>(pick("QpStatus"));
+    m.drift_reasons = static_cast<std::uint16_t>(pick("DriftReasons"));
     m.dead_reckoning_s = at(f, "DeadReckoningTime", fraction(GetParam(), rng));
     m.qp_iterations = static_cast<std::uint16_t>(pick("QpIterations"));
     m.fault_flags = static_cast<std::uint8_t>(pick("FaultFlags"));
@@ -106,7 +106,7 @@ TEST_P(RoundTrip, ControllerStatus) {
     const ControllerStatus r = roundTrip(m);
     EXPECT_EQ(r.verdict, m.verdict);
     EXPECT_EQ(r.safe_stop_request, m.safe_stop_request);
-    EXPECT_EQ(r.reason, m.reason);
+    EXPECT_EQ(r.drift_reasons, m.drift_reasons);
     EXPECT_EQ(r.qp_status, m.qp_status);
     EXPECT_NEAR(r.dead_reckoning_s, m.dead_reckoning_s, halfStep(f, "DeadReckoningTime"));
     EXPECT_EQ(r.qp_iterations, m.qp_iterations);
@@ -115,7 +115,7 @@ TEST_P(RoundTrip, ControllerStatus) {
   }
 }
 
-TEST_P(RoundTrip, Heartbeat) {
+TEST_P(ProtocolRoundTrip, Heartbeat) {
   std::mt19937 rng(6);
   for (int i = 0; i < (GetParam() < 0 ? 500 : 1); ++i) {
     const auto& f = kHeartbeat;
@@ -129,12 +129,12 @@ TEST_P(RoundTrip, Heartbeat) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(MinMaxRandom, RoundTrip, ::testing::Values(0.0, 1.0, -1.0),
+INSTANTIATE_TEST_SUITE_P(MinMaxRandom, ProtocolRoundTrip, ::testing::Values(0.0, 1.0, -1.0),
                          [](const ::testing::TestParamInfo<double>& p) {
                            return p.param == 0.0 ? "Min" : (p.param == 1.0 ? "Max" : "Random");
                          });
 
-TEST(Encode, GivenNonFiniteField_ThenNonFiniteAndNoFrame) {
+TEST(ProtocolEncode, GivenNonFiniteField_ThenNonFiniteAndNoFrame) {
   const double nan = std::numeric_limits<double>::quiet_NaN();
   const double inf = std::numeric_limits<double>::infinity();
   EXPECT_EQ(encode(GnssPosition{nan, 0, FixQuality::Single}, 0).status, Status::NonFinite);
@@ -151,7 +151,7 @@ TEST(Encode, GivenNonFiniteField_ThenNonFiniteAndNoFrame) {
   EXPECT_EQ(encode(st, 0).status, Status::NonFinite);
 }
 
-TEST(Encode, GivenOutOfRangeField_ThenOutOfRangeAndNoFrame) {
+TEST(ProtocolEncode, GivenOutOfRangeField_ThenOutOfRangeAndNoFrame) {
   EXPECT_EQ(encode(GnssPosition{8388.6081, 0, FixQuality::Single}, 0).status, Status::OutOfRange);
   EXPECT_EQ(encode(GnssPosition{0, 0, static_cast<FixQuality>(6)}, 0).status, Status::OutOfRange);
   EXPECT_EQ(encode(GnssHeading{3.2, 0, HeadingQuality::None}, 0).status, Status::OutOfRange);
@@ -168,13 +168,22 @@ TEST(Encode, GivenOutOfRangeField_ThenOutOfRangeAndNoFrame) {
   st.qp_iterations = 256;
   EXPECT_EQ(encode(st, 0).status, Status::OutOfRange);
   st = ControllerStatus{};
-  st.reason = static_cast<Reason>(10);
+  st.drift_reasons = 0x100;  // a supervisor bit the frame cannot carry
+  EXPECT_EQ(encode(st, 0).status, Status::OutOfRange);
+  st = ControllerStatus{};
+  st.fault_flags = 64;
+  EXPECT_EQ(encode(st, 0).status, Status::OutOfRange);
+  st = ControllerStatus{};
+  st.verdict = static_cast<Verdict>(4);
+  EXPECT_EQ(encode(st, 0).status, Status::OutOfRange);
+  st = ControllerStatus{};
+  st.dead_reckoning_s = 12.8;
   EXPECT_EQ(encode(st, 0).status, Status::OutOfRange);
   EXPECT_EQ(encode(Heartbeat{EcuState::Active, 0, 0}, 0).status, Status::OutOfRange);  // period 0 ms
   EXPECT_EQ(encode(SpeedCommand{1}, 15).status, Status::OutOfRange);                    // counter 15
 }
 
-TEST(Encode, GivenHeadingOfPi_ThenEncodes) {  // (-pi, pi] fits the table's +-3.1416
+TEST(ProtocolEncode, GivenHeadingOfPi_ThenEncodes) {  // (-pi, pi] fits the table's +-3.1416
   EXPECT_EQ(encode(GnssHeading{3.14159265358979, 0.01, HeadingQuality::DualAntennaFixed}, 0).status, Status::Ok);
   EXPECT_EQ(encode(GnssHeading{-3.14159265358979, 0.01, HeadingQuality::DualAntennaFixed}, 0).status, Status::Ok);
 }
@@ -187,7 +196,7 @@ CanFrame odo(std::uint8_t counter, double v = 10.0) {
 
 void reseal(CanFrame& f) { f.data[0] = e2eCrc(kOdometry.data_id, f.data, f.len); }
 
-TEST(Receive, GivenStreamThroughCounterWrap_ThenAllAccepted) {
+TEST(ProtocolReceive, GivenStreamThroughCounterWrap_ThenAllAccepted) {
   E2eReceiver rx;
   std::uint8_t c = 12;
   for (int i = 0; i < 20; ++i, c = nextCounter(c)) {
@@ -201,7 +210,7 @@ TEST(Receive, GivenStreamThroughCounterWrap_ThenAllAccepted) {
   EXPECT_EQ(rx.last_valid_us, 1'900'000u);
 }
 
-TEST(Receive, GivenEachRejectionClass_ThenDistinctCountAndDefaultValue) {
+TEST(ProtocolReceive, GivenEachRejectionClass_ThenDistinctCountAndDefaultValue) {
   E2eReceiver rx;
   ASSERT_EQ(decode<Odometry>(odo(14), rx).status, Status::Ok);
 
@@ -238,14 +247,14 @@ TEST(Receive, GivenEachRejectionClass_ThenDistinctCountAndDefaultValue) {
   EXPECT_EQ(rx.lost_frames, 0u);
 }
 
-TEST(Receive, GivenFrameOfOtherMessageResealedWithOurId_ThenBadCrcFromDataId) {
+TEST(ProtocolReceive, GivenFrameOfOtherMessageResealedWithOurId_ThenBadCrcFromDataId) {
   CanFrame f = encode(SteeringCommand{0.3}, 2).frame;
   f.id = kSpeedCommand.id;  // masquerade: same layout, other data ID
   E2eReceiver rx;
   EXPECT_EQ(decode<SpeedCommand>(f, rx).status, Status::BadCrc);
 }
 
-TEST(Receive, GivenOutage_ThenTimeoutOnceAndNextFrameStartsNewSequence) {
+TEST(ProtocolReceive, GivenOutage_ThenTimeoutOnceAndNextFrameStartsNewSequence) {
   E2eReceiver rx;
   CanFrame f = odo(3);
   f.stamp_us = 1'000'000;
@@ -262,7 +271,7 @@ TEST(Receive, GivenOutage_ThenTimeoutOnceAndNextFrameStartsNewSequence) {
   EXPECT_EQ(rx.counter_jump, 0u);
 }
 
-TEST(Decode, GivenStatelessDecode_ThenNoSequenceCheck) {
+TEST(ProtocolDecode, GivenStatelessDecode_ThenNoSequenceCheck) {
   const CanFrame f = odo(6);
   EXPECT_EQ(decode<Odometry>(f).status, Status::Ok);
   EXPECT_EQ(decode<Odometry>(f).status, Status::Ok);  // repeats are fine for log decoding
