@@ -1,0 +1,330 @@
+// Bounded-iteration dense QP solver of the MPC: Goldfarb-Idnani dual active-set method with a
+// remembered (shiftable) active set as warm start. See docs/qp.md.
+//   min 0.5 x'Hx + f'x   s.t.   lbA <= A x <= ubA,   lb <= x <= ub
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <cstdint>
+#include <limits>
+
+#include "control/qp_active_set.hpp"
+#include "control/qp_types.hpp"
+#include "control/scalar.hpp"
+
+namespace lmpc {
+
+// Relative tolerances per scalar type (docs/qp.md): feasibility ~ eps^(2/3), linear dependence
+// of a new normal on the active ones ~ sqrt(eps), as a sine in the H^-1 metric.
+template <typename T>
+struct QpTolerances;
+template <>
+struct QpTolerances<double> {
+  static constexpr double kFeasibility = 4e-11;
+  static constexpr double kDependence = 1.5e-8;
+};
+template <>
+struct QpTolerances<float> {
+  static constexpr float kFeasibility = 2.5e-5f;
+  static constexpr float kDependence = 3.5e-4f;
+};
+
+template <int N, int M, int MaxIter>
+class QpSolver {
+  static_assert(N > 0 && M > 0, "QpSolver needs at least one variable and one general row");
+  static_assert(MaxIter >= 0, "iteration cap must be non-negative");
+
+ public:
+  using VecN = Eigen::Matrix<Scalar, N, 1>;
+  using VecM = Eigen::Matrix<Scalar, M, 1>;
+  static constexpr Scalar kFeasTol = QpTolerances<Scalar>::kFeasibility;
+  static constexpr Scalar kDepTol = QpTolerances<Scalar>::kDependence;
+
+  QpSolver() { setNan(); }
+
+  QpStatus solve(const QpProblem<N, M>& p) {
+    iterations_ = 0;
+    pending_id_ = -1;
+    if (!isValid(p)) {
+      setNan();
+      return QpStatus::InvalidProblem;
+    }
+    const QpStatus status = run(p);
+    if (status == QpStatus::NumericalFailure) setNan();
+    if (status == QpStatus::Solved || status == QpStatus::MaxIterations) {
+      rememberActiveSet();
+    } else {
+      resetWarmStart();
+    }
+    return status;
+  }
+
+  const VecN& x() const { return x_; }
+  const VecN& yBounds() const { return y_bounds_; }
+  const VecM& yRows() const { return y_rows_; }
+  int iterations() const { return iterations_; }
+  int activeCount() const { return factor_.active(); }
+  int warmStartSize() const { return warm_count_; }
+  int maxIterations() const { return MaxIter; }
+
+  // Index i of bounds and of rows becomes i - shift; constraints shifted out are forgotten.
+  void shiftWarmStart(int shift) {
+    int kept = 0;
+    for (int k = 0; k < warm_count_; ++k) {
+      const int id = warm_id_[k];
+      const int shifted = id < N ? id - shift : N + (id - N - shift);
+      const bool in_range = id < N ? (shifted >= 0 && shifted < N) : (shifted >= N && shifted < N + M);
+      if (!in_range) continue;
+      warm_id_[kept] = shifted;
+      warm_side_[kept] = warm_side_[k];
+      ++kept;
+    }
+    warm_count_ = kept;
+  }
+
+  void resetWarmStart() { warm_count_ = 0; }
+
+ private:
+  static constexpr int kLower = 1;   // active as n'x >= b with n = a, b = lower bound
+  static constexpr int kUpper = -1;  // active as n'x >= b with n = -a, b = -upper bound
+
+  static bool isValid(const QpProblem<N, M>& p) {
+    bool ok = p.H.allFinite() && p.f.allFinite() && p.A.allFinite();
+    ok = ok && p.lb.allFinite() && p.ub.allFinite() && p.lbA.allFinite() && p.ubA.allFinite();
+    ok = ok && (p.lb.array() <= p.ub.array()).all() && (p.lbA.array() <= p.ubA.array()).all();
+    return ok;
+  }
+
+  void setNan() {
+    x_.setConstant(std::numeric_limits<Scalar>::quiet_NaN());
+    y_bounds_.setConstant(std::numeric_limits<Scalar>::quiet_NaN());
+    y_rows_.setConstant(std::numeric_limits<Scalar>::quiet_NaN());
+  }
+
+  // Constraint ids: 0..N-1 bounds on x(i), N..N+M-1 rows of A.
+  Scalar lowerOf(const QpProblem<N, M>& p, int id) const { return id < N ? p.lb(id) : p.lbA(id - N); }
+  Scalar upperOf(const QpProblem<N, M>& p, int id) const { return id < N ? p.ub(id) : p.ubA(id - N); }
+  bool isEquality(const QpProblem<N, M>& p, int id) const { return lowerOf(p, id) == upperOf(p, id); }
+  // b of n'x >= b for the given side.
+  Scalar rhsOf(const QpProblem<N, M>& p, int id, int side) const {
+    return side == kLower ? lowerOf(p, id) : -upperOf(p, id);
+  }
+  // n'x for the given side.
+  Scalar normalDot(const QpProblem<N, M>& p, int id, int side, const VecN& v) const {
+    const Scalar ax = id < N ? v(id) : p.A.row(id - N).dot(v);
+    return side == kLower ? ax : -ax;
+  }
+  // d = J' n for the given side; bounds need one row of J only.
+  void projectNormal(const QpProblem<N, M>& p, int id, int side, VecN& d) {
+    if (id < N) {
+      factor_.projectUnit(id, static_cast<Scalar>(side), d);
+    } else {
+      normal_ = static_cast<Scalar>(side) * p.A.row(id - N).transpose();
+      factor_.project(normal_, d);
+    }
+  }
+
+  QpStatus run(const QpProblem<N, M>& p) {
+    if (!factor_.factorize(p.H)) return QpStatus::NumericalFailure;
+    // Unconstrained minimizer x = -H^-1 f = -J J' f.
+    tmp_.noalias() = factor_.j().transpose() * p.f;
+    x_unc_.noalias() = -(factor_.j() * tmp_);
+    x_ = x_unc_;
+    for (int i = 0; i < M; ++i) row_norm_(i) = p.A.row(i).norm();
+    is_active_.fill(0);
+    const QpStatus warm = warmStart(p);
+    if (warm != QpStatus::Solved) return finish(warm);
+    return finish(dualIterations(p));
+  }
+
+  // Adds the remembered constraints as equalities, then drops wrong-sign multipliers one at a
+  // time until the equality-constrained minimizer is dual feasible. Solved here means "go on".
+  QpStatus warmStart(const QpProblem<N, M>& p) {
+    for (int k = 0; k < warm_count_; ++k) {
+      const int id = warm_id_[k];
+      const int side = warm_side_[k];
+      projectNormal(p, id, side, d_);
+      const int q = factor_.active();
+      const Scalar d2_sq = d_.tail(N - q).squaredNorm();
+      if (!(d2_sq > kDepTol * kDepTol * d_.squaredNorm())) continue;  // dependent: skip
+      factor_.add(d_);
+      active_id_[q] = id;
+      active_side_[q] = static_cast<std::int8_t>(side);
+      is_active_[id] = static_cast<std::int8_t>(side);
+    }
+    while (factor_.active() > 0) {
+      equalityMinimizer(p);
+      int worst = -1;
+      Scalar worst_u = 0;
+      const Scalar u_tol = kFeasTol * (1 + u_.head(factor_.active()).cwiseAbs().maxCoeff());
+      for (int k = 0; k < factor_.active(); ++k) {
+        if (isEquality(p, active_id_[k])) continue;
+        if (u_(k) < -u_tol && u_(k) < worst_u) {
+          worst_u = u_(k);
+          worst = k;
+        }
+      }
+      if (worst < 0) break;
+      if (iterations_ >= MaxIter) return QpStatus::MaxIterations;
+      dropActive(worst);
+      ++iterations_;
+    }
+    if (factor_.active() == 0) x_ = x_unc_;  // every remembered constraint was dropped
+    for (int k = 0; k < factor_.active(); ++k)
+      if (!isEquality(p, active_id_[k])) u_(k) = u_(k) > 0 ? u_(k) : 0;
+    return QpStatus::Solved;
+  }
+
+  // Minimizer of the objective with the active constraints as equalities N'x = b:
+  // u = R^-1 R^-T (b - N'x_unc), x = x_unc + J1 R^-T (b - N'x_unc).
+  void equalityMinimizer(const QpProblem<N, M>& p) {
+    const int q = factor_.active();
+    for (int k = 0; k < q; ++k)
+      w_(k) = rhsOf(p, active_id_[k], active_side_[k]) - normalDot(p, active_id_[k], active_side_[k], x_unc_);
+    factor_.solveUpperTransposed(w_, v_);
+    factor_.solveUpper(v_, u_);
+    x_ = x_unc_;
+    factor_.addRangeStep(v_, x_);
+  }
+
+  void dropActive(int k) {
+    const int q = factor_.active();
+    is_active_[active_id_[k]] = 0;
+    for (int j = k; j < q - 1; ++j) {
+      active_id_[j] = active_id_[j + 1];
+      active_side_[j] = active_side_[j + 1];
+      u_(j) = u_(j + 1);
+    }
+    factor_.drop(k);
+  }
+
+  // Most violated inactive constraint, violation scaled by |n|; -1 if none beyond tolerance.
+  int mostViolated(const QpProblem<N, M>& p, int& side) const {
+    int best = -1;
+    Scalar best_viol = 0;
+    for (int i = 0; i < N; ++i) {
+      if (is_active_[i] != 0) continue;
+      const Scalar below = p.lb(i) - x_(i);
+      const Scalar above = x_(i) - p.ub(i);
+      if (below > kFeasTol * (1 + std::abs(p.lb(i))) && below > best_viol) {
+        best = i, side = kLower, best_viol = below;
+      } else if (above > kFeasTol * (1 + std::abs(p.ub(i))) && above > best_viol) {
+        best = i, side = kUpper, best_viol = above;
+      }
+    }
+    for (int i = 0; i < M; ++i) {
+      if (is_active_[N + i] != 0) continue;
+      const Scalar ax = p.A.row(i).dot(x_);
+      const Scalar below = p.lbA(i) - ax;
+      const Scalar above = ax - p.ubA(i);
+      const Scalar scale = row_norm_(i) > 0 ? 1 / row_norm_(i) : 1;  // a zero row stays selectable
+      if (below > kFeasTol * (1 + std::abs(p.lbA(i))) && below * scale > best_viol) {
+        best = N + i, side = kLower, best_viol = below * scale;
+      } else if (above > kFeasTol * (1 + std::abs(p.ubA(i))) && above * scale > best_viol) {
+        best = N + i, side = kUpper, best_viol = above * scale;
+      }
+    }
+    return best;
+  }
+
+  // Goldfarb-Idnani steps 1-3 from a dual-feasible start (x minimizes over the active set).
+  QpStatus dualIterations(const QpProblem<N, M>& p) {
+    for (;;) {
+      int side = kLower;
+      const int id = mostViolated(p, side);  // step 1: choose violated constraint
+      if (id < 0) return QpStatus::Solved;
+      // The constraint being added carries a multiplier from its first partial step on.
+      pending_id_ = id;
+      pending_side_ = side;
+      pending_u_ = 0;
+      for (;;) {
+        if (iterations_ >= MaxIter) return QpStatus::MaxIterations;
+        // step 2a: primal direction z = J2 d2, dual direction r = R^-1 d1, d = J'n.
+        projectNormal(p, id, side, d_);
+        const Scalar nz = factor_.stepDirections(d_, z_, r_);
+        const int q = factor_.active();
+        // step 2b: partial (dual) step t1 keeps active inequality multipliers >= 0.
+        Scalar t1 = std::numeric_limits<Scalar>::infinity();
+        int blocking = -1;
+        for (int k = 0; k < q; ++k) {
+          if (r_(k) > 0 && !isEquality(p, active_id_[k]) && u_(k) / r_(k) < t1) {
+            t1 = u_(k) / r_(k);
+            blocking = k;
+          }
+        }
+        // Full (primal) step t2 = -s / n'z makes the constraint hold with equality.
+        const bool dependent = !(nz > kDepTol * kDepTol * d_.squaredNorm());
+        const Scalar slack = normalDot(p, id, side, x_) - rhsOf(p, id, side);
+        const Scalar t2 = dependent ? std::numeric_limits<Scalar>::infinity() : -slack / nz;
+        if (dependent && blocking < 0) return QpStatus::Infeasible;  // step 2c: no dual ray bound
+        const Scalar t = t2 < t1 ? t2 : t1;
+        if (!dependent) x_ += t * z_;
+        for (int k = 0; k < q; ++k) {
+          u_(k) -= t * r_(k);
+          if (u_(k) < 0 && !isEquality(p, active_id_[k])) u_(k) = 0;
+        }
+        pending_u_ += t;
+        ++iterations_;
+        if (!dependent && t2 <= t1) {
+          factor_.add(d_);  // full step: the violated constraint joins the active set
+          active_id_[q] = id;
+          active_side_[q] = static_cast<std::int8_t>(side);
+          u_(q) = pending_u_;
+          pending_id_ = -1;
+          is_active_[id] = static_cast<std::int8_t>(side);
+          break;
+        }
+        dropActive(blocking);  // partial step: blocking constraint leaves, same id again
+      }
+      if (!x_.allFinite()) return QpStatus::NumericalFailure;
+    }
+  }
+
+  // Multipliers in the caller's convention y = -side * u, and a final finiteness check. A
+  // constraint still being added when the iterations stopped reports its partial multiplier.
+  QpStatus finish(QpStatus status) {
+    y_bounds_.setZero();
+    y_rows_.setZero();
+    for (int k = 0; k < factor_.active(); ++k) setMultiplier(active_id_[k], active_side_[k], u_(k));
+    if (pending_id_ >= 0) setMultiplier(pending_id_, pending_side_, pending_u_);
+    if (status != QpStatus::NumericalFailure &&
+        !(x_.allFinite() && y_bounds_.allFinite() && y_rows_.allFinite())) {
+      return QpStatus::NumericalFailure;
+    }
+    return status;
+  }
+
+  void setMultiplier(int id, int side, Scalar u) {
+    const Scalar y = -static_cast<Scalar>(side) * u;
+    if (id < N) {
+      y_bounds_(id) = y;
+    } else {
+      y_rows_(id - N) = y;
+    }
+  }
+
+  void rememberActiveSet() {
+    warm_count_ = factor_.active();
+    for (int k = 0; k < warm_count_; ++k) {
+      warm_id_[k] = active_id_[k];
+      warm_side_[k] = active_side_[k];
+    }
+  }
+
+  ActiveSetFactor<N> factor_;
+  VecN x_, x_unc_, y_bounds_;
+  VecM y_rows_, row_norm_;
+  VecN d_, z_, r_, u_, w_, v_, tmp_, normal_;  // scratch of one iteration
+  std::int16_t active_id_[N] = {};
+  std::int8_t active_side_[N] = {};
+  std::array<std::int8_t, N + M> is_active_ = {};  // side of each active constraint, 0 inactive
+  std::int16_t warm_id_[N] = {};
+  std::int8_t warm_side_[N] = {};
+  int warm_count_ = 0;
+  int iterations_ = 0;
+  int pending_id_ = -1;
+  int pending_side_ = kLower;
+  Scalar pending_u_ = 0;
+};
+
+}  // namespace lmpc
