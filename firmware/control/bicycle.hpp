@@ -21,12 +21,15 @@ enum InputIndex : int { kV = 0, kDelta = 1 };
 
 struct KinematicBicycle {
   Scalar wheelbase_m;
+  // Course minus heading of the reference point (rear-axle sideslip). The paper's model has
+  // beta = 0 (eq. 3); the adapted model of the product feeds an estimate here.
+  Scalar slip_rad = 0;
 
-  // eq. 3: chi_dot = [v cos(phi), v sin(phi), v tan(delta) / l]
+  // eq. 3: chi_dot = [v cos(phi + beta), v sin(phi + beta), v tan(delta) / l]
   State f(const State& chi, const Input& u) const {
     State d;
-    d(kX) = u(kV) * std::cos(chi(kPhi));
-    d(kY) = u(kV) * std::sin(chi(kPhi));
+    d(kX) = u(kV) * std::cos(chi(kPhi) + slip_rad);
+    d(kY) = u(kV) * std::sin(chi(kPhi) + slip_rad);
     d(kPhi) = u(kV) * std::tan(u(kDelta)) / wheelbase_m;
     return d;
   }
@@ -37,8 +40,8 @@ struct KinematicBicycle {
   // eq. 6
   MatA jacobianState(const State& chi_r, const Input& u_r) const {
     MatA a = MatA::Zero();
-    a(kX, kPhi) = -u_r(kV) * std::sin(chi_r(kPhi));
-    a(kY, kPhi) = u_r(kV) * std::cos(chi_r(kPhi));
+    a(kX, kPhi) = -u_r(kV) * std::sin(chi_r(kPhi) + slip_rad);
+    a(kY, kPhi) = u_r(kV) * std::cos(chi_r(kPhi) + slip_rad);
     return a;
   }
 
@@ -46,8 +49,8 @@ struct KinematicBicycle {
   MatB jacobianInput(const State& chi_r, const Input& u_r) const {
     MatB b = MatB::Zero();
     const Scalar c = std::cos(u_r(kDelta));
-    b(kX, kV) = std::cos(chi_r(kPhi));
-    b(kY, kV) = std::sin(chi_r(kPhi));
+    b(kX, kV) = std::cos(chi_r(kPhi) + slip_rad);
+    b(kY, kV) = std::sin(chi_r(kPhi) + slip_rad);
     b(kPhi, kV) = std::tan(u_r(kDelta)) / wheelbase_m;
     b(kPhi, kDelta) = u_r(kV) / (wheelbase_m * c * c);
     return b;

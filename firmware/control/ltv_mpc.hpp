@@ -3,6 +3,7 @@
 // H = sum Theta_i' Q Theta_i + R, f = sum Theta_i' Q e_i are accumulated (eq. 35).
 #pragma once
 
+#include "control/model_adaptation.hpp"
 #include "control/mpc_config.hpp"
 #include "control/qp_solver.hpp"
 #include "control/qp_types.hpp"
@@ -35,7 +36,7 @@ class LtvMpc {
   using Solver = QpSolver<N, M, MaxQpIterations>;
   using VecN = Eigen::Matrix<Scalar, N, 1>;
 
-  explicit LtvMpc(const MpcConfig& cfg = MpcConfig{}) : cfg_(cfg), model_{cfg.wheelbase_m} {
+  explicit LtvMpc(const MpcConfig& cfg = MpcConfig{}) : cfg_(cfg) {
     buildCumulativeSum();
     reset();
   }
@@ -53,9 +54,11 @@ class LtvMpc {
   const Solver& solver() const { return solver_; }
 
   // One control step: chi is the pose the controller believes, u_prev the input applied
-  // over the last period, v_ref the reference speed.
+  // over the last period, v_ref the reference speed; corr adapts the model to the car
+  // (zero: the paper's kinematic model).
   template <class PathT>
-  const MpcStepResult& step(const PathT& path, const State& chi, const Input& u_prev, Scalar v_ref_mps) {
+  const MpcStepResult& step(const PathT& path, const State& chi, const Input& u_prev, Scalar v_ref_mps,
+                            const ModelCorrection& corr = ModelCorrection{}) {
     MpcStepResult& r = result_;
     r = MpcStepResult{};
     const bool finite_in = allFinite(chi.data(), kNx) && allFinite(u_prev.data(), kNu) && std::isfinite(v_ref_mps);
@@ -64,9 +67,9 @@ class LtvMpc {
                                        : path.project(chi(kX), chi(kY), hint_segment_, cfg_.search_window_segments);
       hint_segment_ = r.projection.segment;
     }
-    sampleReference(path, r.projection.s_m, v_ref_mps);
+    sampleReference(path, r.projection.s_m, v_ref_mps, corr);
     r.ref = ref_[0];
-    r.heading_err_rad = wrapAngle(chi(kPhi) - ref_[0].heading_rad);
+    r.heading_err_rad = wrapAngle(chi(kPhi) - refState(0)(kPhi));
     condense(chi, u_prev, v_ref_mps);
     setBounds(u_prev);
 
@@ -91,15 +94,19 @@ class LtvMpc {
 
  private:
   template <class PathT>
-  void sampleReference(const PathT& path, Scalar s0_m, Scalar v_ref_mps) {
+  void sampleReference(const PathT& path, Scalar s0_m, Scalar v_ref_mps, const ModelCorrection& corr) {
     const Scalar ds = v_ref_mps * kPeriod_s;  // reference advanced at the reference speed
+    const Scalar v = std::isfinite(v_ref_mps) ? v_ref_mps : Scalar(0);
     for (int i = 0; i <= Np; ++i) {
       ref_[i] = path.sampleAt(s0_m + ds * static_cast<Scalar>(i));
+      // A slipping car keeps its course, not its heading, on the path.
+      slip_[i] = corr.slipAt(v, ref_[i].curvature_1pm);
     }
   }
 
-  State refState(int i) const { return State(ref_[i].x_m, ref_[i].y_m, ref_[i].heading_rad); }
+  State refState(int i) const { return State(ref_[i].x_m, ref_[i].y_m, ref_[i].heading_rad - slip_[i]); }
   Input refInput(int i, Scalar v_ref_mps) const { return Input(v_ref_mps, ref_[i].steer_rad); }
+  KinematicBicycle modelAt(int i) const { return KinematicBicycle{cfg_.wheelbase_m, slip_[i]}; }
 
   // eqs. 25-35 with the affine terms of a time-varying reference:
   //   chi_err(i+1) = A_i chi_err(i) + B_i (zeta_i + du_i) + d_i
@@ -117,11 +124,11 @@ class LtvMpc {
     MatB b_k;
     for (int i = 0; i < Np; ++i) {
       const int lin = cfg_.linearization == Linearization::SinglePoint ? 0 : i;
-      model_.discretize(refState(lin), refInput(lin, v_ref_mps), kPeriod_s, a_k, b_k);  // eq. 9
+      modelAt(lin).discretize(refState(lin), refInput(lin, v_ref_mps), kPeriod_s, a_k, b_k);  // eq. 9
       // Residual of the reference under the Euler model: zero on a straight at constant speed.
       const State xr = refState(i);
       const Input ur = refInput(i, v_ref_mps);
-      State d = xr + kPeriod_s * model_.f(xr, ur) - refState(i + 1);
+      State d = xr + kPeriod_s * modelAt(i).f(xr, ur) - refState(i + 1);
       d(kPhi) = wrapAngle(d(kPhi));
       const Input du_ref = ur - refInput(i + 1, v_ref_mps);
 
@@ -208,13 +215,13 @@ class LtvMpc {
   }
 
   MpcConfig cfg_;
-  KinematicBicycle model_;
   Problem qp_;
   Solver solver_;
   VecN plan_;
   bool have_plan_ = false;
   int hint_segment_ = -1;
   PathSample ref_[Np + 1];
+  Scalar slip_[Np + 1] = {};
   MpcStepResult result_;
 };
 

@@ -45,4 +45,14 @@ struct MpcConfig {
   int search_window_segments = 200;
 };
 
+// The product's weights: the paper's Q and R (Table 2) let the kinematic MPC oscillate on a
+// car with tire and steering dynamics at 50 km/h; a stiffer heading weight and a heavier
+// steering-increment weight keep it damped (docs/deviations.md has the sweep).
+inline MpcConfig productMpcConfig() {
+  MpcConfig c;
+  c.q_phi = 100;
+  c.r_ddelta = 3;
+  return c;
+}
+
 }  // namespace lmpc

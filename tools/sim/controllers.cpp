@@ -2,6 +2,7 @@
 
 #include <iomanip>
 
+#include "control/lmpc.hpp"
 #include "control/ltv_mpc.hpp"
 
 namespace lmpc::sim {
@@ -56,17 +57,21 @@ void dumpMpcQp(std::ostream& os, int step, const Mpc& mpc, const MpcStepResult& 
 template <class Dims>
 class MpcController final : public SimController {
  public:
-  MpcController(const MpcConfig& cfg, std::unique_ptr<HostPath> path) : mpc_(cfg), path_(std::move(path)) {}
+  MpcController(const MpcConfig& cfg, const AdaptationParams& adapt, std::unique_ptr<HostPath> path)
+      : mpc_(cfg), adaptation_(adapt), path_(std::move(path)) {}
 
   void reset(const State&, const Input& u_start, double v_ref_mps) override {
     mpc_.reset();
+    adaptation_.reset();
     u_prev_ = u_start;
     v_ref_ = v_ref_mps;
   }
 
-  ControlOut step(const GnssMeasurement& gnss, const Odometry&, double) override {
+  ControlOut step(const GnssMeasurement& gnss, const Odometry& odo, double) override {
     const State chi(gnss.x_m, gnss.y_m, gnss.heading_rad);
-    last_ = mpc_.step(*path_, chi, u_prev_, v_ref_);
+    adaptation_.update(chi, true, odo.wheel_speed_mps, odo.yaw_rate_rps, Dims::kPeriod_s);
+    last_ = mpc_.step(*path_, chi, u_prev_, v_ref_, adaptation_.correction());
+
     u_prev_ = last_.u;
     ControlOut o;
     o.u = last_.u;
@@ -84,6 +89,55 @@ class MpcController final : public SimController {
 
  private:
   LtvMpc<Dims> mpc_;
+  ModelAdaptation adaptation_;
+  std::unique_ptr<HostPath> path_;
+  Input u_prev_ = Input::Zero();
+  double v_ref_ = 0;
+  MpcStepResult last_;
+};
+
+template <class Dims>
+class LmpcController final : public SimController {
+ public:
+  LmpcController(const MpcConfig& cfg, const SupervisorParams& sup, const AdaptationParams& adapt,
+                 std::unique_ptr<HostPath> path)
+      : lmpc_(cfg, sup, adapt), path_(std::move(path)) {}
+
+  void reset(const State& start, const Input& u_start, double v_ref_mps) override {
+    lmpc_.reset(start);
+    u_prev_ = u_start;
+    v_ref_ = v_ref_mps;
+  }
+
+  ControlOut step(const GnssMeasurement& gnss, const Odometry& odo, double) override {
+    const State meas(gnss.x_m, gnss.y_m, gnss.heading_rad);
+    lmpc::Odometry o_fw;
+    o_fw.wheel_speed_mps = odo.wheel_speed_mps;
+    o_fw.yaw_rate_rps = odo.yaw_rate_rps;
+    o_fw.valid = true;
+    const LmpcStepResult& r = lmpc_.step(*path_, meas, o_fw, u_prev_, v_ref_);
+    u_prev_ = r.mpc.u;
+    ControlOut o;
+    o.u = r.mpc.u;
+    o.estimate = r.estimate;
+    o.ref_x_m = r.mpc.ref.x_m;
+    o.ref_y_m = r.mpc.ref.y_m;
+    o.drift_flag = r.verdict.drifted;
+    o.reason = r.verdict.reasons;
+    o.dead_reckoning_s = r.verdict.dead_reckon_time_s;
+    o.safe_stop = r.verdict.safe_stop_requested;
+    o.qp_status = r.mpc.status;
+    o.qp_iterations = r.mpc.iterations;
+    o.qp_fallback = r.mpc.fallback;
+    last_ = r.mpc;
+    return o;
+  }
+
+  void dumpQp(std::ostream& os, int step) const override { dumpMpcQp(os, step, lmpc_.mpc(), last_); }
+  const MpcConfig& config() const override { return lmpc_.mpc().config(); }
+
+ private:
+  Lmpc<Dims> lmpc_;
   std::unique_ptr<HostPath> path_;
   Input u_prev_ = Input::Zero();
   double v_ref_ = 0;
@@ -93,9 +147,20 @@ class MpcController final : public SimController {
 template <class Dims>
 std::unique_ptr<SimController> makeFor(const RunSpec& spec, const MpcConfig& cfg, std::unique_ptr<HostPath> path) {
   switch (spec.controller) {
-    case ControllerKind::Mpc: return std::make_unique<MpcController<Dims>>(cfg, std::move(path));
+    case ControllerKind::Mpc: {
+      AdaptationParams adapt;
+      adapt.enabled = spec.adapt.value_or(false);
+
+      return std::make_unique<MpcController<Dims>>(cfg, adapt, std::move(path));
+    }
     case ControllerKind::Lmpc:
-    case ControllerKind::LmpcPaper: break;
+    case ControllerKind::LmpcPaper: {
+      SupervisorParams sup;
+      sup.mode = spec.controller == ControllerKind::Lmpc ? SupervisorMode::Robust : SupervisorMode::Paper;
+      AdaptationParams adapt;
+      adapt.enabled = spec.adapt.value_or(spec.controller == ControllerKind::Lmpc);
+      return std::make_unique<LmpcController<Dims>>(cfg, sup, adapt, std::move(path));
+    }
   }
   return nullptr;
 }
@@ -105,8 +170,19 @@ std::unique_ptr<SimController> makeFor(const RunSpec& spec, const MpcConfig& cfg
 bool makeController(const RunSpec& spec, const Polyline& poly, std::unique_ptr<SimController>& out,
                     std::string& error) {
   auto path = std::make_unique<HostPath>();
-  MpcConfig cfg;
+  // The paper's methods run with the paper's weights; the product with its own.
+  MpcConfig cfg = spec.controller == ControllerKind::Lmpc ? productMpcConfig() : MpcConfig{};
   cfg.linearization = spec.linearization;
+  for (const auto& [name, value] : spec.tune) {
+    if (name == "q_pos") cfg.q_x = cfg.q_y = value;
+    else if (name == "q_phi") cfg.q_phi = value;
+    else if (name == "r_dv") cfg.r_dv = value;
+    else if (name == "r_ddelta") cfg.r_ddelta = value;
+    else {
+      error = "--tune: unknown parameter '" + name + "' (q_pos, q_phi, r_dv, r_ddelta)";
+      return false;
+    }
+  }
   const PathStatus ps = path->load(poly.x_m.data(), poly.y_m.data(), static_cast<int>(poly.x_m.size()), cfg.wheelbase_m);
   if (ps != PathStatus::Ok) {
     error = std::string("--path: ") + toString(ps);

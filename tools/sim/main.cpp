@@ -22,7 +22,8 @@ const char* kUsage =
     "                 [--controller mpc|lmpc|lmpc-paper] [--plant kinematic|dynamic] [--duration S]\n"
     "                 [--drift none|SPEC[,SPEC...]] [--noise] [--seed N] [--window T0:T1]\n"
     "                 [--period-ms 100|20] [--linearization ltv|single] [--json] [--out DIR]\n"
-    "                 [--dump-qp FILE]\n"
+    "                 [--dump-qp FILE] [--tune q_pos=W,q_phi=W,r_dv=W,r_ddelta=W]\n"
+    "                 [--adapt on|off]\n"
     "With no arguments: the paper suite (Tables 3 and 4). Any of --path/--speed-kmh/--controller/\n"
     "--plant/--drift selects a single run (defaults: dlc, 30 km/h, mpc, dynamic, step:5:6:10:10).\n"
     "Drift SPEC: step:T0:T1:DX:DY[:DPHI_DEG] ramp:T0:T1:VX:VY walk:T0:T1:SIGMA_M\n"
@@ -113,6 +114,21 @@ Options parse(int argc, char** argv) {
       if (v == "ltv") o.spec.linearization = Linearization::AlongHorizon;
       else if (v == "single") o.spec.linearization = Linearization::SinglePoint;
       else fail("--linearization: unknown mode '" + v + "' (ltv, single)");
+    } else if (a == "--tune") {
+      std::stringstream ss(value());
+      std::string item;
+      while (std::getline(ss, item, ',')) {
+        const size_t eq = item.find('=');
+        if (eq == std::string::npos) fail("--tune: expected NAME=VALUE, got '" + item + "'");
+        const double v = parseNumber("--tune", item.substr(eq + 1));
+        if (v < 0) fail("--tune: weights must be non-negative");
+        o.spec.tune.emplace_back(item.substr(0, eq), v);
+      }
+    } else if (a == "--adapt") {
+      const std::string v = value();
+      if (v == "on") o.spec.adapt = true;
+      else if (v == "off") o.spec.adapt = false;
+      else fail("--adapt: expected on or off, got '" + v + "'");
     } else if (a == "--json") {
       o.json = true;
     } else if (a == "--out") {

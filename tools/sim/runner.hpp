@@ -31,6 +31,8 @@ struct RunSpec {
   double window_t0_s = 5, window_t1_s = 6;
   int period_ms = 100;  // 100 or 20: the compiled controller variants
   Linearization linearization = Linearization::AlongHorizon;
+  std::vector<std::pair<std::string, double>> tune;
+  std::optional<bool> adapt;  // online model correction; default: on for lmpc only  // MPC weights overriding the defaults
 };
 
 // One control instant, everything the CSV and the metrics need.

@@ -1,0 +1,80 @@
+// Location-adaptive MPC (paper Fig. 3): drift supervisor -> pose estimate (eq. 21) -> LTV-MPC.
+// Same step shape as LtvMpc, plus the measurement's odometry; reports the verdict every step.
+#pragma once
+
+#include "control/drift_supervisor.hpp"
+#include "control/ltv_mpc.hpp"
+#include "control/model_adaptation.hpp"
+
+namespace lmpc {
+
+struct LmpcStepResult {
+  MpcStepResult mpc;          // the command and the QP outcome
+  SupervisorVerdict verdict;  // drift flag, reasons, dead-reckoning time and distance
+  State estimate = State::Zero();  // pose given to the MPC
+};
+
+template <class Dims, int MaxQpIterations = 100>
+class Lmpc {
+ public:
+  using Mpc = LtvMpc<Dims, MaxQpIterations>;
+  static constexpr Scalar kPeriod_s = Dims::kPeriod_s;
+
+  explicit Lmpc(const MpcConfig& mpc_cfg = MpcConfig{}, const SupervisorParams& sup = SupervisorParams{},
+                AdaptationParams adapt = AdaptationParams{})
+      : mpc_(mpc_cfg),
+        supervisor_(KinematicBicycle{mpc_cfg.wheelbase_m}, sup),
+        adaptation_(adapt) {}
+
+  // Starts from a known pose (e.g. the first accepted fix); without it the first
+  // measurement is taken as it is.
+  void reset(const State& start) {
+    mpc_.reset();
+    supervisor_.reset();
+    adaptation_.reset();
+    estimate_ = start;
+    have_estimate_ = allFinite(start.data(), kNx);
+  }
+
+  const Mpc& mpc() const { return mpc_; }
+  const DriftSupervisor& supervisor() const { return supervisor_; }
+  const ModelAdaptation& adaptation() const { return adaptation_; }
+
+  // meas: GNSS pose of this instant; odo: odometry of the last period; u_prev: the input
+  // applied over the last period (what was really sent, after the safety layer).
+  template <class PathT>
+  const LmpcStepResult& step(const PathT& path, const State& meas, const Odometry& odo, const Input& u_prev,
+                             Scalar v_ref_mps) {
+    LmpcStepResult& r = result_;
+    if (!have_estimate_ && allFinite(meas.data(), kNx)) {
+      estimate_ = meas;
+      have_estimate_ = true;
+    }
+    if (!have_estimate_) {  // nothing trustworthy yet: no pose to control from
+      r.verdict = SupervisorVerdict{};
+      r.verdict.drifted = true;
+      r.verdict.reasons = drift_reason::kNonFinite;
+      r.estimate = estimate_;
+      r.mpc = mpc_.step(path, meas, u_prev, v_ref_mps);  // non-finite input: fallback plan
+      return r;
+    }
+    r.verdict = supervisor_.update(meas, estimate_, u_prev, odo, kPeriod_s);
+    estimate_ = r.verdict.estimate;  // eq. 21: the prediction replaces a drifted measurement
+    r.estimate = estimate_;
+    if (odometryUsable(odo)) {
+      adaptation_.update(meas, !r.verdict.drifted, odo.wheel_speed_mps, odo.yaw_rate_rps, kPeriod_s);
+    }
+    r.mpc = mpc_.step(path, estimate_, u_prev, v_ref_mps, adaptation_.correction());
+    return r;
+  }
+
+ private:
+  Mpc mpc_;
+  DriftSupervisor supervisor_;
+  ModelAdaptation adaptation_;
+  State estimate_ = State::Zero();
+  bool have_estimate_ = false;
+  LmpcStepResult result_;
+};
+
+}  // namespace lmpc
