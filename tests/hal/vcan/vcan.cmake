@@ -10,7 +10,8 @@ endfunction()
 
 function(lmpc_register_vcan_suite)
   get_property(binaries GLOBAL PROPERTY LMPC_VCAN_TESTS)
-  if(NOT binaries)
+  # The VM is x86-64 and runs the host's own userland: cross-built binaries are not for it.
+  if(NOT binaries OR CMAKE_CROSSCOMPILING)
     return()
   endif()
   add_test(NAME vcan_suite
