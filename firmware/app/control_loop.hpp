@@ -1,0 +1,224 @@
+// The firmware loop (PX4 module style): owns the Lmpc, the input stage with its E2E receivers,
+// the safety layer and the fault counters. Per period: feed the period's frames with onFrame(),
+// then call step(now_us) once; it returns the frames to send. The loop reads no bus and knows
+// no OS: now_us comes from the caller, step time from the MonotonicClock interface.
+#pragma once
+
+#include <cstdint>
+#include <limits>
+
+#include "app/fault_counters.hpp"
+#include "app/input_stage.hpp"
+#include "app/output_stage.hpp"
+#include "app/safety_limits.hpp"
+#include "control/lmpc.hpp"
+#include "hal/monotonic_clock.hpp"
+
+namespace lmpc::app {
+
+struct LoopConfig {
+  Scalar v_ref_mps = static_cast<Scalar>(30.0 / 3.6);
+  MpcConfig mpc{};
+  SupervisorParams supervisor{};
+  SafetyLimits limits = kDefaultSafetyLimits;
+};
+
+// Why the safe stop latched (the first cause wins; reported by safeStopCause()).
+enum class SafeStopCause : std::uint8_t {
+  None = 0, OdometryTimeout, DeadReckonBudget, StepFailed, TimeJump, External
+};
+
+template <class Dims, class PathT>
+class ControlLoop {
+ public:
+  static constexpr Scalar kPeriod_s = Dims::kPeriod_s;
+  static constexpr std::uint16_t kPeriodMs = static_cast<std::uint16_t>(Dims::kPeriodUs / 1000);
+  static_assert(Dims::kPeriodUs % 1000 == 0 && kPeriodMs >= 1 && kPeriodMs <= 255,
+                "the Heartbeat carries the period in whole ms, 1..255");
+
+  // path must outlive the loop and be loaded; an invalid configuration or an unloaded path puts
+  // the loop in EcuState::Fault, where it never sends a command.
+  ControlLoop(const LoopConfig& cfg, const PathT& path, const hal::MonotonicClock& clock)
+      : cfg_(cfg), path_(path), clock_(clock), lmpc_(cfg.mpc, cfg.supervisor), inputs_(kPeriodMs) {
+    config_ok_ = path.loaded() && limitsValid(cfg.limits, cfg.mpc) && std::isfinite(cfg.v_ref_mps) &&
+                 cfg.v_ref_mps >= cfg.mpc.speed_min_mps && cfg.v_ref_mps <= cfg.mpc.speed_max_mps;
+    budget_us_ = cfg.limits.step_budget_us != 0 ? cfg.limits.step_budget_us
+                                                : static_cast<std::uint32_t>(Dims::kPeriodUs);
+    max_gap_us_ = cfg.limits.max_step_gap_us != 0 ? cfg.limits.max_step_gap_us
+                                                  : std::uint64_t{inputs_.timeoutMs(InputId::Odometry)} * 1000u;
+  }
+
+  void onFrame(const hal::CanFrame& frame) { inputs_.onFrame(frame, counters_); }
+
+  // The only way out of a latched safe stop besides a restart: back to Standby, the Lmpc is
+  // re-initialised from the next complete input set. The counters are kept.
+  void reset() {
+    active_ = false;
+    safe_stop_ = false;
+    cause_ = SafeStopCause::None;
+    fallback_run_ = 0;
+    inputs_.clearValues();
+    have_u_ = false;
+  }
+
+  // Latches a safe stop from outside (e.g. the program is asked to stop).
+  void requestSafeStop() { latch(SafeStopCause::External); }
+
+  const StepOutput& step(std::uint64_t now_us) {
+    const std::uint64_t t0_us = clock_.now_us();
+    StepOutput& out = out_;
+    out = StepOutput{};
+    checkTime(now_us);
+    const InputSnapshot in = inputs_.take(now_us, active_, counters_);
+    if (!have_start_) {
+      start_us_ = now_us;
+      have_start_ = true;
+    }
+    if (!active_ && config_ok_ && in.gnss_fresh && in.odometry_fresh) activate(in, now_us);
+
+    ControllerReport rep;
+    rep.fault_flags = faultFlags(in);
+    if (!config_ok_) {
+      rep.state = protocol::EcuState::Fault;
+    } else if (!active_) {
+      rep.state = protocol::EcuState::Standby;
+    } else {
+      runController(in, rep);
+      out.command = u_sent_;
+      out.send_commands = true;
+      rep.state = safe_stop_ ? protocol::EcuState::SafeStop : protocol::EcuState::Active;
+      rep.verdict = safe_stop_ ? protocol::Verdict::SafeStop
+                               : (last_.verdict.drifted ? protocol::Verdict::DeadReckoning : protocol::Verdict::Trusted);
+    }
+    rep.safe_stop = safe_stop_;
+    const std::uint64_t t1_us = clock_.now_us();
+    const std::uint64_t dt_us = t1_us > t0_us ? t1_us - t0_us : 0;
+    rep.step_time_us = dt_us > 65535u ? 65535u : static_cast<std::uint32_t>(dt_us);
+    if (dt_us > budget_us_) {
+      bump(counters_.overruns);
+      rep.fault_flags |= protocol::fault::kOverrun;
+    }
+    rep.uptime_ms = static_cast<std::uint32_t>((now_us > start_us_ ? now_us - start_us_ : 0) / 1000u);
+    rep.period_ms = kPeriodMs;
+    rep.heartbeat_due = steps_ % (protocol::kHeartbeatPeriodMs / kPeriodMs) == 0;
+    encodeOutputs(rep, tx_, counters_, out);
+    ++steps_;
+    return out;
+  }
+
+  void countTxFailure() { bump(counters_.tx_failed); }
+
+  const FaultCounters& counters() const { return counters_; }
+  const InputStage& inputs() const { return inputs_; }
+  const LmpcStepResult& lastResult() const { return last_; }
+  const Input& lastCommand() const { return u_sent_; }
+  bool active() const { return active_; }
+  bool safeStopLatched() const { return safe_stop_; }
+  SafeStopCause safeStopCause() const { return cause_; }
+  bool configValid() const { return config_ok_; }
+  const LoopConfig& config() const { return cfg_; }
+
+ private:
+  void latch(SafeStopCause cause) {
+    if (safe_stop_) return;
+    safe_stop_ = true;
+    cause_ = cause;
+    bump(counters_.safe_stops);
+  }
+
+  // A clock that runs backwards, or a gap longer than the odometry timeout, leaves the estimate
+  // and the actuators' last command of unknown age: fail closed.
+  void checkTime(std::uint64_t now_us) {
+    if (have_now_ && now_us < last_now_us_) {
+      bump(counters_.time_backward);
+      if (active_) latch(SafeStopCause::TimeJump);
+    } else if (have_now_ && now_us - last_now_us_ > max_gap_us_) {
+      bump(counters_.time_forward_jump);
+      if (active_) latch(SafeStopCause::TimeJump);
+    }
+    last_now_us_ = now_us;
+    have_now_ = true;
+  }
+
+  // First complete input set: the pose starts the estimator, the measured speed and steering
+  // are the input "applied over the last period".
+  void activate(const InputSnapshot& in, std::uint64_t now_us) {
+    lmpc_.reset(in.gnss_pose);
+    Input measured(in.odometry.wheel_speed_mps, in.measured_steer_rad);
+    if (!have_u_) {
+      const Scalar l = cfg_.limits.steer_max_rad;
+      u_sent_ = Input(clamp(measured(kV), cfg_.limits.speed_min_mps, cfg_.limits.speed_max_mps),
+                      clamp(measured(kDelta), -l, l));
+      if (!allFinite(u_sent_.data(), kNu)) u_sent_.setZero();
+      have_u_ = true;
+    }
+    inputs_.restartTimeouts(now_us);
+    active_ = true;
+    fallback_run_ = 0;
+  }
+
+  void runController(const InputSnapshot& in, ControllerReport& rep) {
+    if (in.odometry_timeout) latch(SafeStopCause::OdometryTimeout);
+    if (!in.gnss_fresh) bump(counters_.gnss_missing_steps);
+    // In a safe stop the reference runs at the ramp's speed, so the horizon matches the car.
+    const Scalar ramp_v = safeStopSpeed(cfg_.limits, u_sent_(kV), kPeriod_s);
+    const Scalar v_ref = safe_stop_ ? ramp_v : cfg_.v_ref_mps;
+    last_ = lmpc_.step(path_, in.gnss_pose, in.odometry, u_sent_, v_ref);
+    const MpcStepResult& m = last_.mpc;
+    if (m.status != QpStatus::Solved) bump(counters_.qp_not_solved);
+    if (m.projected) bump(counters_.projections);
+    fallback_run_ = m.fallback ? fallback_run_ + 1 : 0;
+    if (m.fallback) bump(counters_.qp_fallbacks);
+    const bool finite = allFinite(m.u.data(), kNu);
+    if (!finite || fallback_run_ >= cfg_.limits.max_consecutive_fallbacks) latch(SafeStopCause::StepFailed);
+    if (last_.verdict.safe_stop_requested) latch(SafeStopCause::DeadReckonBudget);
+
+    Input want = m.u;
+    if (safe_stop_) want(kV) = safeStopSpeed(cfg_.limits, u_sent_(kV), kPeriod_s);
+    const LimitResult lim = limitCommand(cfg_.limits, want, u_sent_, kPeriod_s);
+    if (lim.non_finite) bump(counters_.non_finite_commands);
+    if (lim.clamped) bump(counters_.limit_clamps);
+    u_sent_ = lim.u;  // fed back as u(k-1): what was really commanded
+
+    rep.qp_status = static_cast<protocol::QpStatusCode>(m.status);
+    rep.qp_iterations = m.iterations;
+    rep.drift_reasons = static_cast<std::uint16_t>(last_.verdict.reasons & 0xFFu);
+    const Scalar dr = last_.verdict.dead_reckon_time_s;
+    rep.dead_reckoning_s = std::isfinite(dr) ? static_cast<double>(dr) : 0.0;
+  }
+
+  std::uint8_t faultFlags(const InputSnapshot& in) const {
+    std::uint8_t f = 0;
+    if (active_ && in.gnss_timeout) f |= protocol::fault::kGnssTimeout;
+    if (active_ && in.odometry_timeout) f |= protocol::fault::kOdometryTimeout;
+    if (in.gnss_rejected) f |= protocol::fault::kGnssE2e;
+    if (in.odometry_rejected) f |= protocol::fault::kOdometryE2e;
+    return f;
+  }
+
+  LoopConfig cfg_;
+  const PathT& path_;
+  const hal::MonotonicClock& clock_;
+  Lmpc<Dims> lmpc_;
+  InputStage inputs_;
+  FaultCounters counters_;
+  TxCounters tx_;
+  StepOutput out_;
+  LmpcStepResult last_;
+  Input u_sent_ = Input::Zero();
+  bool have_u_ = false;
+  bool config_ok_ = false;
+  bool active_ = false;
+  bool safe_stop_ = false;
+  SafeStopCause cause_ = SafeStopCause::None;
+  int fallback_run_ = 0;
+  std::uint32_t budget_us_ = 0;
+  std::uint64_t max_gap_us_ = 0;
+  std::uint64_t last_now_us_ = 0;
+  bool have_now_ = false;
+  std::uint64_t start_us_ = 0;
+  bool have_start_ = false;
+  std::uint64_t steps_ = 0;
+};
+
+}  // namespace lmpc::app

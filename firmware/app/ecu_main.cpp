@@ -1,0 +1,305 @@
+// lmpc-ecu: the ECU program on Linux. Constructs the SocketCAN bus and the CLOCK_MONOTONIC
+// clock, loads the path, and runs the ControlLoop either periodically (absolute deadlines) or in
+// lockstep with a SIL harness that is the time master. See docs/app.md.
+#include <sched.h>
+#include <signal.h>
+#include <sys/mman.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <memory>
+#include <vector>
+
+#include "app/bus_io.hpp"
+#include "app/control_loop.hpp"
+#include "app/path_csv.hpp"
+#include "hal/linux/linux_clock.hpp"
+#include "hal/socketcan/socketcan_bus.hpp"
+
+namespace {
+
+using namespace lmpc;
+
+constexpr int kEcuPathCapacity = 8192;
+using EcuPath = ReferencePath<kEcuPathCapacity>;
+
+enum Exit : int { kExitOk = 0, kExitUsage = 2, kExitPath = 3, kExitCan = 4, kExitRuntime = 5 };
+
+struct Options {
+  const char* ifname = nullptr;
+  const char* path = nullptr;
+  bool rt = false;
+  bool lockstep = false;
+  double speed_kmh = 30;
+  int period_ms = 100;
+};
+
+void usage() {
+  std::fprintf(stderr,
+               "usage: lmpc-ecu --can IFNAME --path FILE.csv [--rt] [--lockstep] [--speed-kmh V] "
+               "[--period-ms 100|20]\n");
+}
+
+bool parseArgs(int argc, char** argv, Options& o) {
+  for (int i = 1; i < argc; ++i) {
+    const char* a = argv[i];
+    const bool has_value = i + 1 < argc;
+    if (std::strcmp(a, "--can") == 0 && has_value) o.ifname = argv[++i];
+    else if (std::strcmp(a, "--path") == 0 && has_value) o.path = argv[++i];
+    else if (std::strcmp(a, "--rt") == 0) o.rt = true;
+    else if (std::strcmp(a, "--lockstep") == 0) o.lockstep = true;
+    else if (std::strcmp(a, "--speed-kmh") == 0 && has_value) {
+      char* end = nullptr;
+      o.speed_kmh = std::strtod(argv[++i], &end);
+      if (*end != '\0' || !(o.speed_kmh >= 0)) {
+        std::fprintf(stderr, "lmpc-ecu: --speed-kmh: not a non-negative number: '%s'\n", argv[i]);
+        return false;
+      }
+    } else if (std::strcmp(a, "--period-ms") == 0 && has_value) {
+      o.period_ms = std::atoi(argv[++i]);
+      if (o.period_ms != 100 && o.period_ms != 20) {
+        std::fprintf(stderr, "lmpc-ecu: --period-ms: must be 100 or 20 (the compiled variants)\n");
+        return false;
+      }
+    } else if (std::strcmp(a, "--help") == 0 || std::strcmp(a, "-h") == 0) {
+      return false;
+    } else {
+      std::fprintf(stderr, "lmpc-ecu: unknown or incomplete argument '%s'\n", a);
+      return false;
+    }
+  }
+  if (o.ifname == nullptr || o.path == nullptr) {
+    std::fprintf(stderr, "lmpc-ecu: --can and --path are required\n");
+    return false;
+  }
+  return true;
+}
+
+// SCHED_FIFO and locked memory; each failure is reported and the program continues without it.
+void enterRealtime() {
+  sched_param sp{};
+  sp.sched_priority = 80;
+  if (sched_setscheduler(0, SCHED_FIFO, &sp) != 0) {
+    std::fprintf(stderr, "lmpc-ecu: warning: --rt: SCHED_FIFO priority 80 refused (%s); needs "
+                 "CAP_SYS_NICE or an rtprio limit; continuing with normal scheduling\n", std::strerror(errno));
+  } else {
+    std::fprintf(stderr, "lmpc-ecu: --rt: SCHED_FIFO priority 80\n");
+  }
+  if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0) {
+    std::fprintf(stderr, "lmpc-ecu: warning: --rt: mlockall refused (%s); needs CAP_IPC_LOCK or a "
+                 "memlock limit; continuing with pageable memory\n", std::strerror(errno));
+  } else {
+    std::fprintf(stderr, "lmpc-ecu: --rt: memory locked\n");
+  }
+}
+
+// SIGINT/SIGTERM are blocked and polled (no handler, no global flag).
+bool blockStopSignals(sigset_t& set) {
+  sigemptyset(&set);
+  sigaddset(&set, SIGINT);
+  sigaddset(&set, SIGTERM);
+  return sigprocmask(SIG_BLOCK, &set, nullptr) == 0;
+}
+
+bool stopRequested(const sigset_t& set) {
+  const timespec zero{0, 0};
+  const int sig = sigtimedwait(&set, nullptr, &zero);
+  if (sig > 0) std::fprintf(stderr, "lmpc-ecu: %s received\n", sig == SIGINT ? "SIGINT" : "SIGTERM");
+  return sig > 0;
+}
+
+const char* causeName(app::SafeStopCause c) {
+  switch (c) {
+    case app::SafeStopCause::None: return "none";
+    case app::SafeStopCause::OdometryTimeout: return "odometry timeout";
+    case app::SafeStopCause::DeadReckonBudget: return "dead-reckoning budget spent (GNSS lost or drifted)";
+    case app::SafeStopCause::StepFailed: return "controller step failed";
+    case app::SafeStopCause::TimeJump: return "time jump";
+    case app::SafeStopCause::External: return "stop requested";
+  }
+  return "?";
+}
+
+template <class Loop>
+class Runner {
+ public:
+  Runner(Loop& loop, hal::CanBus& bus, hal::MonotonicClock& clock, const sigset_t& sigs)
+      : loop_(loop), bus_(bus), clock_(clock), sigs_(sigs) {}
+
+  void stepAndSend(std::uint64_t now_us) {
+    const app::StepOutput& out = loop_.step(now_us);
+    app::sendOutputs(bus_, out, loop_);
+    if (out.state != last_state_) {
+      std::fprintf(stderr, "lmpc-ecu: state %s -> %s%s%s\n", stateName(last_state_), stateName(out.state),
+                   out.state == protocol::EcuState::SafeStop ? ": " : "",
+                   out.state == protocol::EcuState::SafeStop ? causeName(loop_.safeStopCause()) : "");
+      last_state_ = out.state;
+    }
+  }
+
+  // Absolute deadlines; a late wake-up skips the missed periods instead of bursting.
+  int runPeriodic(std::uint32_t period_us) {
+    std::uint64_t next = clock_.now_us() + period_us;
+    std::uint64_t stop_deadline = 0;
+    bool stopping = false;
+    for (;;) {
+      clock_.sleepUntil_us(next);
+      const std::uint64_t now = clock_.now_us();
+      if (now > next + period_us) {
+        const std::uint64_t missed = (now - next) / period_us;
+        std::fprintf(stderr, "lmpc-ecu: warning: woke %llu us late, %llu period(s) skipped\n",
+                     static_cast<unsigned long long>(now - next), static_cast<unsigned long long>(missed));
+        next += missed * period_us;
+      }
+      next += period_us;
+      app::drainBus(bus_, loop_);
+      if (!stopping && stopRequested(sigs_)) {
+        stopping = true;
+        loop_.requestSafeStop();
+        // Ramp to zero at the safe-stop deceleration, plus one second of margin.
+        const double v = static_cast<double>(loop_.lastCommand()(kV));
+        const double decel = static_cast<double>(loop_.config().limits.safe_stop_decel_mps2);
+        stop_deadline = now + static_cast<std::uint64_t>((v / decel + 1.0) * 1e6);
+      } else if (stopping && stopRequested(sigs_)) {
+        std::fprintf(stderr, "lmpc-ecu: second stop signal: exiting at once\n");
+        return kExitOk;
+      }
+      stepAndSend(now);
+      if (stopping && (!loop_.active() || loop_.lastCommand()(kV) <= 0 || now >= stop_deadline)) return kExitOk;
+    }
+  }
+
+  // Lockstep (docs/app.md): step k runs at simulated time k * T once one frame of each input id
+  // arrived since step k-1, or when an id repeats (that set lost a frame).
+  int runLockstep(std::uint32_t period_us) {
+    constexpr unsigned kAll = 0x7u;
+    unsigned seen = 0;
+    std::uint64_t k = 0;
+    for (;;) {
+      if (stopRequested(sigs_)) {
+        loop_.requestSafeStop();
+        if (loop_.active()) stepAndSend(k * period_us);  // one last, safe-stop command set
+        return kExitOk;
+      }
+      const hal::Status w = bus_.waitReadable(100000);
+      if (w == -ETIMEDOUT) continue;
+      if (w != hal::kOk) {
+        std::fprintf(stderr, "lmpc-ecu: error: CAN wait failed (%s)\n", std::strerror(-w));
+        return kExitRuntime;
+      }
+      hal::CanFrame f;
+      while (bus_.receive(f) == hal::kOk) {
+        const unsigned bit = inputBit(f.id);
+        if (bit != 0 && (seen & bit) != 0) {  // next set began: the current one is incomplete
+          stepAndSend(k * period_us);
+          ++k;
+          seen = 0;
+        }
+        f.stamp_us = k * period_us;  // simulated time, so timeouts count simulated periods
+        loop_.onFrame(f);
+        seen |= bit;
+        if (seen == kAll) {
+          stepAndSend(k * period_us);
+          ++k;
+          seen = 0;
+        }
+      }
+    }
+  }
+
+ private:
+  static unsigned inputBit(std::uint32_t id) {
+    if (id == protocol::kGnssPosition.id) return 1u;
+    if (id == protocol::kGnssHeading.id) return 2u;
+    if (id == protocol::kOdometry.id) return 4u;
+    return 0u;
+  }
+  static const char* stateName(protocol::EcuState s) {
+    return protocol::kEcuStateNames[static_cast<int>(s)].name;
+  }
+
+  Loop& loop_;
+  hal::CanBus& bus_;
+  hal::MonotonicClock& clock_;
+  const sigset_t& sigs_;
+  protocol::EcuState last_state_ = protocol::EcuState::Init;
+};
+
+void printCounters(const app::FaultCounters& c) {
+  std::fprintf(stderr,
+               "lmpc-ecu: faults: unknown_id %u wrong_length %u bad_crc %u counter_repeated %u "
+               "counter_jump %u out_of_range %u gnss_no_fix %u gnss_timeouts %u odometry_timeouts %u "
+               "gnss_missing_steps %u qp_not_solved %u qp_fallbacks %u projections %u non_finite %u "
+               "limit_clamps %u command_rejected %u tx_failed %u overruns %u time_backward %u "
+               "time_forward_jump %u safe_stops %u\n",
+               c.unknown_id, c.wrong_length, c.bad_crc, c.counter_repeated, c.counter_jump, c.out_of_range,
+               c.gnss_no_fix, c.gnss_timeouts, c.odometry_timeouts, c.gnss_missing_steps, c.qp_not_solved,
+               c.qp_fallbacks, c.projections, c.non_finite_commands, c.limit_clamps, c.command_rejected,
+               c.tx_failed, c.overruns, c.time_backward, c.time_forward_jump, c.safe_stops);
+}
+
+template <class Dims>
+int run(const Options& o, const EcuPath& path, hal::SocketCanBus& bus, const sigset_t& sigs) {
+  hal::LinuxClock clock;
+  app::LoopConfig cfg;
+  cfg.v_ref_mps = static_cast<Scalar>(o.speed_kmh / 3.6);
+  auto loop = std::make_unique<app::ControlLoop<Dims, EcuPath>>(cfg, path, clock);  // start-up heap
+  if (!loop->configValid()) {
+    std::fprintf(stderr, "lmpc-ecu: error: configuration rejected (speed %.2f km/h outside [%.1f, %.1f] "
+                 "km/h, or inconsistent safety limits)\n", o.speed_kmh,
+                 static_cast<double>(cfg.mpc.speed_min_mps) * 3.6, static_cast<double>(cfg.mpc.speed_max_mps) * 3.6);
+    return kExitUsage;
+  }
+  std::fprintf(stderr, "lmpc-ecu: %s on %s, period %d ms, %.1f km/h, path %d points (%.1f m)\n",
+               o.lockstep ? "lockstep" : "periodic", o.ifname, o.period_ms, o.speed_kmh, path.size(),
+               static_cast<double>(path.length_m()));
+  Runner<app::ControlLoop<Dims, EcuPath>> runner(*loop, bus, clock, sigs);
+  const int rc = o.lockstep ? runner.runLockstep(Dims::kPeriodUs) : runner.runPeriodic(Dims::kPeriodUs);
+  printCounters(loop->counters());
+  return rc;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options o;
+  if (!parseArgs(argc, argv, o)) {
+    usage();
+    return kExitUsage;
+  }
+  sigset_t sigs;
+  if (!blockStopSignals(sigs)) {
+    std::fprintf(stderr, "lmpc-ecu: error: cannot block SIGINT/SIGTERM (%s)\n", std::strerror(errno));
+    return kExitRuntime;
+  }
+  auto path = std::make_unique<EcuPath>();
+  std::vector<Scalar> xs(kEcuPathCapacity), ys(kEcuPathCapacity);
+  const app::CsvResult pr = app::loadPathCsv(o.path, *path, MpcConfig{}.wheelbase_m, xs.data(), ys.data());
+  if (pr.status != app::CsvStatus::Ok) {
+    std::fprintf(stderr, "lmpc-ecu: error: --path %s: %s", o.path, app::toString(pr.status));
+    if (pr.line > 0) std::fprintf(stderr, " (line %d)", pr.line);
+    if (pr.status == app::CsvStatus::PathRejected) std::fprintf(stderr, ": %s", toString(pr.path));
+    if (pr.status == app::CsvStatus::CannotOpen) std::fprintf(stderr, ": %s", std::strerror(pr.os_error));
+    std::fprintf(stderr, "\n");
+    return kExitPath;
+  }
+  if (o.rt) enterRealtime();
+
+  hal::SocketCanBus bus;
+  const hal::Status st = bus.open(o.ifname);
+  if (st != hal::kOk) {
+    std::fprintf(stderr, "lmpc-ecu: error: CAN interface %s: %s failed (%s)%s\n", o.ifname, bus.failedStep(),
+                 std::strerror(-st), st == -EAFNOSUPPORT ? "; this kernel has no SocketCAN" : "");
+    return kExitCan;
+  }
+  const hal::Status fs = bus.setFilters(app::kInputIds, std::size(app::kInputIds));
+  if (fs != hal::kOk) {
+    std::fprintf(stderr, "lmpc-ecu: error: CAN filters on %s (%s)\n", o.ifname, std::strerror(-fs));
+    return kExitCan;
+  }
+  const int rc = o.period_ms == 20 ? run<FastDims>(o, *path, bus, sigs) : run<PaperDims>(o, *path, bus, sigs);
+  std::fprintf(stderr, "lmpc-ecu: exit %d\n", rc);
+  return rc;
+}

@@ -1,0 +1,40 @@
+// One counter per rejection class and per loop fault, all saturating. Reported in the
+// ControllerStatus frame as flags of the current step and readable in full via a getter.
+#pragma once
+
+#include <cstdint>
+
+namespace lmpc::app {
+
+struct FaultCounters {
+  // Receive path (all input frames together; per-frame counts are in the E2eReceivers).
+  std::uint32_t unknown_id = 0;        // a frame whose id is not an input of the loop
+  std::uint32_t wrong_length = 0;
+  std::uint32_t bad_crc = 0;
+  std::uint32_t counter_repeated = 0;
+  std::uint32_t counter_jump = 0;
+  std::uint32_t out_of_range = 0;
+  std::uint32_t gnss_no_fix = 0;       // valid frame, but FixQuality/HeadingQuality unusable
+  std::uint32_t gnss_timeouts = 0;     // outages of GNSS_Position or GNSS_Heading, once each
+  std::uint32_t odometry_timeouts = 0; // outages of Odometry, once each
+  std::uint32_t gnss_missing_steps = 0;  // steps run without a fresh GNSS pose (dead reckoned)
+  // Controller.
+  std::uint32_t qp_not_solved = 0;     // QpStatus other than Solved
+  std::uint32_t qp_fallbacks = 0;      // QP result unusable: shifted previous plan applied
+  std::uint32_t projections = 0;       // MPC first move clamped into its bounds
+  // Safety layer and loop.
+  std::uint32_t non_finite_commands = 0;  // NaN/Inf from the controller: last safe value held
+  std::uint32_t limit_clamps = 0;         // a finite command moved into the safety envelope
+  std::uint32_t command_rejected = 0;     // the codec refused to encode an output
+  std::uint32_t tx_failed = 0;            // CanBus::send() returned an error
+  std::uint32_t overruns = 0;             // step time above the budget
+  std::uint32_t time_backward = 0;        // now_us below the previous step's
+  std::uint32_t time_forward_jump = 0;    // now_us more than max_step_gap_us after the previous
+  std::uint32_t safe_stops = 0;           // times the safe stop latched
+};
+
+inline void bump(std::uint32_t& c) {
+  if (c != UINT32_MAX) ++c;
+}
+
+}  // namespace lmpc::app

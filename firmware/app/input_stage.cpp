@@ -1,0 +1,124 @@
+#include "app/input_stage.hpp"
+
+#include <limits>
+
+namespace lmpc::app {
+
+namespace {
+
+void countRejection(protocol::Status s, FaultCounters& c) {
+  using protocol::Status;
+  switch (s) {
+    case Status::UnknownId: bump(c.unknown_id); break;
+    case Status::WrongLength: bump(c.wrong_length); break;
+    case Status::BadCrc: bump(c.bad_crc); break;
+    case Status::CounterRepeated: bump(c.counter_repeated); break;
+    case Status::CounterJump: bump(c.counter_jump); break;
+    case Status::OutOfRange: bump(c.out_of_range); break;
+    case Status::Ok:
+    case Status::NonFinite:  // encode only
+    case Status::Timeout:    // counted by take()
+      break;
+  }
+}
+
+// Timeout at this control period: the table's timeout is for its own period.
+std::uint32_t scaledTimeoutMs(const protocol::FrameSpec& f, std::uint16_t period_ms) {
+  return static_cast<std::uint32_t>(f.timeout_ms) * period_ms / f.period_ms;
+}
+
+bool positionUsable(const protocol::GnssPosition& p) {
+  return p.fix != protocol::FixQuality::NoFix && p.fix != protocol::FixQuality::DeadReckoning;
+}
+
+}  // namespace
+
+InputStage::InputStage(std::uint16_t control_period_ms) {
+  timeout_ms_[0] = scaledTimeoutMs(protocol::kGnssPosition, control_period_ms);
+  timeout_ms_[1] = scaledTimeoutMs(protocol::kGnssHeading, control_period_ms);
+  timeout_ms_[2] = scaledTimeoutMs(protocol::kOdometry, control_period_ms);
+}
+
+void InputStage::onFrame(const hal::CanFrame& frame, FaultCounters& c) {
+  protocol::Status s = protocol::Status::UnknownId;
+  int i = -1;
+  if (frame.id == protocol::kGnssPosition.id) {
+    i = 0;
+    const auto d = protocol::decode<protocol::GnssPosition>(frame, rx_[i]);
+    s = d.status;
+    if (s == protocol::Status::Ok) pos_ = d.value;
+  } else if (frame.id == protocol::kGnssHeading.id) {
+    i = 1;
+    const auto d = protocol::decode<protocol::GnssHeading>(frame, rx_[i]);
+    s = d.status;
+    if (s == protocol::Status::Ok) heading_ = d.value;
+  } else if (frame.id == protocol::kOdometry.id) {
+    i = 2;
+    const auto d = protocol::decode<protocol::Odometry>(frame, rx_[i]);
+    s = d.status;
+    if (s == protocol::Status::Ok) odo_ = d.value;
+  }
+  countRejection(s, c);
+  if (i < 0) return;
+  if (s == protocol::Status::Ok) {
+    fresh_[i] = true;
+    ever_[i] = true;
+  } else {
+    rejected_[i] = true;
+  }
+}
+
+InputSnapshot InputStage::take(std::uint64_t now_us, bool check_timeouts, FaultCounters& c) {
+  InputSnapshot s;
+  bool timed_out[kInputCount] = {};
+  if (check_timeouts) {
+    for (int i = 0; i < kInputCount; ++i) {
+      const std::uint32_t before = rx_[i].timeouts;
+      timed_out[i] = protocol::checkTimeout(rx_[i], timeout_ms_[i], now_us) == protocol::Status::Timeout;
+      if (rx_[i].timeouts != before) bump(i == 2 ? c.odometry_timeouts : c.gnss_timeouts);
+    }
+  }
+  s.gnss_timeout = timed_out[0] || timed_out[1];
+  s.odometry_timeout = timed_out[2] || !ever_[2];
+  s.gnss_rejected = rejected_[0] || rejected_[1];
+  s.odometry_rejected = rejected_[2];
+
+  const bool gnss_arrived = fresh_[0] && fresh_[1];
+  const bool gnss_fix = positionUsable(pos_) && heading_.quality != protocol::HeadingQuality::None;
+  s.gnss_fresh = gnss_arrived && gnss_fix && !s.gnss_timeout;
+  if (gnss_arrived && !gnss_fix) bump(c.gnss_no_fix);
+  if (s.gnss_fresh) {
+    s.gnss_pose = State(static_cast<Scalar>(pos_.x_m), static_cast<Scalar>(pos_.y_m),
+                        static_cast<Scalar>(heading_.heading_rad));
+  } else {
+    s.gnss_pose.setConstant(std::numeric_limits<Scalar>::quiet_NaN());
+  }
+  // Odometry is held for up to its timeout: a frame landing just after the step is not lost.
+  s.odometry_fresh = fresh_[2];
+  s.odometry.valid = ever_[2] && !s.odometry_timeout;
+  s.odometry.wheel_speed_mps = static_cast<Scalar>(odo_.wheel_speed_mps);
+  s.odometry.yaw_rate_rps = static_cast<Scalar>(odo_.yaw_rate_rps);
+  s.measured_steer_rad = static_cast<Scalar>(odo_.steer_rad);
+
+  for (int i = 0; i < kInputCount; ++i) fresh_[i] = rejected_[i] = false;
+  return s;
+}
+
+void InputStage::restartTimeouts(std::uint64_t now_us) {
+  for (protocol::E2eReceiver& rx : rx_) {
+    if (rx.last_valid_us < now_us) rx.last_valid_us = now_us;
+  }
+}
+
+void InputStage::clearValues() {
+  for (int i = 0; i < kInputCount; ++i) {
+    rx_[i].have_counter = false;
+    rx_[i].timed_out = false;
+    fresh_[i] = rejected_[i] = ever_[i] = false;
+  }
+  pos_ = protocol::GnssPosition{};
+  heading_ = protocol::GnssHeading{};
+  odo_ = protocol::Odometry{};
+}
+
+}  // namespace lmpc::app

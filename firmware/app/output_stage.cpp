@@ -1,0 +1,51 @@
+#include "app/output_stage.hpp"
+
+namespace lmpc::app {
+
+namespace {
+
+template <class Msg>
+void push(const Msg& msg, std::uint8_t& counter, FaultCounters& c, StepOutput& out, bool& rejected) {
+  const protocol::EncodeResult e = protocol::encode(msg, counter);
+  if (e.status != protocol::Status::Ok) {
+    bump(c.command_rejected);
+    rejected = true;
+    return;
+  }
+  counter = protocol::nextCounter(counter);
+  if (out.frame_count < kMaxOutputFrames) out.frames[out.frame_count++] = e.frame;
+}
+
+std::uint16_t saturate(int v, int hi) { return static_cast<std::uint16_t>(v < 0 ? 0 : (v > hi ? hi : v)); }
+
+}  // namespace
+
+void encodeOutputs(const ControllerReport& rep, TxCounters& tx, FaultCounters& c, StepOutput& out) {
+  bool rejected = false;
+  if (out.send_commands) {
+    push(protocol::SteeringCommand{static_cast<double>(out.command(kDelta))}, tx.steering, c, out, rejected);
+    push(protocol::SpeedCommand{static_cast<double>(out.command(kV))}, tx.speed, c, out, rejected);
+  }
+  protocol::ControllerStatus& s = out.status;
+  s.verdict = rep.verdict;
+  s.safe_stop_request = rep.safe_stop;
+  s.qp_status = rep.qp_status;
+  s.fault_flags = static_cast<std::uint8_t>(rep.fault_flags | (rejected ? protocol::fault::kCommandRejected : 0));
+  s.drift_reasons = static_cast<std::uint16_t>(rep.drift_reasons & 0xFFu);
+  const double dr = rep.dead_reckoning_s;
+  s.dead_reckoning_s = dr > 12.75 ? 12.75 : (dr > 0 ? dr : 0.0);
+  s.qp_iterations = saturate(rep.qp_iterations, 255);
+  s.step_time_us = rep.step_time_us > 65535u ? 65535u : rep.step_time_us;
+  bool status_rejected = false;
+  push(s, tx.status, c, out, status_rejected);
+  if (rep.heartbeat_due) {
+    protocol::Heartbeat hb;
+    hb.state = rep.state;
+    hb.uptime_ms = rep.uptime_ms;
+    hb.control_period_ms = rep.period_ms;
+    push(hb, tx.heartbeat, c, out, status_rejected);
+  }
+  out.state = rep.state;
+}
+
+}  // namespace lmpc::app
