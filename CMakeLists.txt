@@ -33,10 +33,21 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/hal/CMakeLists.txt)
   add_subdirectory(hal)
 endif()
 
+# Tools before tests: SIL tests drive the tools' programs.
 if(LMPC_BUILD_TESTS)
   enable_testing()
-  add_subdirectory(tests)
 endif()
 if(LMPC_BUILD_TOOLS AND NOT CMAKE_CROSSCOMPILING)
   add_subdirectory(tools)
+endif()
+# Replay program for the cross-target comparison (docs/targets.md): hosted targets only,
+# including cross builds; the bare-metal build has firmware/m7 instead.
+if(NOT LMPC_BARE_METAL)
+  add_subdirectory(tools/replay)
+endif()
+if(LMPC_BUILD_TESTS)
+  if(CMAKE_CROSSCOMPILING)
+    include(cmake/cross_gtest.cmake)
+  endif()
+  add_subdirectory(tests)
 endif()

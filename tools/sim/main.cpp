@@ -18,7 +18,7 @@ using namespace lmpc::sim;
 namespace {
 
 const char* kUsage =
-    "usage: tools/sil [--suite paper|noise|drifts|core] [--path dlc|sine|FILE.csv] [--speed-kmh V]\n"
+    "usage: tools/sil [--suite paper|noise|drifts|core|qp] [--path dlc|sine|FILE.csv] [--speed-kmh V]\n"
     "                 [--controller mpc|lmpc|lmpc-paper] [--plant kinematic|dynamic] [--duration S]\n"
     "                 [--drift none|SPEC[,SPEC...]] [--noise] [--seed N] [--window T0:T1]\n"
     "                 [--period-ms 100|20] [--linearization ltv|single] [--json] [--out DIR]\n"
@@ -64,7 +64,7 @@ Options parse(int argc, char** argv) {
       std::exit(0);
     } else if (a == "--suite") {
       o.suite = value();
-      if (!isSuite(o.suite)) fail("--suite: unknown suite '" + o.suite + "' (paper, noise, drifts, core)");
+      if (!isSuite(o.suite)) fail("--suite: unknown suite '" + o.suite + "' (paper, noise, drifts, core, qp)");
     } else if (a == "--path") {
       o.spec.path = value();
       o.single = true;

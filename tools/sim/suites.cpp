@@ -18,7 +18,7 @@ const char* kDriftShapes[] = {
 }  // namespace
 
 bool isSuite(const std::string& name) {
-  return name == "paper" || name == "noise" || name == "drifts" || name == "core";
+  return name == "paper" || name == "noise" || name == "drifts" || name == "core" || name == "qp";
 }
 
 std::vector<RunSpec> suiteSpecs(const std::string& name, const RunSpec& base) {
@@ -62,6 +62,19 @@ std::vector<RunSpec> suiteSpecs(const std::string& name, const RunSpec& base) {
             s.speed_kmh = v;
             out.push_back(s);
           }
+  } else if (name == "qp") {  // QPs for the solver certificate: every scenario, both plants
+    for (const char* d : {"none", "step:5:6:10:10"})
+      for (PlantKind pk : {PlantKind::Kinematic, PlantKind::Dynamic})
+        for (ControllerKind c : {ControllerKind::Mpc, ControllerKind::Lmpc})
+          for (const char* p : kPaths)
+            for (double v : kSpeeds_kmh) {
+              s.drift = d;
+              s.plant = pk;
+              s.controller = c;
+              s.path = p;
+              s.speed_kmh = v;
+              out.push_back(s);
+            }
   } else if (name == "core") {  // the MPC alone on its own model, with and without drift
     s.plant = PlantKind::Kinematic;
     s.controller = ControllerKind::Mpc;

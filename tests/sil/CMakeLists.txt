@@ -1,0 +1,22 @@
+# SIL tests: the closed loop in-process, judged against the issue's figures. Label `sil`.
+if(NOT TARGET lmpc_sim)
+  return()
+endif()
+find_program(LMPC_SIL_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(NOT LMPC_SIL_PYTHON3)
+  set(LMPC_SIL_PYTHON3 python3)
+endif()
+set(check ${CMAKE_CURRENT_SOURCE_DIR}/check_sil.py)
+
+# Closed-loop QPs of every scenario, checked by KKT residuals and against cvxopt.
+set(qp_dump ${CMAKE_CURRENT_BINARY_DIR}/closed_loop_qps.jsonl)
+add_test(NAME sil_qp_dump COMMAND lmpc_sim --suite qp --json --dump-qp ${qp_dump})
+add_test(NAME sil_qp_certificate
+         COMMAND ${LMPC_SIL_PYTHON3} ${PROJECT_SOURCE_DIR}/tools/qp_check.py ${qp_dump} --min-count 1000)
+set_tests_properties(sil_qp_dump PROPERTIES LABELS sil FIXTURES_SETUP sil_qps)
+set_tests_properties(sil_qp_certificate PROPERTIES LABELS sil FIXTURES_REQUIRED sil_qps TIMEOUT 900)
+
+foreach(suite core paper noise drifts)
+  add_test(NAME sil_${suite} COMMAND ${LMPC_SIL_PYTHON3} ${check} --sim $<TARGET_FILE:lmpc_sim> --suite ${suite})
+  set_tests_properties(sil_${suite} PROPERTIES LABELS sil TIMEOUT 900)
+endforeach()
