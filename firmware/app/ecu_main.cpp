@@ -171,8 +171,9 @@ class Runner {
     }
   }
 
-  // Lockstep (docs/app.md): step k runs at simulated time k * T once one frame of each input id
-  // arrived since step k-1, or when an id repeats (that set lost a frame).
+  // Lockstep (docs/app.md): step k runs at simulated time (k + 1) * T once one frame of each
+  // input id arrived since step k-1, or when an id repeats (that set lost a frame). The set's
+  // frames are stamped k * T + 1 us: received during the period the step closes.
   int runLockstep(std::uint32_t period_us) {
     constexpr unsigned kAll = 0x7u;
     unsigned seen = 0;
@@ -180,7 +181,7 @@ class Runner {
     for (;;) {
       if (stopRequested(sigs_)) {
         loop_.requestSafeStop();
-        if (loop_.active()) stepAndSend(k * period_us);  // one last, safe-stop command set
+        if (loop_.active()) stepAndSend((k + 1) * period_us);  // one last, safe-stop command set
         return kExitOk;
       }
       const hal::Status w = bus_.waitReadable(100000);
@@ -193,15 +194,15 @@ class Runner {
       while (bus_.receive(f) == hal::kOk) {
         const unsigned bit = inputBit(f.id);
         if (bit != 0 && (seen & bit) != 0) {  // next set began: the current one is incomplete
-          stepAndSend(k * period_us);
+          stepAndSend((k + 1) * period_us);
           ++k;
           seen = 0;
         }
-        f.stamp_us = k * period_us;  // simulated time, so timeouts count simulated periods
+        f.stamp_us = k * period_us + 1;  // simulated time: timeouts count simulated periods
         loop_.onFrame(f);
         seen |= bit;
         if (seen == kAll) {
-          stepAndSend(k * period_us);
+          stepAndSend((k + 1) * period_us);
           ++k;
           seen = 0;
         }

@@ -86,7 +86,8 @@ inline LimitResult limitCommand(const SafetyLimits& l, const Input& want, const 
 // Speed of the safe-stop ramp one period after `last_speed`.
 inline Scalar safeStopSpeed(const SafetyLimits& l, Scalar last_speed_mps, Scalar period_s) {
   const Scalar v = last_speed_mps - l.safe_stop_decel_mps2 * period_s;
-  return v > 0 ? v : Scalar(0);  // limitsValid(): speed_min_mps <= 0, so 0 is always allowed
+  // Round-off of repeated subtraction must not leave a crawl of 1e-15 m/s for one more period.
+  return v > kClampReportTol ? v : Scalar(0);  // limitsValid(): speed_min_mps <= 0 allows 0
 }
 
 }  // namespace lmpc::app

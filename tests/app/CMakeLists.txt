@@ -1,6 +1,20 @@
 # One test executable per test_*.cpp file in this directory.
+# test_path_csv links the ECU program's start-up library; test_bus_sil* link the SIL plant and
+# in-process runner of tools/sim and carry the `sil` label.
 file(GLOB lmpc_app_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 foreach(src ${lmpc_app_tests})
   get_filename_component(name ${src} NAME_WE)
-  lmpc_add_test(NAME app_${name} SOURCES ${src} LIBS lmpc_app)
+  if(name MATCHES "^test_path_csv")
+    if(TARGET lmpc_ecu_support)
+      lmpc_add_test(NAME app_${name} SOURCES ${src} LIBS lmpc_app lmpc_ecu_support)
+    endif()
+  elseif(name MATCHES "^test_bus_sil")
+    # lmpc_silcore comes from tools/, configured after tests/: decide by the same condition.
+    if(LMPC_BUILD_TOOLS AND NOT CMAKE_CROSSCOMPILING)
+      include(${PROJECT_SOURCE_DIR}/tools/sim/plant.cmake)
+      lmpc_add_test(NAME app_${name} SOURCES ${src} LIBS lmpc_app lmpc_silcore lmpc_simlib LABELS sil)
+    endif()
+  else()
+    lmpc_add_test(NAME app_${name} SOURCES ${src} LIBS lmpc_app)
+  endif()
 endforeach()

@@ -1,0 +1,351 @@
+// ControlLoop: start-up, nominal tracking, every fault class with its counted and reported
+// reaction, the safe-stop ramp, timeouts, time jumps, overruns. Given/When/Then per test.
+#include <gtest/gtest.h>
+
+#include "loop_bench.hpp"
+
+namespace lmpc::app::test {
+namespace {
+
+constexpr double kT = 1e-6 * kPeriodUs;
+constexpr double kTol = 1e-9;
+
+// Every command of a run stays inside the safety envelope, rates included.
+struct EnvelopeCheck {
+  SafetyLimits l = kDefaultSafetyLimits;
+  bool have = false;
+  Input last = Input::Zero();
+  int violations = 0;
+  void check(const BenchLoop& loop) {
+    const Input u = loop.lastCommand();
+    if (!std::isfinite(u(kV)) || !std::isfinite(u(kDelta))) ++violations;
+    if (std::abs(u(kDelta)) > l.steer_max_rad + kTol) ++violations;
+    if (u(kV) < l.speed_min_mps - kTol || u(kV) > l.speed_max_mps + kTol) ++violations;
+    if (have) {
+      if (std::abs(u(kDelta) - last(kDelta)) > l.steer_rate_max_rps * kT + kTol) ++violations;
+      if (u(kV) - last(kV) > l.accel_max_mps2 * kT + kTol) ++violations;
+      if (last(kV) - u(kV) > l.decel_max_mps2 * kT + kTol) ++violations;
+    }
+    last = u;
+    have = true;
+  }
+};
+
+TEST(AppControlLoop, StandbyUntilEveryInputArrivedThenActive) {
+  // Given a loop that has seen only GNSS
+  Bench b;
+  b.send_odometry = false;
+  // When it steps
+  Decoded d = b.tick();
+  // Then it stays in Standby, reports status and heartbeat, sends no command
+  EXPECT_FALSE(d.has_steer);
+  EXPECT_FALSE(d.has_speed);
+  ASSERT_TRUE(d.has_status);
+  EXPECT_EQ(d.status.verdict, protocol::Verdict::Init);
+  ASSERT_TRUE(d.has_heartbeat);
+  EXPECT_EQ(d.heartbeat.state, protocol::EcuState::Standby);
+  EXPECT_EQ(d.heartbeat.control_period_ms, 100);
+  EXPECT_EQ(b.loop->counters().odometry_timeouts, 0u);  // not active: nothing is late yet
+  // When odometry arrives too, Then the loop is active and commands
+  b.send_odometry = true;
+  d = b.tick();
+  EXPECT_TRUE(b.loop->active());
+  EXPECT_TRUE(d.has_steer && d.has_speed);
+  EXPECT_EQ(d.status.verdict, protocol::Verdict::Trusted);
+  EXPECT_EQ(d.status.qp_status, protocol::QpStatusCode::Solved);
+}
+
+TEST(AppControlLoop, NominalRunTracksWithinLimitsAndHeartbeatsOncePerSecond) {
+  Bench b;
+  b.car.y_m = 0.5;  // start off the path: the MPC has to work
+  EnvelopeCheck env;
+  int heartbeats = 0;
+  for (int k = 0; k < 100; ++k) {
+    const Decoded d = b.tick();
+    env.check(*b.loop);
+    heartbeats += d.has_heartbeat;
+    ASSERT_TRUE(d.has_status);
+    EXPECT_EQ(d.status.fault_flags, 0) << "step " << k;
+    EXPECT_NEAR(d.steer.steer_rad, b.loop->lastCommand()(kDelta), 0.5e-4 + 1e-12);
+    EXPECT_NEAR(d.speed.speed_mps, b.loop->lastCommand()(kV), 0.5e-2 + 1e-12);
+  }
+  EXPECT_EQ(env.violations, 0);
+  EXPECT_EQ(heartbeats, 10);
+  EXPECT_LT(std::abs(b.car.y_m), 0.05);
+  EXPECT_FALSE(b.loop->safeStopLatched());
+  const FaultCounters& c = b.loop->counters();
+  EXPECT_EQ(c.bad_crc + c.wrong_length + c.counter_jump + c.counter_repeated + c.out_of_range, 0u);
+  EXPECT_EQ(c.gnss_timeouts + c.odometry_timeouts + c.safe_stops + c.non_finite_commands, 0u);
+  EXPECT_EQ(c.overruns, 0u);  // ManualClock: no time passes inside a step
+}
+
+// One corrupted input frame per case: counted in its class, flagged in the status frame, and
+// the frame's data is not used (the GNSS pose of that step is dead-reckoned).
+struct RxFault {
+  const char* name;
+  void (*corrupt)(hal::CanFrame&);
+  std::uint32_t FaultCounters::*counter;
+};
+
+TEST(AppControlLoop, EveryReceiveRejectionIsCountedAndFlagged) {
+  const RxFault faults[] = {
+      {"wrong_length", [](hal::CanFrame& f) { f.len = 7; }, &FaultCounters::wrong_length},
+      {"bad_crc", [](hal::CanFrame& f) { f.data[0] ^= 0x5A; }, &FaultCounters::bad_crc},
+      {"out_of_range", [](hal::CanFrame& f) {  // counter 15 with a correct CRC
+         f.data[1] = static_cast<std::uint8_t>(f.data[1] | 0x0F);
+         f.data[0] = protocol::e2eCrc(protocol::kGnssPosition.data_id, f.data, f.len);
+       }, &FaultCounters::out_of_range},
+  };
+  for (const RxFault& fault : faults) {
+    SCOPED_TRACE(fault.name);
+    Bench b;
+    for (int k = 0; k < 5; ++k) b.tick();
+    // When this period's GNSS position frame is corrupted
+    hal::CanFrame pos = b.src.position(b.car.x_m, b.car.y_m, b.now_us);
+    fault.corrupt(pos);
+    b.loop->onFrame(pos);
+    b.loop->onFrame(b.src.heading(b.car.phi_rad, b.now_us));
+    b.loop->onFrame(b.src.odometry(b.car.v_mps, b.car.yawRate(), b.car.steer_rad, b.now_us));
+    const Decoded d = decodeOutputs(b.loop->step(b.now_us));
+    // Then it is counted in its class and flagged, and the step dead-reckons
+    EXPECT_EQ(b.loop->counters().*fault.counter, 1u);
+    EXPECT_TRUE(d.status.fault_flags & protocol::fault::kGnssE2e);
+    EXPECT_EQ(d.status.verdict, protocol::Verdict::DeadReckoning);
+    EXPECT_TRUE(d.status.drift_reasons & drift_reason::kNonFinite);
+    EXPECT_EQ(b.loop->counters().gnss_missing_steps, 1u);
+    EXPECT_TRUE(d.has_steer && d.has_speed);
+  }
+}
+
+TEST(AppControlLoop, CounterFaultsAndUnknownIdsAreCounted) {
+  Bench b;
+  for (int k = 0; k < 3; ++k) b.tick();
+  // Repeated odometry frame (same counter twice) in one period
+  const hal::CanFrame odo = b.src.odometry(b.car.v_mps, 0, 0, b.now_us);
+  b.loop->onFrame(odo);
+  b.loop->onFrame(odo);
+  // A jump of the heading counter by 5
+  b.src.c_head = static_cast<std::uint8_t>((b.src.c_head + 4) % protocol::kCounterModulo);
+  b.loop->onFrame(b.src.position(b.car.x_m, b.car.y_m, b.now_us));
+  b.loop->onFrame(b.src.heading(b.car.phi_rad, b.now_us));
+  // A frame nobody declared, and one of our own commands echoed back
+  hal::CanFrame foreign;
+  foreign.id = 0x123;
+  foreign.len = 8;
+  b.loop->onFrame(foreign);
+  foreign.id = protocol::kSteeringCommand.id;
+  b.loop->onFrame(foreign);
+  const Decoded d = decodeOutputs(b.loop->step(b.now_us));
+  const FaultCounters& c = b.loop->counters();
+  EXPECT_EQ(c.counter_repeated, 1u);
+  EXPECT_EQ(c.counter_jump, 1u);
+  EXPECT_EQ(c.unknown_id, 2u);
+  EXPECT_TRUE(d.status.fault_flags & protocol::fault::kOdometryE2e);
+  EXPECT_TRUE(d.status.fault_flags & protocol::fault::kGnssE2e);
+  EXPECT_EQ(b.loop->inputs().receiver(InputId::GnssHeading).counter_jump, 1u);
+}
+
+TEST(AppControlLoop, GnssWithoutFixIsNotUsed) {
+  Bench b;
+  for (int k = 0; k < 3; ++k) b.tick();
+  b.loop->onFrame(b.src.position(b.car.x_m, b.car.y_m, b.now_us, protocol::FixQuality::NoFix));
+  b.loop->onFrame(b.src.heading(b.car.phi_rad, b.now_us));
+  b.loop->onFrame(b.src.odometry(b.car.v_mps, 0, 0, b.now_us));
+  const Decoded d = decodeOutputs(b.loop->step(b.now_us));
+  EXPECT_EQ(b.loop->counters().gnss_no_fix, 1u);
+  EXPECT_EQ(d.status.verdict, protocol::Verdict::DeadReckoning);
+}
+
+TEST(AppControlLoop, GnssTimeoutDeadReckonsWithinBudgetThenSafeStopRamp) {
+  // Given an active loop at 30 km/h
+  Bench b;
+  for (int k = 0; k < 10; ++k) b.tick();
+  // When GNSS stops
+  b.send_gnss = false;
+  EnvelopeCheck env;
+  const double budget_s = static_cast<double>(SupervisorParams{}.dr_budget_time_s);
+  int k = 0;
+  int first_timeout_step = -1;
+  for (; k < 100 && !b.loop->safeStopLatched(); ++k) {
+    const Decoded d = b.tick();
+    env.check(*b.loop);
+    if (first_timeout_step < 0 && (d.status.fault_flags & protocol::fault::kGnssTimeout)) first_timeout_step = k;
+    if (!b.loop->safeStopLatched()) {
+      EXPECT_EQ(d.status.verdict, protocol::Verdict::DeadReckoning);
+      EXPECT_FALSE(d.status.safe_stop_request);
+      EXPECT_GT(d.speed.speed_mps, 8.0);  // still driving on the dead-reckoned pose
+    }
+  }
+  // Then the timeout is flagged once the third period is missing, and counted once per frame
+  EXPECT_EQ(first_timeout_step, 2);
+  EXPECT_EQ(b.loop->counters().gnss_timeouts, 2u);  // position and heading
+  // And the safe stop latches when the dead-reckoning budget is spent (3 s = 30 steps)
+  ASSERT_TRUE(b.loop->safeStopLatched());
+  EXPECT_EQ(b.loop->safeStopCause(), SafeStopCause::DeadReckonBudget);
+  EXPECT_EQ(k, static_cast<int>(std::lround(budget_s / kT)));
+  EXPECT_TRUE(b.last.status.safe_stop_request);
+  EXPECT_EQ(b.last.status.verdict, protocol::Verdict::SafeStop);
+  EXPECT_TRUE(b.last.status.drift_reasons & drift_reason::kDeadReckonBudget);
+  // And the speed ramps to zero at 2 m/s^2, staying on the path
+  double v_prev = b.loop->lastCommand()(kV);
+  int ramp_steps = 0;
+  while (b.loop->lastCommand()(kV) > 0 && ramp_steps < 100) {
+    const Decoded d = b.tick();
+    env.check(*b.loop);
+    const double v = b.loop->lastCommand()(kV);
+    EXPECT_NEAR(v, std::max(0.0, v_prev - 2.0 * kT), 1e-12);
+    EXPECT_EQ(d.heartbeat.state, d.has_heartbeat ? protocol::EcuState::SafeStop : d.heartbeat.state);
+    v_prev = v;
+    ++ramp_steps;
+  }
+  EXPECT_EQ(ramp_steps, static_cast<int>(std::ceil((30.0 / 3.6 - 2.0 * kT) / (2.0 * kT) - 1e-9)));
+  EXPECT_LT(std::abs(b.car.y_m), 0.1);
+  // Latched: GNSS coming back does not restart the car
+  b.send_gnss = true;
+  for (int j = 0; j < 20; ++j) b.tick();
+  EXPECT_TRUE(b.loop->safeStopLatched());
+  EXPECT_EQ(b.loop->lastCommand()(kV), 0);
+  EXPECT_EQ(env.violations, 0);
+  EXPECT_EQ(b.loop->counters().safe_stops, 1u);
+}
+
+TEST(AppControlLoop, OdometryTimeoutLatchesSafeStop) {
+  Bench b;
+  for (int k = 0; k < 10; ++k) b.tick();
+  b.send_odometry = false;
+  EnvelopeCheck env;
+  for (int k = 0; k < 3; ++k) {  // two missing periods are tolerated
+    b.tick();
+    env.check(*b.loop);
+    EXPECT_EQ(b.loop->safeStopLatched(), k == 2) << k;
+  }
+  EXPECT_EQ(b.loop->safeStopCause(), SafeStopCause::OdometryTimeout);
+  EXPECT_TRUE(b.last.status.fault_flags & protocol::fault::kOdometryTimeout);
+  EXPECT_EQ(b.loop->counters().odometry_timeouts, 1u);
+  const double v0 = b.loop->lastCommand()(kV);
+  for (int k = 0; k < 60; ++k) {
+    b.tick();
+    env.check(*b.loop);
+  }
+  EXPECT_LT(b.loop->lastCommand()(kV), v0);
+  EXPECT_EQ(b.loop->lastCommand()(kV), 0);
+  EXPECT_EQ(env.violations, 0);
+  // reset() is the only way back: Standby, then active again from the next complete set
+  b.send_odometry = true;
+  b.loop->reset();
+  b.tick();
+  EXPECT_TRUE(b.loop->active());
+  EXPECT_FALSE(b.loop->safeStopLatched());
+}
+
+TEST(AppControlLoop, TimeRunningBackwardsOrJumpingForwardFailsClosed) {
+  for (int backwards = 0; backwards < 2; ++backwards) {
+    SCOPED_TRACE(backwards ? "backwards" : "forward");
+    Bench b;
+    for (int k = 0; k < 5; ++k) b.tick();
+    b.now_us = backwards ? b.now_us - 2 * kPeriodUs : b.now_us + 5000000;  // -200 ms or +5 s
+    b.clock.set_us(b.now_us);
+    const Decoded d = b.tick();
+    const FaultCounters& c = b.loop->counters();
+    EXPECT_EQ(backwards ? c.time_backward : c.time_forward_jump, 1u);
+    EXPECT_TRUE(b.loop->safeStopLatched());
+    EXPECT_EQ(b.loop->safeStopCause(), SafeStopCause::TimeJump);
+    EXPECT_TRUE(d.status.safe_stop_request);
+    EXPECT_TRUE(d.has_steer && d.has_speed);  // still commanding: the ramp
+    EXPECT_LT(d.speed.speed_mps, 30.0 / 3.6);
+  }
+}
+
+TEST(AppControlLoop, TimeJumpBeforeActivationIsOnlyCounted) {
+  Bench b;
+  b.send_odometry = false;
+  b.tick();
+  b.now_us -= 3 * kPeriodUs;
+  b.tick();
+  EXPECT_EQ(b.loop->counters().time_backward, 1u);
+  b.send_odometry = true;
+  b.tick();
+  EXPECT_TRUE(b.loop->active());
+  EXPECT_FALSE(b.loop->safeStopLatched());
+}
+
+// A clock that advances on every read: a step "takes" advance_us.
+class SlowClock final : public hal::MonotonicClock {
+ public:
+  explicit SlowClock(std::uint64_t advance_us) : advance_us_(advance_us) {}
+ private:
+  std::uint64_t driverNow_us() const override { return t_us_ += advance_us_; }
+  hal::Status driverSleepUntil_us(std::uint64_t) override { return hal::kOk; }
+  std::uint64_t advance_us_;
+  mutable std::uint64_t t_us_ = 0;
+};
+
+TEST(AppControlLoop, OverrunIsMeasuredCountedAndReportedSaturated) {
+  for (const std::uint64_t step_us : {std::uint64_t{40000}, std::uint64_t{150000}, std::uint64_t{90000000}}) {
+    SlowClock clock(step_us);
+    auto path = straightPath();
+    BenchLoop loop(LoopConfig{}, *path, clock);
+    FrameSource src;
+    loop.onFrame(src.position(0, 0, 1000));
+    loop.onFrame(src.heading(0, 1000));
+    loop.onFrame(src.odometry(8, 0, 0, 1000));
+    const Decoded d = decodeOutputs(loop.step(1000));
+    const bool over = step_us > kPeriodUs;
+    EXPECT_EQ(loop.counters().overruns, over ? 1u : 0u);
+    EXPECT_EQ((d.status.fault_flags & protocol::fault::kOverrun) != 0, over);
+    EXPECT_EQ(d.status.step_time_us, std::min<std::uint64_t>(step_us, 65535));
+  }
+}
+
+TEST(AppControlLoop, InvalidConfigurationIsFaultAndNeverCommands) {
+  LoopConfig bad;
+  bad.v_ref_mps = 40;  // above the MPC's speed_max_mps
+  Bench b(bad);
+  for (int k = 0; k < 3; ++k) {
+    const Decoded d = b.tick();
+    EXPECT_FALSE(d.has_steer || d.has_speed);
+    if (d.has_heartbeat) {
+      EXPECT_EQ(d.heartbeat.state, protocol::EcuState::Fault);
+    }
+  }
+  LoopConfig loose;
+  loose.limits.steer_max_rad = degToRad(20);  // tighter than the MPC's 25 deg: inconsistent
+  Bench b2(loose);
+  b2.tick();
+  EXPECT_FALSE(b2.loop->configValid());
+  EXPECT_FALSE(b2.loop->active());
+}
+
+TEST(AppControlLoop, ExternalStopRequestRampsDown) {
+  Bench b;
+  for (int k = 0; k < 5; ++k) b.tick();
+  b.loop->requestSafeStop();
+  const double v0 = b.loop->lastCommand()(kV);
+  b.tick();
+  EXPECT_EQ(b.loop->safeStopCause(), SafeStopCause::External);
+  EXPECT_NEAR(b.loop->lastCommand()(kV), v0 - 2.0 * kT, 1e-12);
+}
+
+TEST(AppControlLoop, QpCountersMatchTheControllerResults) {
+  // Given a hard start (1.5 m off, 20 deg heading error), When it runs, Then every non-solved
+  // status, fallback and projection the MPC reported is counted.
+  Bench b;
+  b.car.y_m = 1.5;
+  b.car.phi_rad = degToRad(20);
+  std::uint32_t not_solved = 0, fallbacks = 0, projections = 0;
+  for (int k = 0; k < 80; ++k) {
+    b.tick();
+    const MpcStepResult& m = b.loop->lastResult().mpc;
+    not_solved += m.status != QpStatus::Solved;
+    fallbacks += m.fallback;
+    projections += m.projected;
+    EXPECT_EQ(static_cast<int>(b.last.status.qp_status), static_cast<int>(m.status));
+    EXPECT_EQ(b.last.status.qp_iterations, std::min(m.iterations, 255));
+  }
+  EXPECT_EQ(b.loop->counters().qp_not_solved, not_solved);
+  EXPECT_EQ(b.loop->counters().qp_fallbacks, fallbacks);
+  EXPECT_EQ(b.loop->counters().projections, projections);
+}
+
+}  // namespace
+}  // namespace lmpc::app::test
