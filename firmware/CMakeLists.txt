@@ -4,3 +4,6 @@ foreach(module control protocol app)
     add_subdirectory(${module})
   endif()
 endforeach()
+if(LMPC_BARE_METAL)
+  add_subdirectory(m7)  # lmpc-m7.elf: startup, linker script, semihosting replay
+endif()

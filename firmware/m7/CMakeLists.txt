@@ -1,0 +1,26 @@
+# lmpc-m7.elf: bare-metal Cortex-M7 image for the MPS2-AN500 (QEMU mps2-an500). Only with
+# LMPC_BARE_METAL and the toolchain/cortex-m7*.cmake files.
+include(${CMAKE_CURRENT_LIST_DIR}/sources.cmake)
+
+set(LMPC_M7_LINKER_SCRIPT ${CMAKE_CURRENT_SOURCE_DIR}/mps2_an500.ld)
+
+add_executable(lmpc-m7 main.cpp startup.cpp syscalls.cpp semihosting.cpp ${LMPC_REPLAY_SOURCES})
+set_target_properties(lmpc-m7 PROPERTIES SUFFIX .elf LINK_DEPENDS ${LMPC_M7_LINKER_SCRIPT})
+target_include_directories(lmpc-m7 PRIVATE ${PROJECT_SOURCE_DIR}/firmware ${PROJECT_SOURCE_DIR})
+target_link_libraries(lmpc-m7 PRIVATE lmpc_control lmpc_hal lmpc_firmware_flags)
+# Stack frames per function (.su files next to the objects) for tools/memcheck.
+target_compile_options(lmpc-m7 PRIVATE -fstack-usage)
+target_link_options(lmpc-m7 PRIVATE
+  -nostartfiles -T${LMPC_M7_LINKER_SCRIPT}
+  -Wl,-Map=$<TARGET_FILE_DIR:lmpc-m7>/lmpc-m7.map -Wl,--print-memory-usage)
+
+# The image as a CTest test (ctest --preset cortex-m7): QEMU's AN500 model with semihosting.
+find_program(LMPC_QEMU_SYSTEM_ARM qemu-system-arm)
+if(LMPC_QEMU_SYSTEM_ARM)
+  enable_testing()
+  add_test(NAME m7_replay
+    COMMAND ${LMPC_QEMU_SYSTEM_ARM} -M mps2-an500 -cpu cortex-m7 -nographic -monitor none -serial none
+      -semihosting-config enable=on,target=native -kernel $<TARGET_FILE:lmpc-m7>)
+  set_tests_properties(m7_replay PROPERTIES LABELS target TIMEOUT 120
+    PASS_REGULAR_EXPRESSION "# can selftest ok.*# done steps=[0-9]+ ")
+endif()
