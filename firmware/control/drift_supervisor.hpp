@@ -21,6 +21,9 @@ class DriftSupervisor {
   const SupervisorParams& params() const { return params_; }
   const LocationEstimator& estimator() const { return estimator_; }
   bool deadReckoning() const { return dead_reckoning_; }
+  // Slip model gains now: k_lat (rad per m/s^2 of v r) and k_yaw_accel (s).
+  Scalar slipLatGain() const { return slip_gain_[0]; }
+  Scalar slipYawAccelGain() const { return slip_gain_[1]; }
 
   // Forgets all history, including a latched safe-stop request.
   void reset() { *this = DriftSupervisor(estimator_.model(), params_); }
@@ -42,6 +45,10 @@ class DriftSupervisor {
   struct Motion {  // what the prediction assumes over this period
     Scalar speed_mps, yaw_rate_rps, dist_m;
     bool odo;
+    bool two_samples;  // odometry at both ends of the period: linear v, r (and slip) over it
+    Scalar lat_accel_mps2;    // largest |v r| of the two samples
+    Scalar yaw_accel_rps2;    // (r1 - r0) / T, 0 with one sample
+    Scalar beta0_rad, beta1_rad;  // modelled rear-axle sideslip at both ends
   };
   struct Gates {
     Scalar pos_m, heading_rad, behind_m;
@@ -51,10 +58,13 @@ class DriftSupervisor {
     Scalar pos_innov_m, heading_innov_rad;
   };
 
-  State predict(const State& from, const Input& u, const Odometry& odo, bool use_odo, Scalar t_s,
-                const LinearizationPoint* ref) const {
+  State predict(const State& from, const Input& u, const Odometry& odo, const Motion& m, Scalar t_s,
+                const LinearizationPoint* ref, bool with_slip = true) const {
     State p;
-    if (use_odo)
+    if (m.odo && m.two_samples)
+      p = estimator_.predictOdometry(from, last_odo_, odo, with_slip ? m.beta0_rad : Scalar(0),
+                                     with_slip ? m.beta1_rad : Scalar(0), t_s);
+    else if (m.odo)
       p = estimator_.predictOdometry(from, odo, t_s);
     else if (ref != nullptr && params_.prediction == PredictionModel::Linearized)
       p = estimator_.predictLinearized(from, u, *ref, t_s);
@@ -115,9 +125,58 @@ class DriftSupervisor {
     return g;
   }
 
+  // Bound on the sideslip the prediction does not model: the slip model's residual with two
+  // odometry samples, the whole linear slip otherwise.
   Scalar slipAllow(const Motion& m) const {
-    return params_.slip_base_rad +
-           params_.slip_per_lat_accel_rad_per_mps2 * std::fabs(m.speed_mps * m.yaw_rate_rps);
+    const SupervisorParams& p = params_;
+    if (m.odo && m.two_samples && p.slip_model)
+      return p.slip_base_rad + p.slip_err_per_lat_accel_rad_per_mps2 * m.lat_accel_mps2 +
+             p.slip_err_per_yaw_accel_s * std::fabs(m.yaw_accel_rps2);
+    return p.slip_base_rad + p.slip_per_lat_accel_rad_per_mps2 * m.lat_accel_mps2;
+  }
+
+  // Slip of the model at one odometry sample; yaw acceleration is the period's.
+  Scalar slipAt(Scalar v_mps, Scalar r_rps, Scalar yaw_accel_rps2) const {
+    if (!params_.slip_model) return 0;
+    const Scalar b = -slip_gain_[0] * v_mps * r_rps + slip_gain_[1] * yaw_accel_rps2;
+    return clamp(b, -params_.slip_max_rad, params_.slip_max_rad);
+  }
+
+  // One recursive-least-squares step of the slip gains from the chord of an accepted,
+  // step-consistent fix: beta_meas = chord direction of the fix minus that of the slip-free
+  // prediction from the previous fix, regressors [-mean(v r), r_dot]. Bounded gains, bounded
+  // covariance (no wind-up on straights).
+  void updateSlipModel(const State& meas, const State& pred_noslip, const Odometry& odo, const Motion& m,
+                       Scalar t_s) {
+    const SupervisorParams& p = params_;
+    const Scalar mx = meas(kX) - last_meas_(kX), my = meas(kY) - last_meas_(kY);
+    const Scalar px = pred_noslip(kX) - last_meas_(kX), py = pred_noslip(kY) - last_meas_(kY);
+    const Scalar chord = std::sqrt(px * px + py * py);
+    if (chord < p.slip_min_chord_m || m.speed_mps <= 0) return;
+    const Scalar y = wrapAngle(std::atan2(my, mx) - std::atan2(py, px));
+    const Scalar x[2] = {-(last_odo_.wheel_speed_mps * last_odo_.yaw_rate_rps +
+                           odo.wheel_speed_mps * odo.yaw_rate_rps) / 2,
+                         m.yaw_accel_rps2};
+    const Scalar sig = static_cast<Scalar>(std::sqrt(2.0)) * p.gnss_pos_sigma_m / chord +
+                       p.slip_base_rad / 4;  // chord-direction noise plus model floor
+    const Scalar lambda = p.slip_adapt_time_s > t_s ? 1 - t_s / p.slip_adapt_time_s : Scalar(0.5);
+    const Scalar px0 = slip_cov_[0][0] * x[0] + slip_cov_[0][1] * x[1];
+    const Scalar px1 = slip_cov_[1][0] * x[0] + slip_cov_[1][1] * x[1];
+    const Scalar denom = lambda * sig * sig + x[0] * px0 + x[1] * px1;
+    if (!(denom > 0)) return;
+    const Scalar k0 = px0 / denom, k1 = px1 / denom;
+    const Scalar e = y - (slip_gain_[0] * x[0] + slip_gain_[1] * x[1]);
+    slip_gain_[0] = clamp(slip_gain_[0] + k0 * e, 0, p.slip_lat_gain_max_rad_per_mps2);
+    slip_gain_[1] = clamp(slip_gain_[1] + k1 * e, -p.slip_yaw_accel_gain_max_s, p.slip_yaw_accel_gain_max_s);
+    const Scalar c00 = (slip_cov_[0][0] - k0 * px0) / lambda, c01 = (slip_cov_[0][1] - k0 * px1) / lambda;
+    const Scalar c11 = (slip_cov_[1][1] - k1 * px1) / lambda;
+    const Scalar cap0 = p.slip_gain_sigma_rad_per_mps2 * p.slip_gain_sigma_rad_per_mps2;
+    const Scalar cap1 = p.slip_yaw_accel_sigma_s * p.slip_yaw_accel_sigma_s;
+    const Scalar s0 = c00 > cap0 ? std::sqrt(cap0 / c00) : Scalar(1);  // rescale, keep correlation
+    const Scalar s1 = c11 > cap1 ? std::sqrt(cap1 / c11) : Scalar(1);
+    slip_cov_[0][0] = c00 * s0 * s0;
+    slip_cov_[1][1] = c11 * s1 * s1;
+    slip_cov_[0][1] = slip_cov_[1][0] = c01 * s0 * s1;
   }
 
   // One step of the innovation tests on the step-to-step innovation, expressed in the frame of
@@ -150,6 +209,17 @@ class DriftSupervisor {
       innov_var_[i] = clamp(innov_var_[i] + alpha * (d * d - innov_var_[i]), 0, cap);
     }
     variance_time_s_ += t_s;
+  }
+
+  // Back to the clean state (sums zero, variance at its white-noise value), keeping the warm-up.
+  void restartInnovationTests(Scalar t_s) {
+    const Scalar sig2 = 2 * params_.gnss_pos_sigma_m * params_.gnss_pos_sigma_m +
+                        (params_.odo_speed_sigma_mps * t_s) * (params_.odo_speed_sigma_mps * t_s);
+    for (int i = 0; i < 3; ++i) cusum_pos_[i] = cusum_neg_[i] = 0;
+    for (int i = 0; i < 2; ++i) {
+      innov_mean_[i] = 0;
+      innov_var_[i] = sig2;
+    }
   }
 
   Scalar cusumRatio() const {
@@ -186,6 +256,13 @@ class DriftSupervisor {
   Scalar innov_var_[2] = {0, 0};
   Scalar variance_time_s_ = 0;  // time the variance has been fed, for its warm-up
   bool safe_stop_latched_ = false;
+  bool started_ = false;         // false until the first call after reset()
+  bool last_odo_valid_ = false;  // odometry sample of the previous call, for linear v, r
+  Odometry last_odo_{};
+  Scalar slip_gain_[2] = {params_.slip_per_lat_accel_rad_per_mps2, params_.slip_yaw_accel_gain_s};
+  Scalar slip_cov_[2][2] = {
+      {params_.slip_gain_sigma_rad_per_mps2 * params_.slip_gain_sigma_rad_per_mps2, 0},
+      {0, params_.slip_yaw_accel_sigma_s * params_.slip_yaw_accel_sigma_s}};
 };
 
 inline SupervisorVerdict DriftSupervisor::step(const State& meas_in, const State& prev,
@@ -193,7 +270,7 @@ inline SupervisorVerdict DriftSupervisor::step(const State& meas_in, const State
                                                Scalar period_s, const LinearizationPoint* ref) {
   const SupervisorParams& p = params_;
   const bool robust = p.mode == SupervisorMode::Robust;
-  const Scalar t_s = (std::isfinite(period_s) && period_s > 0) ? period_s : Scalar(0);
+  const Scalar t_nominal_s = (std::isfinite(period_s) && period_s > 0) ? period_s : Scalar(0);
   const bool meas_ok = allFinite(meas_in.data(), kNx);
   State meas = meas_in;
   if (meas_ok) meas(kPhi) = wrapAngle(meas(kPhi));
@@ -208,9 +285,28 @@ inline SupervisorVerdict DriftSupervisor::step(const State& meas_in, const State
     v.estimate = meas_ok ? meas : prev;
     last_meas_valid_ = meas_ok;
     last_meas_ = meas_ok ? meas : State::Zero();
+    last_odo_valid_ = robust && odometryUsable(odo);
+    last_odo_ = odo;
+    started_ = true;
     v.safe_stop_requested = safe_stop_latched_;
     return v;
   }
+
+  // First call after reset(): prev_estimate may be the start pose of this very instant (e.g.
+  // Lmpc::reset(start) then step()) rather than of one period before. A fix that coincides with
+  // it is checked with a zero period instead of being compared with a pose one period ahead.
+  // Same instant: the fix is nearer to prev_estimate than half a period's travel.
+  Scalar t_s = t_nominal_s;
+  if (!started_ && meas_ok && allFinite(u_in.data(), kNu)) {
+    const Scalar dx = meas(kX) - prev(kX), dy = meas(kY) - prev(kY);
+    const Scalar d0 = std::sqrt(dx * dx + dy * dy);
+    const Scalar v_guess = (robust && odometryUsable(odo)) ? odo.wheel_speed_mps : u_in(kV);
+    const Scalar head_tol = p.n_sigma * static_cast<Scalar>(std::sqrt(2.0)) * p.gnss_heading_sigma_rad;
+    if (d0 <= p.eps_xy_m && d0 < std::fabs(v_guess) * t_nominal_s / 2 &&
+        std::fabs(wrapAngle(meas(kPhi) - prev(kPhi))) <= head_tol)
+      t_s = 0;
+  }
+  started_ = true;
 
   const Input u = allFinite(u_in.data(), kNu) ? u_in : Input::Zero();
   const bool use_odo = robust && odometryUsable(odo);  // the paper has no odometry
@@ -219,12 +315,24 @@ inline SupervisorVerdict DriftSupervisor::step(const State& meas_in, const State
   m.speed_mps = estimator_.speedUsed(u, use_odo ? odo : Odometry{});
   m.yaw_rate_rps = estimator_.yawRateUsed(u, use_odo ? odo : Odometry{});
   if (!std::isfinite(m.yaw_rate_rps)) m.yaw_rate_rps = 0;
+  m.two_samples = use_odo && last_odo_valid_ && t_s > 0;
+  m.yaw_accel_rps2 = m.two_samples ? (odo.yaw_rate_rps - last_odo_.yaw_rate_rps) / t_s : Scalar(0);
+  m.lat_accel_mps2 = std::fabs(m.speed_mps * m.yaw_rate_rps);
+  if (m.two_samples) {
+    m.speed_mps = (odo.wheel_speed_mps + last_odo_.wheel_speed_mps) / 2;
+    m.yaw_rate_rps = (odo.yaw_rate_rps + last_odo_.yaw_rate_rps) / 2;
+    m.lat_accel_mps2 = std::fmax(m.lat_accel_mps2, std::fabs(last_odo_.wheel_speed_mps * last_odo_.yaw_rate_rps));
+  }
+  m.beta0_rad = m.two_samples ? slipAt(last_odo_.wheel_speed_mps, last_odo_.yaw_rate_rps, m.yaw_accel_rps2) : Scalar(0);
+  m.beta1_rad = m.two_samples ? slipAt(odo.wheel_speed_mps, odo.yaw_rate_rps, m.yaw_accel_rps2) : Scalar(0);
   m.dist_m = std::fabs(m.speed_mps) * t_s;
-  const State pred = predict(prev, u, odo, use_odo, t_s, ref);  // eqs. 22-23
+  const State pred = predict(prev, u, odo, m, t_s, ref);  // eqs. 22-23
 
   std::uint16_t reasons = drift_reason::kNone;
   bool accept = false;
   Scalar pos_unc_next = 0, heading_unc_next = 0;
+  bool slip_fit = false;  // this fix updates the slip model once accepted
+  State slip_fit_pred = State::Zero();
 
   if (!robust) {
     if (!meas_ok) {
@@ -252,11 +360,18 @@ inline SupervisorVerdict DriftSupervisor::step(const State& meas_in, const State
     // Step-to-step consistency with the previous raw fix; feeds the CUSUM when it passes.
     bool step_ok = false;
     if (meas_ok && last_meas_valid_) {
-      const State pred_last = predict(last_meas_, u, odo, use_odo, t_s, ref);
+      const State pred_last = predict(last_meas_, u, odo, m, t_s, ref);
       const CheckResult sc = robustChecks(meas, last_meas_, pred_last, m.speed_mps,
                                           robustGates(m, t_s, step_pos_unc, yaw_allow * t_s));
       step_ok = sc.reasons == drift_reason::kNone;
       if (step_ok && use_odo) updateInnovationTests(meas, pred_last, m, t_s);
+      // A fix that breaks the chain while dead reckoning starts a new one: the sums measured
+      // the old chain (e.g. a ramp that has just stopped), not this one.
+      if (!step_ok && dead_reckoning_) restartInnovationTests(t_s);
+      if (step_ok && m.two_samples && p.slip_model && !dead_reckoning_) {
+        slip_fit = true;
+        slip_fit_pred = predict(last_meas_, u, odo, m, t_s, ref, false);
+      }
     }
     v.cusum_ratio = cusumRatio();
     v.variance_ratio = varianceRatio(t_s);
@@ -279,13 +394,19 @@ inline SupervisorVerdict DriftSupervisor::step(const State& meas_in, const State
         consistent_count_ = 0;
       } else {  // plausible against the dead-reckoned pose: count consistent fixes
         consistent_count_ = (consistent_count_ > 0 && step_ok) ? consistent_count_ + 1 : 1;
-        accept = consistent_count_ >= p.reacquire_count;
+        // Inside the un-widened gate the fix agrees with the dead-reckoned pose as closely as
+        // with a fresh fix: nothing to confirm.
+        const CheckResult tight = robustChecks(meas, prev, pred, m.speed_mps,
+                                               robustGates(m, t_s, step_pos_unc, yaw_allow * t_s));
+        accept = consistent_count_ >= p.reacquire_count || tight.reasons == drift_reason::kNone;
         if (!accept) reasons |= drift_reason::kReacquirePending;
       }
     }
   }
 
+  if (accept && slip_fit) updateSlipModel(meas, slip_fit_pred, odo, m, t_s);
   if (accept) {
+    if (dead_reckoning_ && robust) restartInnovationTests(t_s);  // re-acquired: new chain
     v.estimate = meas;
     dead_reckoning_ = false;
     dr_time_s_ = dr_dist_m_ = pos_unc_m_ = heading_unc_rad_ = 0;
@@ -310,6 +431,8 @@ inline SupervisorVerdict DriftSupervisor::step(const State& meas_in, const State
   }
   last_meas_valid_ = meas_ok;
   if (meas_ok) last_meas_ = meas;
+  last_odo_valid_ = use_odo;
+  if (use_odo) last_odo_ = odo;
 
   v.drifted = !accept;
   v.reasons = reasons;

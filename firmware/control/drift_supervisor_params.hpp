@@ -61,6 +61,23 @@ struct SupervisorParams {
   Scalar slip_base_rad = degToRad(static_cast<Scalar>(0.5));            // rear slip at a_y = 0
   Scalar slip_per_lat_accel_rad_per_mps2 = static_cast<Scalar>(0.0062); // m lf / (L C_r)
 
+  // Rear-axle sideslip model of the odometry prediction (Robust, needs odometry):
+  // course - yaw = -k_lat v r + k_yaw_accel r_dot (linear bicycle: k_lat = m lf / (L C_r),
+  // k_yaw_accel = I_z / (L C_r)), both gains estimated online by recursive least squares from
+  // the chord direction of accepted, step-consistent fixes.
+  bool slip_model = true;
+  Scalar slip_yaw_accel_gain_s = static_cast<Scalar>(0.0074);         // default I_z / (L C_r)
+  Scalar slip_lat_gain_max_rad_per_mps2 = static_cast<Scalar>(0.03);  // bound: 5x the default
+  Scalar slip_yaw_accel_gain_max_s = static_cast<Scalar>(0.04);       // bound: 5x the default
+  Scalar slip_gain_sigma_rad_per_mps2 = static_cast<Scalar>(0.004);   // prior spread of k_lat
+  Scalar slip_yaw_accel_sigma_s = static_cast<Scalar>(0.008);         // prior spread of k_yaw_accel
+  Scalar slip_adapt_time_s = 3;           // RLS forgetting time: tracks tire saturation
+  Scalar slip_min_chord_m = static_cast<Scalar>(0.3);  // shorter chords: direction is noise
+  Scalar slip_max_rad = static_cast<Scalar>(0.35);     // bound on the modelled slip (20 deg)
+  // Bound on the slip model's residual (Robust, with odometry): grows with |v r| and |r_dot|.
+  Scalar slip_err_per_lat_accel_rad_per_mps2 = static_cast<Scalar>(0.004);
+  Scalar slip_err_per_yaw_accel_s = static_cast<Scalar>(0.004);
+
   // Slow-drift CUSUM on the step-to-step innovation (Robust, needs odometry).
   Scalar cusum_slack_mps = static_cast<Scalar>(0.1);
   Scalar cusum_threshold_m = static_cast<Scalar>(0.2);

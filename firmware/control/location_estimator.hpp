@@ -79,6 +79,33 @@ class LocationEstimator {
     return next;
   }
 
+  // Odometry model with the samples at both ends of the period and the rear-axle sideslip:
+  // chi_dot = [v cos(phi + beta), v sin(phi + beta), r], v, r and beta varying linearly from the
+  // start sample (odo0, beta0_rad) to the end sample (odo1, beta1_rad). Odometry frames are
+  // instantaneous samples: holding the end sample over the period puts half the yaw-rate
+  // change times T into the heading (0.02 rad at 0.4 rad/s per step, T = 0.1 s).
+  State predictOdometry(const State& chi, const Odometry& odo0, const Odometry& odo1, Scalar beta0_rad,
+                        Scalar beta1_rad, Scalar period_s) const {
+    const Scalar h = period_s;
+    const Scalar v0 = odo0.wheel_speed_mps, dv = odo1.wheel_speed_mps - odo0.wheel_speed_mps;
+    const Scalar r0 = odo0.yaw_rate_rps, dr = odo1.yaw_rate_rps - odo0.yaw_rate_rps;
+    const Scalar db = beta1_rad - beta0_rad;
+    auto deriv = [&](Scalar frac, Scalar phi) {  // frac: fraction of the period elapsed
+      const Scalar v = v0 + frac * dv, course = phi + beta0_rad + frac * db;
+      State d;
+      d << v * std::cos(course), v * std::sin(course), r0 + frac * dr;
+      return d;
+    };
+    const Scalar half = static_cast<Scalar>(0.5);
+    const State k1 = deriv(0, chi(kPhi));
+    const State k2 = deriv(half, chi(kPhi) + (h / 2) * k1(kPhi));
+    const State k3 = deriv(half, chi(kPhi) + (h / 2) * k2(kPhi));
+    const State k4 = deriv(1, chi(kPhi) + h * k3(kPhi));
+    State next = chi + (h / 6) * (k1 + 2 * k2 + 2 * k3 + k4);
+    next(kPhi) = wrapAngle(next(kPhi));
+    return next;
+  }
+
   // Default prediction: odometry-aided when usable, otherwise the nonlinear model with the
   // commanded input.
   State predict(const State& chi, const Input& u, const Odometry& odo, Scalar period_s) const {

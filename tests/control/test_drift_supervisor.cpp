@@ -128,7 +128,10 @@ TEST(DriftSupervisorChecks, NonFiniteInputsAndOdometryKeepTheEstimateFinite) {
 struct Scenario {
   Scalar speed_mps = kmh(50);
   Scalar radius_m = 0;  // 0: straight along +x
-  Scalar slip_rad = 0;  // constant rear-axle sideslip of the truth (a real car's)
+  Scalar slip_rad = 0;  // constant rear-axle sideslip of the truth (misalignment)
+  // Rear-axle sideslip proportional to lateral acceleration, course - yaw = -k v w (a real car's;
+  // the supervisor's default is 0.0062, the truth differs so that the online estimate must work).
+  Scalar slip_per_lat_accel = 0;
   Scalar period_s = kT;
   Scalar duration_s = 60;
   bool noise = true;
@@ -171,7 +174,7 @@ Outcome run(const Scenario& sc, const SupervisorParams& params) {
   Outcome o;
   for (int k = 0; k < n; ++k) {
     // Exact motion of the rear axle moving along phi + slip at constant yaw rate w.
-    const Scalar c0 = truth(kPhi) + sc.slip_rad;
+    const Scalar c0 = truth(kPhi) + sc.slip_rad - sc.slip_per_lat_accel * v * w;
     if (w != 0) {
       truth(kX) += v / w * (std::sin(c0 + w * t_s) - std::sin(c0));
       truth(kY) -= v / w * (std::cos(c0 + w * t_s) - std::cos(c0));
@@ -250,7 +253,8 @@ TEST(DriftSupervisorScenarios, RobustHasNoFalseAlarmOnCleanStraightAndCircle) {
           Scenario sc;
           sc.speed_mps = kmh(kmh_v);
           sc.radius_m = radius;
-          sc.slip_rad = radius > 0 ? degToRad(1) : 0;
+          sc.slip_rad = radius > 0 ? degToRad(static_cast<Scalar>(0.3)) : 0;
+          sc.slip_per_lat_accel = radius > 0 ? static_cast<Scalar>(0.009) : 0;
           sc.period_s = period;
           sc.seed = seed;
           const Outcome o = run(sc, SupervisorParams{});
@@ -276,7 +280,8 @@ TEST(DriftSupervisorScenarios, RobustWithoutOdometryHasNoFalseAlarmOnCleanRuns) 
       Scenario sc;
       sc.speed_mps = kmh(kmh_v);
       sc.radius_m = radius;
-      sc.slip_rad = radius > 0 ? degToRad(1) : 0;
+      sc.slip_rad = radius > 0 ? degToRad(static_cast<Scalar>(0.3)) : 0;
+          sc.slip_per_lat_accel = radius > 0 ? static_cast<Scalar>(0.009) : 0;
       sc.odometry = false;
       const Outcome o = run(sc, SupervisorParams{});
       EXPECT_EQ(o.flags, 0) << kmh_v << " " << radius;
@@ -307,7 +312,8 @@ TEST(DriftSupervisorScenarios, RobustFlagsTheTenMetreJumpFromItsFirstStepAndRele
           Scenario sc;
           sc.speed_mps = kmh(kmh_v);
           sc.radius_m = radius;
-          sc.slip_rad = radius > 0 ? degToRad(1) : 0;
+          sc.slip_rad = radius > 0 ? degToRad(static_cast<Scalar>(0.3)) : 0;
+          sc.slip_per_lat_accel = radius > 0 ? static_cast<Scalar>(0.009) : 0;
           sc.period_s = period;
           sc.duration_s = 10;
           sc.jump_m = 10;
@@ -317,9 +323,10 @@ TEST(DriftSupervisorScenarios, RobustFlagsTheTenMetreJumpFromItsFirstStepAndRele
           EXPECT_EQ(o.first_flag_step, start);
           EXPECT_EQ(o.first_flag_reasons & dr::kPositionRegion, dr::kPositionRegion);
           EXPECT_EQ(o.misses, 0);
-          // Released on the reacquire_count-th true fix: flags at 6.0 and 6.0 + T only.
-          EXPECT_EQ(o.last_flag_step, end + 1) << period << " " << kmh_v << " " << radius;
-          EXPECT_EQ(o.flags, end - start + 2);
+          // One second of odometry dead reckoning stays inside the un-widened gate, so the
+          // first true fix (6.0 s) is accepted: only the jumped fixes are flagged.
+          EXPECT_EQ(o.last_flag_step, end - 1) << period << " " << kmh_v << " " << radius;
+          EXPECT_EQ(o.flags, end - start);
           EXPECT_LT(o.max_est_err_m, 0.5);
           EXPECT_FALSE(o.safe_stop);
         }
@@ -357,7 +364,10 @@ TEST(DriftSupervisorScenarios, RobustReacquiresInTheLockOutScenarioWithAndWithou
     sc.odometry = odometry;
     const Outcome o = run(sc, SupervisorParams{});
     EXPECT_EQ(o.first_flag_step, stepOf(5, kT));
-    EXPECT_EQ(o.last_flag_step, stepOf(6, kT) + 1) << odometry;
+    // With odometry the dead-reckoned pose is within the un-widened gate when the jump ends:
+    // the first true fix is taken. Without it (commanded speed 3.6 % high) it is not, and the
+    // third consistent true fix ends dead reckoning (6.0 s + 2 T).
+    EXPECT_EQ(o.last_flag_step, odometry ? stepOf(6, kT) - 1 : stepOf(6, kT) + 1) << odometry;
     EXPECT_LT(o.final_est_err_m, 1e-3);
     EXPECT_FALSE(o.safe_stop);
   }
