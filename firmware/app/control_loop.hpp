@@ -16,10 +16,12 @@
 
 namespace lmpc::app {
 
+// The product's controller: the same configuration as tools/sim's `lmpc` controller.
 struct LoopConfig {
   Scalar v_ref_mps = static_cast<Scalar>(30.0 / 3.6);
-  MpcConfig mpc{};
-  SupervisorParams supervisor{};
+  MpcConfig mpc = productMpcConfig();
+  SupervisorParams supervisor{};  // Robust mode
+  AdaptationParams adaptation{};  // online rear-axle slip model, enabled
   SafetyLimits limits = kDefaultSafetyLimits;
 };
 
@@ -39,7 +41,7 @@ class ControlLoop {
   // path must outlive the loop and be loaded; an invalid configuration or an unloaded path puts
   // the loop in EcuState::Fault, where it never sends a command.
   ControlLoop(const LoopConfig& cfg, const PathT& path, const hal::MonotonicClock& clock)
-      : cfg_(cfg), path_(path), clock_(clock), lmpc_(cfg.mpc, cfg.supervisor), inputs_(kPeriodMs) {
+      : cfg_(cfg), path_(path), clock_(clock), lmpc_(cfg.mpc, cfg.supervisor, cfg.adaptation), inputs_(kPeriodMs) {
     config_ok_ = path.loaded() && limitsValid(cfg.limits, cfg.mpc) && std::isfinite(cfg.v_ref_mps) &&
                  cfg.v_ref_mps >= cfg.mpc.speed_min_mps && cfg.v_ref_mps <= cfg.mpc.speed_max_mps;
     budget_us_ = cfg.limits.step_budget_us != 0 ? cfg.limits.step_budget_us
