@@ -368,7 +368,10 @@ inline SupervisorVerdict DriftSupervisor::step(const State& meas_in, const State
       // A fix that breaks the chain while dead reckoning starts a new one: the sums measured
       // the old chain (e.g. a ramp that has just stopped), not this one.
       if (!step_ok && dead_reckoning_) restartInnovationTests(t_s);
-      if (step_ok && m.two_samples && p.slip_model && !dead_reckoning_) {
+      // The slip model learns only from fixes the slow-drift tests find quiet, so a ramp that
+      // correlates with v r for a while is not absorbed into the gains.
+      if (step_ok && m.two_samples && p.slip_model && !dead_reckoning_ &&
+          cusumRatio() < p.slip_adapt_max_cusum_ratio) {
         slip_fit = true;
         slip_fit_pred = predict(last_meas_, u, odo, m, t_s, ref, false);
       }

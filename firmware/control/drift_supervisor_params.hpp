@@ -74,8 +74,9 @@ struct SupervisorParams {
   Scalar slip_adapt_time_s = 3;           // RLS forgetting time: tracks tire saturation
   Scalar slip_min_chord_m = static_cast<Scalar>(0.3);  // shorter chords: direction is noise
   Scalar slip_max_rad = static_cast<Scalar>(0.35);     // bound on the modelled slip (20 deg)
+  Scalar slip_adapt_max_cusum_ratio = static_cast<Scalar>(0.25);  // learn only while CUSUMs are quiet
   // Bound on the slip model's residual (Robust, with odometry): grows with |v r| and |r_dot|.
-  Scalar slip_err_per_lat_accel_rad_per_mps2 = static_cast<Scalar>(0.004);
+  Scalar slip_err_per_lat_accel_rad_per_mps2 = static_cast<Scalar>(0.002);
   Scalar slip_err_per_yaw_accel_s = static_cast<Scalar>(0.004);
 
   // Slow-drift CUSUM on the step-to-step innovation (Robust, needs odometry).

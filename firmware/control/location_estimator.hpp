@@ -80,7 +80,8 @@ class LocationEstimator {
   }
 
   // Odometry model with the samples at both ends of the period and the rear-axle sideslip:
-  // chi_dot = [v cos(phi + beta), v sin(phi + beta), r], v, r and beta varying linearly from the
+  // chi_dot = [v cos(phi + beta), v sin(phi + beta)] / cos(beta), r] (v is the wheel speed, the
+  // longitudinal part of the rear-axle velocity), v, r and beta varying linearly from the
   // start sample (odo0, beta0_rad) to the end sample (odo1, beta1_rad). Odometry frames are
   // instantaneous samples: holding the end sample over the period puts half the yaw-rate
   // change times T into the heading (0.02 rad at 0.4 rad/s per step, T = 0.1 s).
@@ -91,7 +92,8 @@ class LocationEstimator {
     const Scalar r0 = odo0.yaw_rate_rps, dr = odo1.yaw_rate_rps - odo0.yaw_rate_rps;
     const Scalar db = beta1_rad - beta0_rad;
     auto deriv = [&](Scalar frac, Scalar phi) {  // frac: fraction of the period elapsed
-      const Scalar v = v0 + frac * dv, course = phi + beta0_rad + frac * db;
+      const Scalar b = beta0_rad + frac * db;
+      const Scalar v = (v0 + frac * dv) / std::cos(b), course = phi + b;
       State d;
       d << v * std::cos(course), v * std::sin(course), r0 + frac * dr;
       return d;

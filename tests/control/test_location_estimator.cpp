@@ -12,6 +12,7 @@ namespace {
 
 constexpr bool kDouble = std::is_same<Scalar, double>::value;
 const KinematicBicycle kCar{static_cast<Scalar>(2.6)};
+constexpr Scalar kT2 = static_cast<Scalar>(0.1);
 
 // Exact solution of eq. 3 for constant v and delta (a circular arc of the rear axle).
 State exactArc(const State& x0, Scalar v, Scalar w, Scalar t) {
@@ -68,6 +69,33 @@ TEST(LocationEstimator, OdometryRk4MatchesExactArcWithFourthOrderConvergence) {
   const Scalar e1 = integrateError(step, x0, odo.wheel_speed_mps, odo.yaw_rate_rps, 4, 10);
   const Scalar e2 = integrateError(step, x0, odo.wheel_speed_mps, odo.yaw_rate_rps, 4, 20);
   EXPECT_NEAR(std::log2(e1 / e2), 4.0, 0.3);
+}
+
+TEST(LocationEstimator, TwoSampleOdometryWithSlipMatchesExactArcAndLinearYawRate) {
+  const LocationEstimator est(kCar);
+  const State x0(1, 2, static_cast<Scalar>(0.3));
+  const Scalar v = 12, w = static_cast<Scalar>(0.4), beta = static_cast<Scalar>(-0.05), t = kT2;
+  Odometry o;
+  o.wheel_speed_mps = v;
+  o.yaw_rate_rps = w;
+  o.valid = true;
+  // Constant v, r, beta: an arc of the course phi + beta at the ground speed v / cos(beta).
+  const Scalar vg = v / std::cos(beta);
+  State exact;
+  exact(kX) = x0(kX) + vg / w * (std::sin(x0(kPhi) + beta + w * t) - std::sin(x0(kPhi) + beta));
+  exact(kY) = x0(kY) - vg / w * (std::cos(x0(kPhi) + beta + w * t) - std::cos(x0(kPhi) + beta));
+  exact(kPhi) = x0(kPhi) + w * t;
+  EXPECT_LT(poseError(est.predictOdometry(x0, o, o, beta, beta, t), exact), kDouble ? 1e-7 : 1e-4);
+  // Without slip and with equal samples it is the one-sample model.
+  EXPECT_LT(poseError(est.predictOdometry(x0, o, o, 0, 0, t), est.predictOdometry(x0, o, t)),
+            kDouble ? 1e-12 : 1e-5);
+  // Yaw rate linear over the period: the heading change is its mean times T, exactly.
+  Odometry o1 = o;
+  o1.yaw_rate_rps = static_cast<Scalar>(-0.3);
+  const State p = est.predictOdometry(x0, o, o1, 0, 0, t);
+  EXPECT_NEAR(p(kPhi), x0(kPhi) + (w + o1.yaw_rate_rps) / 2 * t, kDouble ? 1e-12 : 1e-6);
+  // Holding the end sample instead misses half the change times T (0.035 rad here).
+  EXPECT_GT(std::fabs(est.predictOdometry(x0, o1, t)(kPhi) - p(kPhi)), 0.03);
 }
 
 TEST(LocationEstimator, LinearizedDerivativeEqualsModelAtReferenceAndToFirstOrder) {
