@@ -15,7 +15,7 @@ function(lmpc_add_test)
   gtest_discover_tests(${T_NAME} PROPERTIES LABELS "${T_LABELS}" DISCOVERY_TIMEOUT 60)
 endfunction()
 
-foreach(module control protocol hal app sil tools)
+foreach(module control protocol hal app sil tools fuzz)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})
   endif()
