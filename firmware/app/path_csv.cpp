@@ -53,8 +53,16 @@ CsvResult readPathCsv(const char* file, Scalar* x_m, Scalar* y_m, int capacity) 
   char line[256];
   int lineno = 0;
   bool header_allowed = true;
-  while (std::fgets(line, sizeof line, f) != nullptr) {
+  for (;;) {
+    std::memset(line, 0, sizeof line);  // so that memchr below sees only this read
+    if (std::fgets(line, sizeof line, f) == nullptr) break;
     ++lineno;
+    // A line longer than the buffer would come back in pieces, its tail taken as another point.
+    if (std::memchr(line, '\n', sizeof line - 1) == nullptr && !std::feof(f)) {
+      r.status = CsvStatus::BadLine;
+      r.line = lineno;
+      break;
+    }
     const char* s = line;
     while (*s == ' ' || *s == '\t') ++s;
     if (*s == '#' || blank(s)) continue;
