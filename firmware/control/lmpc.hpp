@@ -2,6 +2,8 @@
 // Same step shape as LtvMpc, plus the measurement's odometry; reports the verdict every step.
 #pragma once
 
+#include <limits>
+
 #include "control/drift_supervisor.hpp"
 #include "control/ltv_mpc.hpp"
 #include "control/model_adaptation.hpp"
@@ -24,7 +26,7 @@ class Lmpc {
                 AdaptationParams adapt = AdaptationParams{})
       : mpc_(mpc_cfg),
         supervisor_(KinematicBicycle{mpc_cfg.wheelbase_m}, sup),
-        adaptation_(adapt) {}
+        adaptation_(mpc_cfg.wheelbase_m, adapt) {}
 
   // Starts from a known pose (e.g. the first accepted fix); without it the first
   // measurement is taken as it is.
@@ -41,10 +43,11 @@ class Lmpc {
   const ModelAdaptation& adaptation() const { return adaptation_; }
 
   // meas: GNSS pose of this instant; odo: odometry of the last period; u_prev: the input
-  // applied over the last period (what was really sent, after the safety layer).
+  // applied over the last period (what was really sent, after the safety layer);
+  // steer_actual_rad: measured road-wheel angle (NaN when unknown: no understeer identification).
   template <class PathT>
   const LmpcStepResult& step(const PathT& path, const State& meas, const Odometry& odo, const Input& u_prev,
-                             Scalar v_ref_mps) {
+                             Scalar v_ref_mps, Scalar steer_actual_rad = std::numeric_limits<Scalar>::quiet_NaN()) {
     LmpcStepResult& r = result_;
     if (!have_estimate_ && allFinite(meas.data(), kNx)) {
       estimate_ = meas;
@@ -62,7 +65,8 @@ class Lmpc {
     estimate_ = r.verdict.estimate;  // eq. 21: the prediction replaces a drifted measurement
     r.estimate = estimate_;
     if (odometryUsable(odo)) {
-      adaptation_.update(meas, !r.verdict.drifted, odo.wheel_speed_mps, odo.yaw_rate_rps, kPeriod_s);
+      adaptation_.update(meas, !r.verdict.drifted, odo.wheel_speed_mps, odo.yaw_rate_rps, steer_actual_rad,
+                         kPeriod_s);
     }
     r.mpc = mpc_.step(path, estimate_, u_prev, v_ref_mps, adaptation_.correction());
     return r;

@@ -36,7 +36,7 @@ class LtvMpc {
   using Solver = QpSolver<N, M, MaxQpIterations>;
   using VecN = Eigen::Matrix<Scalar, N, 1>;
 
-  explicit LtvMpc(const MpcConfig& cfg = MpcConfig{}) : cfg_(cfg) {
+  explicit LtvMpc(const MpcConfig& cfg = MpcConfig{}) : cfg_(cfg), wheelbase_eff_m_(cfg.wheelbase_m) {
     buildCumulativeSum();
     reset();
   }
@@ -57,10 +57,13 @@ class LtvMpc {
   // over the last period, v_ref the reference speed; corr adapts the model to the car
   // (zero: the paper's kinematic model).
   template <class PathT>
-  const MpcStepResult& step(const PathT& path, const State& chi, const Input& u_prev, Scalar v_ref_mps,
+  const MpcStepResult& step(const PathT& path, const State& chi_meas, const Input& u_prev, Scalar v_ref_mps,
                             const ModelCorrection& corr = ModelCorrection{}) {
     MpcStepResult& r = result_;
     r = MpcStepResult{};
+    const State chi = cfg_.delay_compensation_s > 0
+                          ? KinematicBicycle{cfg_.wheelbase_m}.rk4Step(chi_meas, u_prev, cfg_.delay_compensation_s)
+                          : chi_meas;
     const bool finite_in = allFinite(chi.data(), kNx) && allFinite(u_prev.data(), kNu) && std::isfinite(v_ref_mps);
     if (finite_in) {
       r.projection = hint_segment_ < 0 ? path.projectGlobal(chi(kX), chi(kY))
@@ -97,16 +100,19 @@ class LtvMpc {
   void sampleReference(const PathT& path, Scalar s0_m, Scalar v_ref_mps, const ModelCorrection& corr) {
     const Scalar ds = v_ref_mps * kPeriod_s;  // reference advanced at the reference speed
     const Scalar v = std::isfinite(v_ref_mps) ? v_ref_mps : Scalar(0);
+    wheelbase_eff_m_ = corr.wheelbaseAt(cfg_.wheelbase_m, v);
     for (int i = 0; i <= Np; ++i) {
       ref_[i] = path.sampleAt(s0_m + ds * static_cast<Scalar>(i));
-      // A slipping car keeps its course, not its heading, on the path.
+      // A slipping car keeps its course, not its heading, on the path; an understeering one
+      // needs more steering than atan(L kappa).
       slip_[i] = corr.slipAt(v, ref_[i].curvature_1pm);
+      ref_[i].steer_rad = std::atan(wheelbase_eff_m_ * ref_[i].curvature_1pm);
     }
   }
 
   State refState(int i) const { return State(ref_[i].x_m, ref_[i].y_m, ref_[i].heading_rad - slip_[i]); }
   Input refInput(int i, Scalar v_ref_mps) const { return Input(v_ref_mps, ref_[i].steer_rad); }
-  KinematicBicycle modelAt(int i) const { return KinematicBicycle{cfg_.wheelbase_m, slip_[i]}; }
+  KinematicBicycle modelAt(int i) const { return KinematicBicycle{wheelbase_eff_m_, slip_[i]}; }
 
   // eqs. 25-35 with the affine terms of a time-varying reference:
   //   chi_err(i+1) = A_i chi_err(i) + B_i (zeta_i + du_i) + d_i
@@ -222,6 +228,7 @@ class LtvMpc {
   int hint_segment_ = -1;
   PathSample ref_[Np + 1];
   Scalar slip_[Np + 1] = {};
+  Scalar wheelbase_eff_m_;
   MpcStepResult result_;
 };
 

@@ -41,17 +41,19 @@ struct MpcConfig {
   Scalar accel_max_mps2 = static_cast<Scalar>(0.5);
   Scalar steer_rate_max_rps = degToRad(static_cast<Scalar>(64.7));
   Linearization linearization = Linearization::AlongHorizon;
+  // The pose is predicted this far ahead with the previous input before the MPC sees it, to
+  // cover actuator and vehicle lag (0: the paper's controller).
+  Scalar delay_compensation_s = 0;
   // Half-width of the nearest-point search around the previous segment.
   int search_window_segments = 200;
 };
 
-// The product's weights: the paper's Q and R (Table 2) let the kinematic MPC oscillate on a
-// car with tire and steering dynamics at 50 km/h; a stiffer heading weight and a heavier
-// steering-increment weight keep it damped (docs/deviations.md has the sweep).
+// The product's settings: the paper's weights, plus the pose predicted half a period ahead.
+// Without it the kinematic MPC oscillates on a car with tire and steering dynamics at 40-50 km/h
+// (the zero-order hold alone delays the input by T/2); docs/deviations.md has the sweep.
 inline MpcConfig productMpcConfig() {
   MpcConfig c;
-  c.q_phi = 100;
-  c.r_ddelta = 3;
+  c.delay_compensation_s = static_cast<Scalar>(0.05);
   return c;
 }
 

@@ -213,3 +213,17 @@ TEST(LtvMpc, SinglePointLinearizationIsAvailableAndTracks) {
   }
   EXPECT_LT(worst, 0.5);
 }
+
+// The delay compensation hands the MPC the pose predicted with the previous input.
+TEST(LtvMpc, DelayCompensationPredictsThePoseAhead) {
+  auto path = sinePath();
+  MpcConfig cfg;
+  cfg.delay_compensation_s = Scalar(0.05);
+  Mpc with(cfg), without;
+  const PathSample s = path->sampleAt(80);
+  const State chi(s.x_m, s.y_m, s.heading_rad);
+  const Input u(12, s.steer_rad);
+  const Scalar s_with = with.step(*path, chi, u, 12).projection.s_m;
+  const Scalar s_without = without.step(*path, chi, u, 12).projection.s_m;
+  EXPECT_NEAR(s_with - s_without, 12 * 0.05, 0.01);
+}

@@ -4,6 +4,8 @@
 
 #include "control/lmpc.hpp"
 #include "control/ltv_mpc.hpp"
+#include "sim/bus_link.hpp"
+#include "sim/quantize.hpp"
 
 namespace lmpc::sim {
 
@@ -58,7 +60,7 @@ template <class Dims>
 class MpcController final : public SimController {
  public:
   MpcController(const MpcConfig& cfg, const AdaptationParams& adapt, std::unique_ptr<HostPath> path)
-      : mpc_(cfg), adaptation_(adapt), path_(std::move(path)) {}
+      : mpc_(cfg), adaptation_(cfg.wheelbase_m, adapt), path_(std::move(path)) {}
 
   void reset(const State&, const Input& u_start, double v_ref_mps) override {
     mpc_.reset();
@@ -69,7 +71,7 @@ class MpcController final : public SimController {
 
   ControlOut step(const GnssMeasurement& gnss, const Odometry& odo, double) override {
     const State chi(gnss.x_m, gnss.y_m, gnss.heading_rad);
-    adaptation_.update(chi, true, odo.wheel_speed_mps, odo.yaw_rate_rps, Dims::kPeriod_s);
+    adaptation_.update(chi, true, odo.wheel_speed_mps, odo.yaw_rate_rps, odo.steer_rad, Dims::kPeriod_s);
     last_ = mpc_.step(*path_, chi, u_prev_, v_ref_, adaptation_.correction());
 
     u_prev_ = last_.u;
@@ -115,7 +117,7 @@ class LmpcController final : public SimController {
     o_fw.wheel_speed_mps = odo.wheel_speed_mps;
     o_fw.yaw_rate_rps = odo.yaw_rate_rps;
     o_fw.valid = true;
-    const LmpcStepResult& r = lmpc_.step(*path_, meas, o_fw, u_prev_, v_ref_);
+    const LmpcStepResult& r = lmpc_.step(*path_, meas, o_fw, u_prev_, v_ref_, odo.steer_rad);
     u_prev_ = r.mpc.u;
     ControlOut o;
     o.u = r.mpc.u;
@@ -145,11 +147,13 @@ class LmpcController final : public SimController {
 };
 
 template <class Dims>
-std::unique_ptr<SimController> makeFor(const RunSpec& spec, const MpcConfig& cfg, std::unique_ptr<HostPath> path) {
+std::unique_ptr<SimController> makeFor(const RunSpec& spec, const MpcConfig& cfg, bool understeer,
+                                       std::unique_ptr<HostPath> path) {
   switch (spec.controller) {
     case ControllerKind::Mpc: {
       AdaptationParams adapt;
       adapt.enabled = spec.adapt.value_or(false);
+      adapt.understeer = understeer;
 
       return std::make_unique<MpcController<Dims>>(cfg, adapt, std::move(path));
     }
@@ -159,6 +163,7 @@ std::unique_ptr<SimController> makeFor(const RunSpec& spec, const MpcConfig& cfg
       sup.mode = spec.controller == ControllerKind::Lmpc ? SupervisorMode::Robust : SupervisorMode::Paper;
       AdaptationParams adapt;
       adapt.enabled = spec.adapt.value_or(spec.controller == ControllerKind::Lmpc);
+      adapt.understeer = understeer;
       return std::make_unique<LmpcController<Dims>>(cfg, sup, adapt, std::move(path));
     }
   }
@@ -169,15 +174,19 @@ std::unique_ptr<SimController> makeFor(const RunSpec& spec, const MpcConfig& cfg
 
 bool makeController(const RunSpec& spec, const Polyline& poly, std::unique_ptr<SimController>& out,
                     std::string& error) {
+  if (!spec.bus.empty()) return makeBusController(spec, poly, out, error);  // the firmware over CAN
   auto path = std::make_unique<HostPath>();
   // The paper's methods run with the paper's weights; the product with its own.
   MpcConfig cfg = spec.controller == ControllerKind::Lmpc ? productMpcConfig() : MpcConfig{};
   cfg.linearization = spec.linearization;
+  bool understeer = AdaptationParams{}.understeer;
   for (const auto& [name, value] : spec.tune) {
     if (name == "q_pos") cfg.q_x = cfg.q_y = value;
     else if (name == "q_phi") cfg.q_phi = value;
     else if (name == "r_dv") cfg.r_dv = value;
     else if (name == "r_ddelta") cfg.r_ddelta = value;
+    else if (name == "delay") cfg.delay_compensation_s = value;
+    else if (name == "understeer") understeer = value != 0;
     else {
       error = "--tune: unknown parameter '" + name + "' (q_pos, q_phi, r_dv, r_ddelta)";
       return false;
@@ -188,8 +197,8 @@ bool makeController(const RunSpec& spec, const Polyline& poly, std::unique_ptr<S
     error = std::string("--path: ") + toString(ps);
     return false;
   }
-  if (spec.period_ms == 100) out = makeFor<PaperDims>(spec, cfg, std::move(path));
-  else if (spec.period_ms == 20) out = makeFor<FastDims>(spec, cfg, std::move(path));
+  if (spec.period_ms == 100) out = makeFor<PaperDims>(spec, cfg, understeer, std::move(path));
+  else if (spec.period_ms == 20) out = makeFor<FastDims>(spec, cfg, understeer, std::move(path));
   else {
     error = "--period-ms: must be 100 or 20 (the compiled controller variants)";
     return false;
@@ -198,6 +207,7 @@ bool makeController(const RunSpec& spec, const Polyline& poly, std::unique_ptr<S
     error = std::string("--controller: '") + toString(spec.controller) + "' is not available";
     return false;
   }
+  if (spec.quantize_can) out = makeCanQuantized(std::move(out));  // --quantize can
   return true;
 }
 
