@@ -1,5 +1,7 @@
 // lmpc_sim: the SIL runner behind tools/sil. Runs one scenario or a suite in-process and prints
 // tables, or with --json exactly one JSON document on stdout.
+#include <algorithm>
+#include <climits>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -8,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "sim/bus_link.hpp"
 #include "sim/report.hpp"
 #include "sim/runner.hpp"
 #include "sim/suites.hpp"
@@ -23,11 +26,14 @@ const char* kUsage =
     "                 [--drift none|SPEC[,SPEC...]] [--noise] [--seed N] [--window T0:T1]\n"
     "                 [--period-ms 100|20] [--linearization ltv|single] [--json] [--out DIR]\n"
     "                 [--dump-qp FILE] [--tune q_pos=W,q_phi=W,r_dv=W,r_ddelta=W]\n"
-    "                 [--adapt on|off]\n"
+    "                 [--adapt on|off] [--bus IFNAME|loopback [--candump FILE]] [--quantize can]\n"
     "With no arguments: the paper suite (Tables 3 and 4). Any of --path/--speed-kmh/--controller/\n"
     "--plant/--drift selects a single run (defaults: dlc, 30 km/h, mpc, dynamic, step:5:6:10:10).\n"
     "Drift SPEC: step:T0:T1:DX:DY[:DPHI_DEG] ramp:T0:T1:VX:VY walk:T0:T1:SIGMA_M\n"
-    "            outlier:T0:T1:PROB:MAG_M heading:T0:T1:DPHI_DEG\n";
+    "            outlier:T0:T1:PROB:MAG_M heading:T0:T1:DPHI_DEG\n"
+    "--bus: the firmware (lmpc-ecu --lockstep) as a separate process on a SocketCAN interface\n"
+    "(vcan0 through tools/vcan-run's VM where this kernel has no CAN), or in-process behind a\n"
+    "loopback bus; lmpc runs only. --quantize can: in-process with the CAN codec's rounding.\n";
 
 [[noreturn]] void fail(const std::string& msg) {
   std::cerr << "tools/sil: " << msg << "\n";
@@ -135,13 +141,48 @@ Options parse(int argc, char** argv) {
       o.out_dir = value();
     } else if (a == "--dump-qp") {
       o.dump_qp = value();
+    } else if (a == "--bus") {  // SIL over CAN: sim/bus_link.hpp
+      o.spec.bus = value();
+      if (o.spec.bus.empty()) fail("--bus: expected an interface name or 'loopback'");
+    } else if (a == "--candump") {
+      o.spec.candump = value();
+    } else if (a == "--quantize") {
+      const std::string v = value();
+      if (v != "can") fail("--quantize: expected 'can', got '" + v + "'");
+      o.spec.quantize_can = true;
     } else {
       fail("unknown argument '" + a + "' (see --help)");
     }
   }
   if (o.single && !o.suite.empty()) fail("--suite: cannot be combined with single-run flags");
   if (o.suite.empty() && !o.single) o.suite = "paper";
+  if (!o.spec.candump.empty() && o.spec.bus.empty()) fail("--candump: needs --bus");
+  if (!o.spec.bus.empty() && o.spec.quantize_can) fail("--quantize: --bus quantizes by itself");
+  if (!o.spec.bus.empty() && !o.dump_qp.empty()) fail("--dump-qp: the QPs stay inside the ECU with --bus");
+  if (o.single && !o.spec.bus.empty() && !busUnsupported(o.spec).empty()) fail(busUnsupported(o.spec));
   return o;
+}
+
+// --bus: the runs the ECU can do, and a SocketCAN interface (the VM's vcan0 if need be).
+void prepareBus(const Options& o, std::vector<RunSpec>& specs, int argc, char** argv) {
+  const size_t before = specs.size();
+  specs.erase(std::remove_if(specs.begin(), specs.end(), [](const RunSpec& s) { return !busUnsupported(s).empty(); }),
+              specs.end());
+  if (specs.size() != before) {
+    std::cerr << "tools/sil: --bus: " << before - specs.size() << " of " << before
+              << " runs skipped: the ECU runs the product controller (lmpc) only\n";
+  }
+  std::vector<std::string> rw;
+  auto dirOf = [](const std::string& f) {
+    std::string d = f.find('/') == std::string::npos ? "." : f.substr(0, f.rfind('/'));
+    char buf[4096];
+    return realpath(d.empty() ? "/" : d.c_str(), buf) ? std::string(buf) : d;
+  };
+  if (!o.spec.candump.empty()) rw.push_back(dirOf(o.spec.candump));
+  if (!o.out_dir.empty()) rw.push_back(dirOf(o.out_dir + "/x"));
+  std::string error;
+  if (!reexecWhereCanExists(o.spec.bus, argc, argv, rw, error)) fail(error);
+  if (!o.spec.candump.empty() && !startCandumpLog(o.spec.candump, error)) fail(error);
 }
 
 }  // namespace
@@ -161,12 +202,18 @@ int main(int argc, char** argv) {
     std::string cmd = "mkdir -p '" + o.out_dir + "'";
     if (std::system(cmd.c_str()) != 0) fail("--out: cannot create '" + o.out_dir + "'");
   }
+  if (!o.spec.bus.empty()) prepareBus(o, specs, argc, argv);
   std::vector<RunResult> runs;
   runs.reserve(specs.size());
   for (const RunSpec& s : specs) {
     RunResult r;
     std::string error;
-    if (!runScenario(s, r, error, dump.is_open() ? &dump : nullptr)) fail(error);
+    try {
+      if (!runScenario(s, r, error, dump.is_open() ? &dump : nullptr)) fail(error);
+    } catch (const std::exception& e) {  // --bus (no reply, ECU died) and --quantize (unencodable value)
+      std::cerr << "tools/sil: " << runFileStem(s) << ": " << e.what() << "\n";
+      return 1;
+    }
     if (!o.out_dir.empty() && !writeCsv(o.out_dir + "/" + runFileStem(s) + ".csv", r, error)) fail(error);
     r.log.clear();
     r.log.shrink_to_fit();

@@ -33,6 +33,10 @@ struct RunSpec {
   Linearization linearization = Linearization::AlongHorizon;
   std::vector<std::pair<std::string, double>> tune;
   std::optional<bool> adapt;  // online model correction; default: on for lmpc only  // MPC weights overriding the defaults
+  // SIL over CAN (sim/bus_link.hpp): bus = SocketCAN interface or "loopback" (empty: in-process);
+  // candump = can-utils log appended per run; quantize_can = in-process with the codec's rounding.
+  std::string bus, candump;
+  bool quantize_can = false;
 };
 
 // One control instant, everything the CSV and the metrics need.

@@ -1,0 +1,483 @@
+#include "sim/bus_link.hpp"
+
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+
+#include "app/bus_io.hpp"
+#include "app/control_loop.hpp"
+#include "hal/linux/linux_clock.hpp"
+#include "hal/loopback/loopback_pair.hpp"
+#include "hal/socketcan/socketcan_bus.hpp"
+#include "sim/quantize.hpp"
+
+namespace lmpc::sim {
+
+namespace {
+
+constexpr std::uint32_t kReplyTimeout_us = 5000000;   // per step; TCG guests are slow, not that slow
+constexpr int kEcuStartTimeout_ms = 20000;
+constexpr std::uint32_t kOutputIds[] = {protocol::kSteeringCommand.id, protocol::kSpeedCommand.id,
+                                        protocol::kControllerStatus.id, protocol::kHeartbeat.id};
+
+std::uint64_t nowUs(clockid_t clock) {
+  timespec ts{};
+  clock_gettime(clock, &ts);
+  return static_cast<std::uint64_t>(ts.tv_sec) * 1000000u + static_cast<std::uint64_t>(ts.tv_nsec) / 1000u;
+}
+
+std::string hex3(std::uint32_t id) {
+  char b[16];
+  std::snprintf(b, sizeof b, "0x%03X", id);
+  return b;
+}
+
+// can-utils log format (candump -L), replayable with canplayer.
+class CandumpLog {
+ public:
+  CandumpLog(const std::string& file, const std::string& iface) : iface_(iface) {
+    if (file.empty()) return;
+    f_ = std::fopen(file.c_str(), "a");
+    if (f_ == nullptr) throw BusError("--candump: cannot append to '" + file + "': " + std::strerror(errno));
+  }
+  ~CandumpLog() {
+    if (f_ != nullptr) std::fclose(f_);
+  }
+  void write(const hal::CanFrame& f, std::uint64_t realtime_us) {
+    if (f_ == nullptr) return;
+    std::fprintf(f_, "(%llu.%06llu) %s %03X#", static_cast<unsigned long long>(realtime_us / 1000000u),
+                 static_cast<unsigned long long>(realtime_us % 1000000u), iface_.c_str(), f.id);
+    for (int i = 0; i < f.len; ++i) std::fprintf(f_, "%02X", f.data[i]);
+    std::fputc('\n', f_);
+  }
+
+ private:
+  std::string iface_;
+  std::FILE* f_ = nullptr;
+};
+
+// The harness's end of the bus and the firmware behind it.
+class Link {
+ public:
+  virtual ~Link() = default;
+  virtual void send(const hal::CanFrame& f) = 0;
+  // False after timeout_us without a frame; throws BusError when the firmware is gone.
+  virtual bool receive(hal::CanFrame& f, std::uint32_t timeout_us) = 0;
+  // Asks the firmware to stop (lockstep: one last safe-stop command set), then waits for it.
+  virtual void requestStop() = 0;
+  virtual void finish() = 0;
+  // CLOCK_REALTIME of a received frame, for the log.
+  virtual std::uint64_t realtimeOf(const hal::CanFrame& f) const = 0;
+};
+
+// lmpc-ecu as a child process; its stderr is kept for error messages.
+class EcuProcess {
+ public:
+  EcuProcess(const std::vector<std::string>& argv) {
+    int fds[2];
+    if (pipe2(fds, O_CLOEXEC) != 0) throw BusError(std::string("pipe: ") + std::strerror(errno));
+    pid_ = fork();
+    if (pid_ < 0) throw BusError(std::string("fork: ") + std::strerror(errno));
+    if (pid_ == 0) {
+      dup2(fds[1], 2);
+      std::vector<char*> args;
+      for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+      args.push_back(nullptr);
+      execv(args[0], args.data());
+      std::fprintf(stderr, "lmpc-ecu: cannot execute %s: %s\n", args[0], std::strerror(errno));
+      _exit(127);
+    }
+    close(fds[1]);
+    fd_ = fds[0];
+    fcntl(fd_, F_SETFL, O_NONBLOCK);
+  }
+  ~EcuProcess() {
+    if (pid_ > 0 && !exited_) {
+      kill(pid_, SIGKILL);
+      waitpid(pid_, nullptr, 0);
+    }
+    if (fd_ >= 0) close(fd_);
+  }
+
+  // Waits for the start-up line (socket open and filtered), or the process's end.
+  void waitReady(const std::string& marker) {
+    const std::uint64_t deadline = nowUs(CLOCK_MONOTONIC) + kEcuStartTimeout_ms * 1000ull;
+    while (log_.find(marker) == std::string::npos) {
+      if (!alive()) throw BusError("lmpc-ecu did not start: " + describe());
+      const std::uint64_t now = nowUs(CLOCK_MONOTONIC);
+      if (now >= deadline) throw BusError("lmpc-ecu did not report ready within 20 s: " + describe());
+      pollfd p{fd_, POLLIN, 0};
+      poll(&p, 1, 50);
+      drain();
+    }
+  }
+  bool alive() {
+    if (exited_) return false;
+    int st = 0;
+    if (waitpid(pid_, &st, WNOHANG) == pid_) {
+      exited_ = true;
+      status_ = st;
+      drain();
+    }
+    return !exited_;
+  }
+  void terminate() {
+    if (alive()) kill(pid_, SIGTERM);
+  }
+  // Waits for the exit; false if it had to be killed.
+  bool wait(int timeout_ms) {
+    for (int i = 0; i < timeout_ms / 10 && alive(); ++i) usleep(10000);
+    if (!alive()) return true;
+    kill(pid_, SIGKILL);
+    waitpid(pid_, &status_, 0);
+    exited_ = true;
+    return false;
+  }
+  std::string describe() {
+    drain();
+    std::string s = exited_ ? (WIFEXITED(status_) ? "exited with status " + std::to_string(WEXITSTATUS(status_))
+                                                  : "killed by signal " + std::to_string(WTERMSIG(status_)))
+                            : "running";
+    const std::string tail = log_.size() > 1500 ? log_.substr(log_.size() - 1500) : log_;
+    return s + (tail.empty() ? "" : "; its stderr:\n" + tail);
+  }
+
+ private:
+  void drain() {
+    char buf[4096];
+    ssize_t n;
+    while (fd_ >= 0 && (n = read(fd_, buf, sizeof buf)) > 0) log_.append(buf, static_cast<size_t>(n));
+  }
+
+  pid_t pid_ = -1;
+  int fd_ = -1;
+  bool exited_ = false;
+  int status_ = 0;
+  std::string log_;
+};
+
+std::string ecuBinary() {
+  if (const char* e = std::getenv("LMPC_ECU")) return e;
+  return LMPC_ECU_PATH;
+}
+
+class SocketLink final : public Link {
+ public:
+  SocketLink(const RunSpec& spec, const Polyline& path) : ifname_(spec.bus) {
+    hal::SocketCanConfig cfg;
+    cfg.tx_retries = 20;
+    cfg.tx_retry_budget_us = 200000;  // vcan never drops, but a tc qdisc or a real bus might
+    if (bus_.setFilters(kOutputIds, std::size(kOutputIds)) != hal::kOk) throw BusError("CAN filters");
+    const hal::Status st = bus_.open(ifname_.c_str(), cfg);
+    if (st != hal::kOk) {
+      throw BusError("--bus " + ifname_ + ": " + bus_.failedStep() + " failed (" + std::strerror(-st) + ")" +
+                     (st == -EAFNOSUPPORT ? "; this kernel has no SocketCAN" : ""));
+    }
+    char tmpl[] = "/tmp/lmpc-sil-path-XXXXXX";
+    const int fd = mkstemp(tmpl);
+    if (fd < 0) throw BusError(std::string("path file: ") + std::strerror(errno));
+    close(fd);
+    csv_ = tmpl;
+    std::ofstream os(csv_);
+    os << "x_m,y_m\n";
+    char line[80];
+    for (size_t i = 0; i < path.x_m.size(); ++i) {
+      std::snprintf(line, sizeof line, "%.17g,%.17g\n", path.x_m[i], path.y_m[i]);
+      os << line;
+    }
+    if (!os.flush()) throw BusError("path file: cannot write " + csv_);
+    char kmh[32];
+    std::snprintf(kmh, sizeof kmh, "%.17g", spec.speed_kmh);
+    ecu_ = std::make_unique<EcuProcess>(std::vector<std::string>{
+        ecuBinary(), "--can", ifname_, "--path", csv_, "--lockstep", "--speed-kmh", kmh, "--period-ms",
+        std::to_string(spec.period_ms)});
+    ecu_->waitReady("lockstep on");
+  }
+  ~SocketLink() override { std::remove(csv_.c_str()); }
+
+  void send(const hal::CanFrame& f) override {
+    const hal::Status st = bus_.send(f);
+    if (st != hal::kOk) throw BusError("--bus " + ifname_ + ": send of " + hex3(f.id) + " failed (" + std::strerror(-st) + ")");
+  }
+  bool receive(hal::CanFrame& f, std::uint32_t timeout_us) override {
+    const std::uint64_t deadline = nowUs(CLOCK_MONOTONIC) + timeout_us;
+    for (;;) {
+      if (bus_.receive(f) == hal::kOk) return true;
+      if (!ecu_->alive()) {
+        if (!stopping_) throw BusError("lmpc-ecu " + ecu_->describe());
+        return bus_.receive(f) == hal::kOk;  // stopped: what it sent last is already queued
+      }
+      const std::uint64_t now = nowUs(CLOCK_MONOTONIC);
+      if (now >= deadline) return false;
+      const std::uint64_t left = deadline - now;
+      bus_.waitReadable(static_cast<std::uint32_t>(left < 100000 ? left : 100000));
+    }
+  }
+  void requestStop() override {
+    stopping_ = true;
+    ecu_->terminate();
+  }
+  void finish() override {
+    if (!ecu_->wait(3000)) std::fprintf(stderr, "tools/sil: warning: lmpc-ecu did not stop on SIGTERM; killed\n");
+  }
+  std::uint64_t realtimeOf(const hal::CanFrame& f) const override {
+    const std::uint64_t mono = nowUs(CLOCK_MONOTONIC), real = nowUs(CLOCK_REALTIME);
+    return real - (mono > f.stamp_us ? mono - f.stamp_us : 0);
+  }
+  std::string describeEcu() { return ecu_->describe(); }
+
+ private:
+  std::string ifname_;
+  hal::SocketCanBus bus_;
+  std::string csv_;
+  std::unique_ptr<EcuProcess> ecu_;
+  bool stopping_ = false;
+};
+
+// The firmware loop in-process, stepped by lmpc-ecu's lockstep rule (ecu_main.cpp runLockstep):
+// step k runs at (k+1)T once one frame of each input id arrived, or when an id repeats; the
+// set's frames are stamped kT + 1 us.
+template <class Dims>
+class LoopbackLink final : public Link {
+ public:
+  LoopbackLink(const RunSpec& spec, const Polyline& path) : pair_(clock_) {
+    path_ = std::make_unique<HostPath>();
+    if (path_->load(path.x_m.data(), path.y_m.data(), static_cast<int>(path.x_m.size()), MpcConfig{}.wheelbase_m) !=
+        PathStatus::Ok) {
+      throw BusError("loopback: path rejected");
+    }
+    app::LoopConfig cfg;
+    cfg.v_ref_mps = static_cast<Scalar>(spec.speed_kmh / 3.6);
+    loop_ = std::make_unique<app::ControlLoop<Dims, HostPath>>(cfg, *path_, clock_);
+    if (!loop_->configValid()) throw BusError("loopback: the firmware loop rejects this configuration");
+    pair_.a().setFilters(app::kInputIds, std::size(app::kInputIds));
+  }
+  void send(const hal::CanFrame& f) override {
+    if (pair_.b().send(f) != hal::kOk) throw BusError("loopback: send of " + hex3(f.id) + " failed");
+    service();
+  }
+  bool receive(hal::CanFrame& f, std::uint32_t) override { return pair_.b().receive(f) == hal::kOk; }
+  void requestStop() override {
+    loop_->requestSafeStop();
+    if (loop_->active()) stepAndSend();
+  }
+  void finish() override {}
+  std::uint64_t realtimeOf(const hal::CanFrame&) const override { return nowUs(CLOCK_REALTIME); }
+
+ private:
+  void service() {
+    hal::CanFrame f;
+    while (pair_.a().receive(f) == hal::kOk) {
+      const unsigned bit = f.id == protocol::kGnssPosition.id ? 1u : f.id == protocol::kGnssHeading.id ? 2u : 4u;
+      if ((seen_ & bit) != 0) stepAndSend();
+      f.stamp_us = k_ * Dims::kPeriodUs + 1;
+      loop_->onFrame(f);
+      seen_ |= bit;
+      if (seen_ == 7u) stepAndSend();
+    }
+  }
+  void stepAndSend() {
+    const app::StepOutput& out = loop_->step((k_ + 1) * Dims::kPeriodUs);
+    app::sendOutputs(pair_.a(), out, *loop_);
+    ++k_;
+    seen_ = 0;
+  }
+
+  hal::LinuxClock clock_;  // step time only; the loop's time is the simulated one
+  hal::LoopbackPair<64> pair_;
+  std::unique_ptr<HostPath> path_;
+  std::unique_ptr<app::ControlLoop<Dims, HostPath>> loop_;
+  std::uint64_t k_ = 0;
+  unsigned seen_ = 0;
+};
+
+template <class Msg>
+hal::CanFrame encodeOrThrow(const Msg& m, std::uint8_t& counter, double t_s) {
+  const protocol::EncodeResult e = protocol::encode(m, counter);
+  if (e.status != protocol::Status::Ok) {
+    throw BusError(std::string("t = ") + std::to_string(t_s) + " s: the measurement does not fit " +
+                   protocol::FrameOf<Msg>::spec.name + " (" + protocol::toString(e.status) + ")");
+  }
+  counter = protocol::nextCounter(counter);
+  return e.frame;
+}
+
+class BusController final : public SimController {
+ public:
+  BusController(const RunSpec& spec, std::unique_ptr<Link> link)
+      : spec_(spec), link_(std::move(link)), log_(spec.candump, spec.bus),
+        heartbeat_every_(protocol::kHeartbeatPeriodMs / spec.period_ms) {
+    cfg_ = productMpcConfig();
+    cfg_.linearization = spec.linearization;
+  }
+  ~BusController() override {
+    try {  // the ECU's last (safe-stop) frames belong to the run's log too
+      link_->requestStop();
+      hal::CanFrame f;
+      while (link_->receive(f, 300000)) log_.write(f, link_->realtimeOf(f));
+      link_->finish();
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "tools/sil: warning: stopping the ECU: %s\n", e.what());
+    }
+  }
+
+  void reset(const State&, const Input&, double) override {}  // the firmware starts itself
+
+  ControlOut step(const GnssMeasurement& gnss, const Odometry& odo, double t_s) override {
+    const CanInputs in = toCanInputs(gnss, odo);
+    sendLogged(encodeOrThrow(in.odometry, c_odo_, t_s));
+    sendLogged(encodeOrThrow(in.position, c_pos_, t_s));
+    sendLogged(encodeOrThrow(in.heading, c_head_, t_s));
+
+    ControlOut c;
+    c.estimate = State::Constant(std::nan(""));  // not on the bus
+    c.ref_x_m = c.ref_y_m = std::nan("");
+    bool steer = false, speed = false, status = false, heartbeat = k_ % heartbeat_every_ != 0;
+    const std::uint64_t deadline = nowUs(CLOCK_MONOTONIC) + kReplyTimeout_us;
+    hal::CanFrame f;
+    while (!status || !heartbeat) {
+      const std::uint64_t now = nowUs(CLOCK_MONOTONIC);
+      if (now >= deadline || !link_->receive(f, static_cast<std::uint32_t>(deadline - now))) {
+        throw BusError("no reply from the ECU on " + spec_.bus + " within " + std::to_string(kReplyTimeout_us / 1000000) +
+                       " s at step " + std::to_string(k_) + " (t = " + std::to_string(t_s) + " s); missing:" +
+                       (steer ? "" : " SteeringCommand") + (speed ? "" : " SpeedCommand") +
+                       (status ? "" : " ControllerStatus") + (heartbeat ? "" : " Heartbeat"));
+      }
+      log_.write(f, link_->realtimeOf(f));
+      if (f.id == protocol::kSteeringCommand.id) {
+        c.u(kDelta) = decodeOrThrow<protocol::SteeringCommand>(f, rx_steer_).steer_rad;
+        steer = true;
+      } else if (f.id == protocol::kSpeedCommand.id) {
+        c.u(kV) = decodeOrThrow<protocol::SpeedCommand>(f, rx_speed_).speed_mps;
+        speed = true;
+      } else if (f.id == protocol::kControllerStatus.id) {
+        applyStatus(decodeOrThrow<protocol::ControllerStatus>(f, rx_status_), c);
+        status = true;
+      } else if (f.id == protocol::kHeartbeat.id) {
+        decodeOrThrow<protocol::Heartbeat>(f, rx_heartbeat_);
+        heartbeat = true;
+      }
+    }
+    if (!steer || !speed) {
+      throw BusError("the ECU sent no command at step " + std::to_string(k_) + " (t = " + std::to_string(t_s) +
+                     " s): it is not active (Standby or Fault)");
+    }
+    ++k_;
+    return c;
+  }
+
+  void dumpQp(std::ostream&, int) const override {}
+  const MpcConfig& config() const override { return cfg_; }
+
+ private:
+  void sendLogged(const hal::CanFrame& f) {
+    log_.write(f, nowUs(CLOCK_REALTIME));
+    link_->send(f);
+  }
+  template <class Msg>
+  Msg decodeOrThrow(const hal::CanFrame& f, protocol::E2eReceiver& rx) {
+    const protocol::DecodeResult<Msg> r = protocol::decode<Msg>(f, rx);
+    if (r.status != protocol::Status::Ok) {
+      throw BusError(std::string("step ") + std::to_string(k_) + ": " + protocol::FrameOf<Msg>::spec.name +
+                     " from the ECU rejected (" + protocol::toString(r.status) + ")");
+    }
+    return r.value;
+  }
+
+  RunSpec spec_;
+  std::unique_ptr<Link> link_;
+  CandumpLog log_;
+  MpcConfig cfg_;
+  std::uint64_t heartbeat_every_;
+  std::uint64_t k_ = 0;
+  std::uint8_t c_pos_ = 0, c_head_ = 0, c_odo_ = 0;
+  protocol::E2eReceiver rx_steer_, rx_speed_, rx_status_, rx_heartbeat_;
+};
+
+}  // namespace
+
+std::string busUnsupported(const RunSpec& spec) {
+  if (spec.controller != ControllerKind::Lmpc)
+    return std::string("--bus: the ECU runs the product controller (lmpc) only, not '") + toString(spec.controller) + "'";
+  if (!spec.tune.empty()) return "--bus: --tune is not available (the ECU has fixed weights)";
+  if (spec.adapt && !*spec.adapt) return "--bus: --adapt off is not available (the ECU adapts)";
+  if (spec.linearization != Linearization::AlongHorizon) return "--bus: --linearization single is not available";
+  return "";
+}
+
+bool makeBusController(const RunSpec& spec, const Polyline& path, std::unique_ptr<SimController>& out,
+                       std::string& error) {
+  error = busUnsupported(spec);
+  if (!error.empty()) return false;
+  if (spec.period_ms != 100 && spec.period_ms != 20) {
+    error = "--period-ms: must be 100 or 20 (the compiled controller variants)";
+    return false;
+  }
+  std::unique_ptr<Link> link;
+  if (spec.bus == kLoopbackBus) {
+    if (spec.period_ms == 100) link = std::make_unique<LoopbackLink<PaperDims>>(spec, path);
+    else link = std::make_unique<LoopbackLink<FastDims>>(spec, path);
+  } else {
+    link = std::make_unique<SocketLink>(spec, path);
+  }
+  out = std::make_unique<BusController>(spec, std::move(link));
+  return true;
+}
+
+bool reexecWhereCanExists(const std::string& ifname, int argc, char** argv, const std::vector<std::string>& rw_dirs,
+                          std::string& error) {
+  if (ifname == kLoopbackBus) return true;
+  hal::SocketCanBus probe;
+  const hal::Status st = probe.open(ifname.c_str());
+  if (st == hal::kOk) return true;
+  const bool no_can = st == -EAFNOSUPPORT, no_dev = st == -ENODEV;
+  if (!(no_can || no_dev) || ifname != "vcan0" || std::getenv("LMPC_SIL_IN_VM") != nullptr) {
+    error = "--bus " + ifname + ": " + probe.failedStep() + " failed (" + std::strerror(-st) + ")" +
+            (no_can ? "; this kernel has no SocketCAN, and only vcan0 can be had through tools/vcan-run" : "");
+    return false;
+  }
+  // tools/vcan-run creates vcan0 here if it can, or boots its VM; the guest sees this host's files.
+  setenv("LMPC_SIL_IN_VM", "1", 1);
+  char exe[4096];
+  const ssize_t n = readlink("/proc/self/exe", exe, sizeof exe - 1);
+  if (n <= 0) {
+    error = "--bus: cannot find this program's path";
+    return false;
+  }
+  exe[n] = '\0';
+  std::vector<std::string> args = {std::string(LMPC_SOURCE_DIR) + "/tools/vcan-run", "--timeout", "3600"};
+  for (const std::string& d : rw_dirs) {
+    args.push_back("--rw");
+    args.push_back(d);
+  }
+  args.push_back("--");
+  args.push_back(exe);
+  for (int i = 1; i < argc; ++i) args.push_back(argv[i]);
+  std::vector<char*> cargs;
+  for (std::string& a : args) cargs.push_back(a.data());
+  cargs.push_back(nullptr);
+  std::fflush(stdout);
+  execv(cargs[0], cargs.data());
+  error = "--bus: cannot run " + args[0] + ": " + std::strerror(errno);
+  return false;
+}
+
+bool startCandumpLog(const std::string& file, std::string& error) {
+  std::ofstream os(file, std::ios::trunc);
+  if (!os) {
+    error = "--candump: cannot write '" + file + "'";
+    return false;
+  }
+  return true;
+}
+
+}  // namespace lmpc::sim
