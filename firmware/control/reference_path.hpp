@@ -69,6 +69,10 @@ class ReferencePath {
       const Scalar ds = std::hypot(x_[i] - x_[i - 1], y_[i] - y_[i - 1]);
       if (!(ds >= kMinSpacing_m)) return PathStatus::DuplicatePoint;
       s_[i] = s_[i - 1] + ds;
+      // A segment short against the arc length before it can vanish in the sum (1 mm at 16 km
+      // in float), or the sum overflow; sampleAt() would then divide by a zero-length segment.
+      if (!std::isfinite(s_[i])) return PathStatus::NonFinite;
+      if (!(s_[i] > s_[i - 1])) return PathStatus::DuplicatePoint;
     }
     // Heading from central differences; curvature from the circle through three points.
     for (int i = 0; i < n; ++i) {
@@ -77,6 +81,7 @@ class ReferencePath {
       heading_[i] = std::atan2(y_[b] - y_[a], x_[b] - x_[a]);
       const int c0 = i == 0 ? 0 : (i == n - 1 ? n - 3 : i - 1);
       kappa_[i] = circleCurvature(c0);
+      if (!std::isfinite(kappa_[i])) return PathStatus::NonFinite;  // products overflow near 1e150 m
     }
     wheelbase_m_ = wheelbase_m;
     n_ = n;
