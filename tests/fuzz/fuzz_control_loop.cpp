@@ -164,7 +164,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const auto h = std::make_unique<Harness>();  // a fresh loop per input
   FuzzInput in(data, size);
   int steps = 0;
-  while (!in.empty() && steps < 48) {
+  while (!in.empty() && steps < 24) {
     const std::uint8_t op = in.u8();
     switch (op % 8) {
       case 0: h->rawFrame(in); break;

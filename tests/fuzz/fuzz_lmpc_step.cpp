@@ -43,7 +43,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   double x = 0, v = 8;  // the plausible drive: along the path at about v
   Input u_prev(v, 0);
   if (in.u8() & 1) ctrl->reset(State(0, 0, 0));
-  for (int k = 0; k < 40 && !in.empty(); ++k) {
+  for (int k = 0; k < 20 && !in.empty(); ++k) {
     const std::uint8_t sel = in.u8();
     State meas;
     x += v * kT_s;

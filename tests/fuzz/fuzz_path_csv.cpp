@@ -137,7 +137,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     FUZZ_CHECK(std::isfinite(p.x_m) && std::isfinite(p.y_m) && std::isfinite(p.heading_rad) &&
                std::isfinite(p.curvature_1pm) && std::isfinite(p.steer_rad));
   }
-  for (int i = 0; i < r.points; i += 7) {
+  // Projections square distances: beyond ~1e150 m they overflow. A path is metres around its
+  // origin (the CAN position range is +-8.4 km), so the check covers +-1e6 m.
+  bool moderate = true;
+  for (int i = 0; i < r.points; ++i) moderate = moderate && std::abs(x[i]) <= 1e6 && std::abs(y[i]) <= 1e6;
+  for (int i = 0; moderate && i < r.points; i += 7) {
     const PathProjection pr = path->projectGlobal(x[i] + 1, y[i] - 1);
     FUZZ_CHECK(std::isfinite(pr.s_m) && std::isfinite(pr.lateral_m));
     FUZZ_CHECK(pr.segment >= 0 && pr.segment <= path->size() - 2);
