@@ -20,3 +20,6 @@ foreach(suite core paper noise drifts)
   add_test(NAME sil_${suite} COMMAND ${LMPC_SIL_PYTHON3} ${check} --sim $<TARGET_FILE:lmpc_sim> --suite ${suite})
   set_tests_properties(sil_${suite} PROPERTIES LABELS sil TIMEOUT 900)
 endforeach()
+
+# SIL over CAN: loopback equality (sil) and the vcan0 checks (vcan suite).
+include(${CMAKE_CURRENT_SOURCE_DIR}/bus/bus.cmake)

@@ -165,13 +165,6 @@ Options parse(int argc, char** argv) {
 
 // --bus: the runs the ECU can do, and a SocketCAN interface (the VM's vcan0 if need be).
 void prepareBus(const Options& o, std::vector<RunSpec>& specs, int argc, char** argv) {
-  const size_t before = specs.size();
-  specs.erase(std::remove_if(specs.begin(), specs.end(), [](const RunSpec& s) { return !busUnsupported(s).empty(); }),
-              specs.end());
-  if (specs.size() != before) {
-    std::cerr << "tools/sil: --bus: " << before - specs.size() << " of " << before
-              << " runs skipped: the ECU runs the product controller (lmpc) only\n";
-  }
   std::vector<std::string> rw;
   auto dirOf = [](const std::string& f) {
     std::string d = f.find('/') == std::string::npos ? "." : f.substr(0, f.rfind('/'));
@@ -182,6 +175,13 @@ void prepareBus(const Options& o, std::vector<RunSpec>& specs, int argc, char** 
   if (!o.out_dir.empty()) rw.push_back(dirOf(o.out_dir + "/x"));
   std::string error;
   if (!reexecWhereCanExists(o.spec.bus, argc, argv, rw, error)) fail(error);
+  const size_t before = specs.size();
+  specs.erase(std::remove_if(specs.begin(), specs.end(), [](const RunSpec& s) { return !busUnsupported(s).empty(); }),
+              specs.end());
+  if (specs.size() != before) {
+    std::cerr << "tools/sil: --bus: " << before - specs.size() << " of " << before
+              << " runs skipped: the ECU runs the product controller (lmpc) only\n";
+  }
   if (!o.spec.candump.empty() && !startCandumpLog(o.spec.candump, error)) fail(error);
 }
 

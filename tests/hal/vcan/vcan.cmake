@@ -1,11 +1,17 @@
 # Tests that need a SocketCAN vcan0 share ONE CTest test (label vcan): one tools/vcan-run call,
 # so CI boots the VM once for all of them. Any module registers its test executables with
 #   lmpc_add_vcan_test(TARGET target)
+# or an executable script without arguments (e.g. one written by file(GENERATE)) with
+#   lmpc_add_vcan_test(SCRIPT path)
 # and the suite test is created when the top-level directory has been read.
 
 function(lmpc_add_vcan_test)
-  cmake_parse_arguments(V "" "TARGET" "" ${ARGN})
-  set_property(GLOBAL APPEND PROPERTY LMPC_VCAN_TESTS "$<TARGET_FILE:${V_TARGET}>")
+  cmake_parse_arguments(V "" "TARGET;SCRIPT" "" ${ARGN})
+  if(V_SCRIPT)
+    set_property(GLOBAL APPEND PROPERTY LMPC_VCAN_TESTS "${V_SCRIPT}")
+  else()
+    set_property(GLOBAL APPEND PROPERTY LMPC_VCAN_TESTS "$<TARGET_FILE:${V_TARGET}>")
+  endif()
 endfunction()
 
 function(lmpc_register_vcan_suite)

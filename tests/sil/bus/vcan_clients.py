@@ -1,0 +1,433 @@
+#!/usr/bin/python3
+"""lmpc-ecu on vcan0 against real clients (can-utils, python3-can, canmatrix). Needs vcan0.
+
+periodic : lmpc-ecu in periodic mode fed by python-can at 10 Hz; cansend injects a bad CRC,
+           counter 15, a repeated and a jumped counter (valid CRC), a wrong length, wheel speeds
+           out of range (valid CRC; a NaN cannot be carried by the integer signal), unknown ids;
+           cangen bursts random frames. The ECU must not crash, must count the rejections (its
+           counter dump on SIGTERM), flag them in ControllerStatus, and every command candump
+           captured meanwhile must be inside the limits (decoded with canmatrix).
+equality : the paper suite over vcan0 equals --quantize can (compare_runs.py), its log decodes.
+outages  : lmpc-ecu --lockstep driven by python-can; GNSS silent 0.5 s, 3 s and for good,
+           odometry silent, a bus-off error frame; each with the reaction of docs/can.md.
+replay   : a SIL run's candump log, inputs replayed with canplayer into a fresh lmpc-ecu, gives
+           the recorded commands and status again (StepTime and its CRC excepted).
+Prints one line per check; exit status 1 if any failed.
+"""
+import argparse
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+sys.path.append("/usr/lib/python3/dist-packages")  # Debian's python3-can and python3-canmatrix
+T_IMPORT = time.monotonic()
+import can  # noqa: E402
+import canmatrix.formats  # noqa: E402
+T_IMPORT = time.monotonic() - T_IMPORT
+
+IFACE = "vcan0"
+T = 0.1
+STEER_MAX = math.radians(25)
+STEER_STEP = math.radians(64.7) * T
+IDS = {"pos": 0x100, "head": 0x101, "odo": 0x102}
+DATA_ID = {0x100: 0x4C10, 0x101: 0x4C11, 0x102: 0x4C12}
+results = []
+
+
+def check(ok, what):
+    results.append(bool(ok))
+    print(("ok   " if ok else "FAIL ") + what, flush=True)
+
+
+def crc8_j1850(data):
+    crc = 0xFF
+    for b in data:
+        crc ^= b
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
+    return crc ^ 0xFF
+
+
+def frame(can_id, counter, fields, crc_ok=True):
+    """Intel layout: fields = [(start_bit, length, raw)], E2E header in bytes 0..1."""
+    v = counter & 0x0F
+    for start, length, raw in fields:
+        v |= (raw & ((1 << length) - 1)) << start
+    data = bytearray((v << 8).to_bytes(8, "little"))  # bit 0 of v is bit 8 of the frame
+    did = DATA_ID[can_id]
+    data[0] = crc8_j1850([did & 0xFF, did >> 8, *data[1:]]) ^ (0 if crc_ok else 0xFF)
+    return bytes(data)
+
+
+def inputs(x_m, v_mps, counter):
+    """Straight path along x, heading 0, RTK fix, dual-antenna heading."""
+    return {
+        0x102: frame(0x102, counter, [(16 - 8, 16, round(v_mps / 0.01)), (32 - 8, 16, 0), (48 - 8, 16, 0)]),
+        0x100: frame(0x100, counter, [(12 - 8, 4, 4), (16 - 8, 24, round(x_m / 0.001)), (40 - 8, 24, 0)]),
+        0x101: frame(0x101, counter, [(12 - 8, 4, 3), (16 - 8, 20, 0), (36 - 8, 16, 10)]),
+    }
+
+
+class Decoder:
+    def __init__(self, dbc):
+        self.db = canmatrix.formats.loadp_flat(dbc)
+
+    def __call__(self, can_id, data):
+        f = self.db.frame_by_id(canmatrix.ArbitrationId(can_id))
+        did = int(f.attributes["LmpcE2eDataId"])
+        ok = len(data) == 8 and crc8_j1850([did & 0xFF, did >> 8, *data[1:]]) == data[0]
+        return f.name, ok, {n: float(s.raw_value) * float(s.signal.factor) + float(s.signal.offset)
+                            for n, s in f.decode(bytes(data)).items()}
+
+
+class Ecu:
+    """lmpc-ecu as a child; stderr to a file, parsed for the counter dump at exit."""
+
+    def __init__(self, binary, path_csv, extra, workdir, name):
+        self.err_path = os.path.join(workdir, name + ".stderr")
+        self.err = open(self.err_path, "w")
+        self.p = subprocess.Popen([binary, "--can", IFACE, "--path", path_csv, *extra], stderr=self.err)
+        deadline = time.monotonic() + 20
+        while " on " + IFACE not in open(self.err_path).read():
+            if self.p.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(f"lmpc-ecu did not start: {open(self.err_path).read()}")
+            time.sleep(0.05)
+
+    def stop(self, timeout=20):
+        self.p.send_signal(signal.SIGTERM)
+        try:
+            rc = self.p.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.p.kill()
+            rc = "killed"
+        self.err.close()
+        text = open(self.err_path).read()
+        m = re.search(r"faults: (.*)", text)
+        counters = {}
+        if m:
+            it = m.group(1).split()
+            counters = {it[i]: int(it[i + 1]) for i in range(0, len(it) - 1, 2)}
+        return rc, counters, text
+
+
+class Reader(threading.Thread):
+    """python-can reader of the ECU's frames (ids 0x200, 0x201, 0x300, 0x301)."""
+
+    def __init__(self):
+        super().__init__(daemon=True)
+        self.bus = can.Bus(interface="socketcan", channel=IFACE,
+                           can_filters=[{"can_id": 0x200, "can_mask": 0x7FE}, {"can_id": 0x300, "can_mask": 0x7FE}])
+        self.msgs, self.stop_flag, self.statuses, self.error_frames = [], False, 0, 0
+        self.start()
+
+    def run(self):
+        while not self.stop_flag:
+            m = self.bus.recv(0.1)
+            if m is not None and m.is_error_frame:
+                self.error_frames += 1
+            elif m is not None:
+                self.msgs.append((m.arbitration_id, bytes(m.data)))
+                if m.arbitration_id == 0x300:
+                    self.statuses += 1
+
+    def close(self):
+        self.stop_flag = True
+        self.join()
+        self.bus.shutdown()
+
+
+def steps_of(msgs, dec):
+    """Groups replies per step: the commands before each ControllerStatus."""
+    steps, cur = [], {}
+    for can_id, data in msgs:
+        name, ok, v = dec(can_id, data)
+        if not ok:
+            cur["crc_bad"] = True
+        if can_id == 0x200:
+            cur["steer"] = v["SteerAngleCmd"]
+        elif can_id == 0x201:
+            cur["speed"] = v["SpeedCmd"]
+        elif can_id == 0x300:
+            cur.update(v)
+            steps.append(cur)
+            cur = {}
+    return steps
+
+
+def check_limits(steps, what):
+    bad, prev = [], None
+    for k, s in enumerate(steps):
+        if s.get("crc_bad"):
+            bad.append(f"step {k}: CRC")
+        if "steer" in s:
+            if abs(s["steer"]) > STEER_MAX + 1e-4 or not 0 <= s["speed"] <= 30:
+                bad.append(f"step {k}: {s['steer']:.4f} rad {s['speed']:.2f} m/s")
+            if prev is not None and (abs(s["steer"] - prev["steer"]) > STEER_STEP + 2e-4 or
+                                     s["speed"] - prev["speed"] > 0.05 + 0.011 or prev["speed"] - s["speed"] > 0.2 + 0.011):
+                bad.append(f"step {k}: rate {prev['steer']:.4f}->{s['steer']:.4f} rad {prev['speed']:.2f}->{s['speed']:.2f} m/s")
+            prev = s
+    check(not bad, f"{what}: {sum('steer' in s for s in steps)} command sets inside |steer| <= 25 deg, "
+                   f"0..30 m/s, 64.7 deg/s, +0.5/-2 m/s^2 {bad[:3]}")
+
+
+def cansend(arg):
+    subprocess.run(["cansend", IFACE, arg], check=True)
+
+
+def hexframe(can_id, data):
+    return f"{can_id:03X}#{data.hex().upper()}"
+
+
+# --- periodic mode, bad frames and fuzzing -------------------------------------------------------
+def periodic(a, dec, path_csv, work):
+    v = 10 / 3.6
+    ecu = Ecu(a.ecu, path_csv, ["--speed-kmh", "10"], work, "periodic")
+    cap_path = os.path.join(work, "periodic.candump")
+    cap = subprocess.Popen(["candump", "-L", IFACE], stdout=open(cap_path, "w"))
+    reader = Reader()
+    tx = can.Bus(interface="socketcan", channel=IFACE)
+    state = {"counter": 0, "x": 0.0, "last": None, "run": True}
+    lock = threading.Lock()
+
+    def feed():
+        t0 = time.monotonic()
+        k = 0
+        while state["run"]:
+            with lock:
+                fr = inputs(state["x"], v, state["counter"])
+                for cid in (0x102, 0x100, 0x101):
+                    tx.send(can.Message(arbitration_id=cid, data=fr[cid], is_extended_id=False))
+                state["last"] = (state["counter"], state["x"])
+                state["counter"] = (state["counter"] + 1) % 15
+                state["x"] += v * T
+            k += 1
+            time.sleep(max(0.0, t0 + k * T - time.monotonic()))
+
+    feeder = threading.Thread(target=feed, daemon=True)
+    feeder.start()
+    time.sleep(1.5)  # active, tracking
+
+    def at_mid_period():
+        time.sleep(0.05)
+        with lock:
+            return state["last"]
+
+    c, x = at_mid_period()
+    cansend(hexframe(0x100, frame(0x100, c, [(4, 4, 4), (8, 24, round(x / 0.001))], crc_ok=False)))  # bad CRC
+    c, x = at_mid_period()
+    cansend(hexframe(0x100, frame(0x100, 15, [(4, 4, 4), (8, 24, round(x / 0.001))])))  # counter 15
+    with lock:  # the frame just sent, again at once (python-can): counter repeated
+        c, x = state["last"]
+        tx.send(can.Message(arbitration_id=0x100, data=inputs(x, v, c)[0x100], is_extended_id=False))
+    c, x = at_mid_period()
+    cansend(hexframe(0x101, inputs(x, v, (c + 6) % 15)[0x101]))  # counter jump of 6
+    c, x = at_mid_period()
+    cansend("102#0102")  # wrong length
+    for raw in (0x7FFF, 0x8000, round(81 / 0.01)):  # 327.67, -327.68, 81 m/s: outside [-20, 80]
+        c, x = at_mid_period()
+        cansend(hexframe(0x102, frame(0x102, (c + 1) % 15, [(8, 16, raw)])))
+    for f in ("123#0011223344556677", "7FF#00", "0FF#DEADBEEF"):  # unknown ids
+        cansend(f)
+    subprocess.run(["cangen", IFACE, "-I", "100", "-L", "8", "-D", "r", "-g", "2", "-n", "100"], check=True)
+    # Ids 0x000..0x12B (inputs among them, our outputs not, so the capture stays the ECU's),
+    # random lengths and data.
+    subprocess.run(["cangen", IFACE, "-I", "i", "-L", "r", "-D", "r", "-g", "1", "-n", "300"], check=True)
+    time.sleep(1.0)
+    rc, counters, text = ecu.stop()  # safe-stop ramp while still fed, then exit
+    state["run"] = False
+    feeder.join()
+    time.sleep(0.3)
+    reader.close()
+    tx.shutdown()
+    cap.send_signal(signal.SIGINT)
+    cap.wait(5)
+    check(rc == 0, f"periodic: lmpc-ecu survived the injections and exited 0 on SIGTERM (exit {rc})")
+    print("     counters: " + " ".join(f"{k} {v}" for k, v in counters.items() if v), flush=True)
+    check(counters.get("bad_crc", 0) >= 2, f"periodic: bad CRC counted ({counters.get('bad_crc')}; 1 cansend + cangen)")
+    check(counters.get("out_of_range", 0) >= 4, f"periodic: counter 15 and 3 wheel speeds out of range counted "
+                                                f"({counters.get('out_of_range')})")
+    check(counters.get("counter_repeated", 0) >= 1 and counters.get("counter_jump", 0) >= 1,
+          f"periodic: repeated and jumped counters counted (repeated {counters.get('counter_repeated')}, "
+          f"jump {counters.get('counter_jump')})")
+    check(counters.get("wrong_length", 0) >= 1, f"periodic: wrong length counted ({counters.get('wrong_length')})")
+    check(counters.get("unknown_id", -1) == 0,
+          "periodic: unknown ids never reach the loop (kernel CAN_RAW filter on the input ids)")
+    check(counters.get("odometry_timeouts", -1) == 0, "periodic: no odometry timeout (fed at 10 Hz throughout)")
+    steps = steps_of(reader.msgs, dec)
+    flags = [int(s["FaultFlags"]) for s in steps]
+    check(any(f & 0b100 for f in flags) and any(f & 0b1000 for f in flags),
+          f"periodic: ControllerStatus flagged GNSS (bit 2) and odometry (bit 3) rejections "
+          f"({sum(bool(f & 0b100) for f in flags)} and {sum(bool(f & 0b1000) for f in flags)} steps)")
+    check(sum("steer" in s for s in steps) > 20, f"periodic: python-can read {len(steps)} status frames, "
+                                                 f"{sum('steer' in s for s in steps)} command sets")
+    cap_steps = steps_of([(int(fr.split('#')[0], 16), bytes.fromhex(fr.split('#')[1]))
+                          for fr in (ln.split()[2] for ln in open(cap_path))
+                          if int(fr.split('#')[0], 16) in (0x200, 0x201, 0x300)], dec)
+    check_limits(cap_steps, f"periodic: candump captured {len(cap_steps)} steps; decoded with canmatrix")
+    check(cap_steps and cap_steps[-1].get("speed", 1) == 0 and cap_steps[-1]["SafeStopRequest"] == 1,
+          "periodic: SIGTERM ramped the speed command to 0 in a safe stop")
+
+
+# --- lockstep: unplugged inputs and bus-off ------------------------------------------------------
+def lockstep(a, dec, path_csv, work, name, steps, send_ids, action=None):
+    v = 30 / 3.6
+    ecu = Ecu(a.ecu, path_csv, ["--lockstep", "--speed-kmh", "30"], work, name)
+    reader = Reader()
+    tx = can.Bus(interface="socketcan", channel=IFACE)
+    counters = {0x100: 0, 0x101: 0, 0x102: 0}
+    for k in range(steps):
+        for cid in (0x102, 0x100, 0x101):
+            if cid in send_ids(k):
+                data = inputs(k * v * T, v, counters[cid])[cid]
+                tx.send(can.Message(arbitration_id=cid, data=data, is_extended_id=False))
+                counters[cid] = (counters[cid] + 1) % 15
+        if action:
+            action(k)
+        # A set is answered when complete, or when the next set starts: at most one behind.
+        deadline = time.monotonic() + 5
+        while reader.statuses < k and time.monotonic() < deadline:
+            time.sleep(0.002)
+        if reader.statuses < k:
+            break
+    rc, fc, text = ecu.stop()
+    time.sleep(0.3)
+    reader.close()
+    tx.shutdown()
+    st = steps_of(reader.msgs, dec)
+    check(rc == 0 and len(st) >= steps - 1, f"{name}: lmpc-ecu answered {len(st)} of {steps} steps, exit {rc}")
+    check_limits(st, name)
+    return st, fc
+
+
+def first(st, pred, start=0):
+    return next((k for k in range(start, len(st)) if pred(st[k])), None)
+
+
+def outages(a, dec, path_csv, work):
+    ALL = {0x100, 0x101, 0x102}
+    ODO = {0x102}
+    GNSS = {0x100, 0x101}
+
+    # GNSS silent 0.5 s (steps 30..34), then a bus-off error frame at step 60.
+    st, fc = lockstep(a, dec, path_csv, work, "gnss-0.5s+bus-off", 90, lambda k: ODO if 30 <= k < 35 else ALL,
+                      lambda k: k == 60 and cansend("20000040#0000000000000000"))
+    if len(st) > 80:
+        dr = [k for k in range(len(st)) if int(st[k]["Verdict"]) == 2]
+        to = [k for k in range(len(st)) if int(st[k]["FaultFlags"]) & 1]
+        check(set(range(30, 35)) <= set(dr) and all(int(st[k]["DriftReasons"]) & 16 for k in range(30, 35)),
+              f"gnss-0.5s: dead reckoning (Verdict 2, DriftReasons bit 4) in steps 30..34 (DR steps {dr[:8]})")
+        check(to and to[0] == 32 and max(to) <= 34, f"gnss-0.5s: FaultFlags bit 0 (GNSS timeout) from the 3rd "
+                                                    f"silent period on (steps {to})")
+        back = first(st, lambda s: int(s["Verdict"]) == 1, 35)
+        check(back is not None and back <= 36 and not any(int(s["SafeStopRequest"]) for s in st[:-1]),
+              f"gnss-0.5s: trusted again at step {back}, no safe stop")
+        check(all(int(s["FaultFlags"]) == 0 and int(s["Verdict"]) == 1 for s in st[60:-1]) and fc.get("safe_stops") == 1,
+              "bus-off error frame at step 60: ignored by the loop (HAL counts it); steps 60.. trusted, no flags, "
+              "only the SIGTERM safe stop")
+
+    # GNSS silent 3 s (steps 30..59) and for good (30..): the 3 s dead-reckoning budget.
+    for name, on in (("gnss-3s", lambda k: ODO if 30 <= k < 60 else ALL), ("gnss-forever", lambda k: ODO if k >= 30 else ALL)):
+        st, fc = lockstep(a, dec, path_csv, work, name, 105, on)
+        if len(st) > 100:
+            ss = first(st, lambda s: int(s["SafeStopRequest"]) == 1)
+            print(f"     {name}: safe stop from step {ss} (silent from 30), DriftReasons {int(st[ss]['DriftReasons']) if ss else '-'}")
+            check(ss is not None and int(st[ss]["DriftReasons"]) & 64 and int(st[ss]["Verdict"]) == 3 and ss == 59,
+                  f"{name}: safe stop (Verdict 3, DriftReasons bit 6) in the 30th silent step: the 3 s budget "
+                  f"(step {ss})")
+            check(all(int(s["SafeStopRequest"]) == 1 for s in st[ss:]), f"{name}: the safe stop stays latched")
+            ramp = [s["speed"] for s in st[ss:] if "speed" in s]
+            check(all(abs((ramp[i] - ramp[i + 1]) - min(0.2, ramp[i])) < 0.011 for i in range(len(ramp) - 1)) and ramp[-1] == 0,
+                  f"{name}: speed ramps to 0 at 2 m/s^2 ({ramp[0]:.2f} -> {ramp[-1]:.2f} m/s in {len(ramp)} steps)")
+
+    # Odometry silent from step 30 (GNSS keeps coming).
+    st, fc = lockstep(a, dec, path_csv, work, "odometry-silent", 78, lambda k: GNSS if k >= 30 else ALL)
+    if len(st) > 75:
+        to = first(st, lambda s: int(s["FaultFlags"]) & 2)
+        ss = first(st, lambda s: int(s["SafeStopRequest"]) == 1)
+        check(to == 32 and ss == to and int(st[ss]["Verdict"]) == 3,
+              f"odometry-silent: FaultFlags bit 1 at step {to} (3rd silent period) and a safe stop at once (step {ss})")
+        ramp = [s["speed"] for s in st[ss:] if "speed" in s]
+        check(ramp and ramp[-1] == 0 and all(abs((ramp[i] - ramp[i + 1]) - min(0.2, ramp[i])) < 0.011
+                                             for i in range(len(ramp) - 1)),
+              f"odometry-silent: speed ramps to 0 at 2 m/s^2 ({ramp[0]:.2f} -> {ramp[-1]:.2f} m/s)")
+
+
+# --- SIL over vcan0 equals SIL in-process with the CAN rounding ---------------------------------
+def equality(a, dec, path_csv, work):
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import compare_runs
+    log = os.path.join(a.log_dir or work, "sil-paper-vcan0.candump")
+    failures, lines = compare_runs.equality(a.sim, "paper", IFACE, log, a.dbc, 1e-9)
+    for ln in lines:
+        print("     " + ln, flush=True)
+    for f in failures[:20]:
+        print("     " + f, flush=True)
+    check(not failures, f"equality: paper suite over {IFACE} (lmpc-ecu --lockstep) equals --quantize can to 1e-9; "
+                        f"candump log decodes with canmatrix")
+
+
+# --- replay a SIL run with canplayer -------------------------------------------------------------
+def replay(a, dec, path_csv, work):
+    rec = os.path.join(work, "sil.candump")
+    subprocess.run([a.sim, "--path", path_csv, "--controller", "lmpc", "--drift", "step:1:2:10:10", "--duration", "4",
+                    "--bus", IFACE, "--candump", rec, "--json"], check=True, capture_output=True)
+    lines = open(rec).read().split("\n")[:-1]
+    ins = os.path.join(work, "sil-inputs.candump")
+    with open(ins, "w") as f:
+        f.writelines(ln + "\n" for ln in lines if ln.split()[2][:3] in ("100", "101", "102"))
+    recorded = [ln.split()[2] for ln in lines if ln.split()[2][:3] not in ("100", "101", "102")]
+    ecu = Ecu(a.ecu, path_csv, ["--lockstep", "--speed-kmh", "30"], work, "replay")
+    cap_path = os.path.join(work, "replay.candump")
+    cap = subprocess.Popen(["candump", "-L", IFACE + ",200:7FE,300:7FE"], stdout=open(cap_path, "w"))
+    time.sleep(0.3)
+    subprocess.run(["canplayer", "-I", ins], check=True)
+    time.sleep(1.0)
+    rc, fc, text = ecu.stop()
+    time.sleep(0.3)
+    cap.send_signal(signal.SIGINT)
+    cap.wait(5)
+    got = [ln.split()[2] for ln in open(cap_path) if ln.strip()]
+
+    def strip(fr):  # StepTime is wall time: compare everything else
+        cid, data = fr.split("#")
+        if cid == "300":
+            _, _, v = dec(0x300, bytes.fromhex(data))
+            v.pop("StepTime"), v.pop("Crc")
+            return cid, tuple(sorted(v.items()))
+        return fr
+    same = len(got) == len(recorded) and all(strip(x) == strip(y) for x, y in zip(got, recorded))
+    check(same and rc == 0, f"replay: canplayer's {sum(1 for _ in open(ins))} input frames gave the recorded "
+                            f"{len(recorded)} output frames again ({len(got)} captured; StepTime excepted)")
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--ecu", required=True)
+    ap.add_argument("--sim", required=True)
+    ap.add_argument("--dbc", required=True)
+    ap.add_argument("--only", default="equality,periodic,outages,replay")
+    ap.add_argument("--log-dir", help="keep the paper suite's candump log here")
+    a = ap.parse_args()
+    dec = Decoder(a.dbc)
+    print(f"     python-can and canmatrix imported in {T_IMPORT:.1f} s", flush=True)
+    with tempfile.TemporaryDirectory(prefix="lmpc-vcan-") as work:
+        path_csv = os.path.join(work, "path.csv")
+        with open(path_csv, "w") as f:  # straight along x, 800 m
+            f.write("x_m,y_m\n")
+            f.writelines(f"{0.5 * i:.1f},0\n" for i in range(-40, 1600))
+        for part in a.only.split(","):
+            t0 = time.monotonic()
+            {"equality": equality, "periodic": periodic, "outages": outages, "replay": replay}[part](a, dec, path_csv, work)
+            print(f"     {part}: {time.monotonic() - t0:.1f} s", flush=True)
+    print(f"{results.count(True)} passed, {results.count(False)} failed")
+    return 0 if results and all(results) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
