@@ -3,6 +3,7 @@
 // The first q columns J1 of J span H^-1 range(N); the rest J2 span the null space of N'.
 #pragma once
 
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
 
 #include "control/scalar.hpp"
@@ -18,29 +19,11 @@ class ActiveSetFactor {
   // H = L L' (lower triangle of H read), then J = L^-T, no active constraint. R holds L
   // meanwhile; it is overwritten by the first add. False if H is not numerically SPD.
   bool factorize(const MatNN& h) {
-    MatNN& l = r_;
-    for (int j = 0; j < N; ++j) {
-      Scalar pivot = h(j, j);
-      for (int k = 0; k < j; ++k) pivot -= l(j, k) * l(j, k);
-      if (!(pivot > 0) || !std::isfinite(pivot)) return false;
-      const Scalar l_jj = std::sqrt(pivot);
-      l(j, j) = l_jj;
-      for (int i = j + 1; i < N; ++i) {
-        Scalar s = h(i, j);
-        for (int k = 0; k < j; ++k) s -= l(i, k) * l(j, k);
-        l(i, j) = s / l_jj;
-      }
-    }
-    // Column c of L^-1 by forward substitution L y = e_c; J = L^-T takes it as row c.
-    j_.setZero();
-    for (int c = 0; c < N; ++c) {
-      j_(c, c) = 1 / l(c, c);
-      for (int i = c + 1; i < N; ++i) {
-        Scalar s = 0;
-        for (int k = c; k < i; ++k) s -= l(i, k) * j_(c, k);
-        j_(c, i) = s / l(i, i);
-      }
-    }
+    r_ = h;
+    const Eigen::LLT<Eigen::Ref<MatNN>, Eigen::Lower> llt(r_);  // in place, fixed-size blocks
+    if (llt.info() != Eigen::Success) return false;
+    j_.setIdentity();
+    r_.template triangularView<Eigen::Lower>().transpose().solveInPlace(j_);  // L' J = I
     q_ = 0;
     return j_.allFinite();
   }
@@ -128,7 +111,9 @@ class ActiveSetFactor {
   // Rotation [c s; -s c] mapping (a, b) to (h, 0); false when b is already zero.
   static bool givens(Scalar a, Scalar b, Scalar& c, Scalar& s) {
     if (b == 0) return false;
-    const Scalar h = std::sqrt(a * a + b * b);  // entries are O(1/sqrt(lambda_min)): no overflow
+    Scalar h = std::sqrt(a * a + b * b);  // entries are O(1/sqrt(lambda_min)): no overflow
+    if (!(h > 0)) h = std::hypot(a, b);  // both squares underflowed (float)
+    if (!(h > 0)) return false;
     c = a / h;
     s = b / h;
     return true;

@@ -26,7 +26,7 @@ struct QpTolerances<double> {
 template <>
 struct QpTolerances<float> {
   static constexpr float kFeasibility = 2.5e-5f;
-  static constexpr float kDependence = 3.5e-4f;
+  static constexpr float kDependence = 1e-4f;
 };
 
 template <int N, int M, int MaxIter>
@@ -199,7 +199,7 @@ class QpSolver {
   }
 
   // Most violated inactive constraint, violation scaled by |n|; -1 if none beyond tolerance.
-  int mostViolated(const QpProblem<N, M>& p, int& side) const {
+  int mostViolated(const QpProblem<N, M>& p, int& side) {
     int best = -1;
     Scalar best_viol = 0;
     for (int i = 0; i < N; ++i) {
@@ -212,9 +212,10 @@ class QpSolver {
         best = i, side = kUpper, best_viol = above;
       }
     }
+    ax_.noalias() = p.A * x_;
     for (int i = 0; i < M; ++i) {
       if (is_active_[N + i] != 0) continue;
-      const Scalar ax = p.A.row(i).dot(x_);
+      const Scalar ax = ax_(i);
       const Scalar below = p.lbA(i) - ax;
       const Scalar above = ax - p.ubA(i);
       const Scalar scale = row_norm_(i) > 0 ? 1 / row_norm_(i) : 1;  // a zero row stays selectable
@@ -242,6 +243,7 @@ class QpSolver {
         // step 2a: primal direction z = J2 d2, dual direction r = R^-1 d1, d = J'n.
         projectNormal(p, id, side, d_);
         const Scalar nz = factor_.stepDirections(d_, z_, r_);
+        if (!std::isfinite(nz)) return QpStatus::NumericalFailure;
         const int q = factor_.active();
         // step 2b: partial (dual) step t1 keeps active inequality multipliers >= 0.
         Scalar t1 = std::numeric_limits<Scalar>::infinity();
@@ -313,7 +315,7 @@ class QpSolver {
 
   ActiveSetFactor<N> factor_;
   VecN x_, x_unc_, y_bounds_;
-  VecM y_rows_, row_norm_;
+  VecM y_rows_, row_norm_, ax_;
   VecN d_, z_, r_, u_, w_, v_, tmp_, normal_;  // scratch of one iteration
   std::int16_t active_id_[N] = {};
   std::int8_t active_side_[N] = {};

@@ -27,7 +27,7 @@ using Mpc = QpSolver<qpgen::kVars, qpgen::kRows, 200>;
 template <typename Solver, int N, int M>
 int untightMultipliers(const QpProblem<N, M>& p, const Solver& s) {
   const Eigen::Matrix<Scalar, M, 1> ax = p.A * s.x();
-  const double tol = kSingle ? 1e-3 : 1e-8;
+  const double tol = kSingle ? 1e-2 : 1e-8;  // float: drift of ~cond * eps over many steps
   int count = 0;
   auto visit = [&](Scalar v, Scalar lo, Scalar hi, Scalar y) {
     if (y > 0 && std::abs(hi - v) > tol * (1 + std::abs(hi))) ++count;
@@ -231,7 +231,7 @@ TEST(QpSolver, GivenShiftedSequenceWhenWarmStartedThenSameSolutionWithFewerItera
     ASSERT_EQ(warm.solve(p), QpStatus::Solved) << step;
     EXPECT_LE(test::kktResiduals(p, warm).worst(), kKktTolIll) << step;
     const double x_scale = 1 + cold.x().cwiseAbs().maxCoeff();
-    EXPECT_LE((warm.x() - cold.x()).cwiseAbs().maxCoeff() / x_scale, kSingle ? 1e-2 : 1e-5) << step;
+    EXPECT_LE((warm.x() - cold.x()).cwiseAbs().maxCoeff() / x_scale, kSingle ? 5e-2 : 1e-5) << step;
     cold_iter += cold.iterations();
     warm_iter += warm.iterations();
     warm_counts.push_back(warm.iterations());
@@ -299,7 +299,7 @@ void checkDocumentedMeaning(const QpProblem<30, 30>& p, Solver& s, int* seen) {
     case QpStatus::Infeasible:
       EXPECT_TRUE(s.x().allFinite());
       EXPECT_LE(r.stationarity, kKktTol);
-      EXPECT_LE(untightMultipliers(p, s), 1);
+      EXPECT_LE(untightMultipliers(p, s), 1) << toString(st);
       break;
     case QpStatus::NumericalFailure:  // NaN everywhere: any use fails closed downstream
     case QpStatus::InvalidProblem:

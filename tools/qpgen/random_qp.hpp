@@ -114,10 +114,10 @@ class MpcSequence {
       MatA a_k;
       MatB b_k;
       model.discretize(State(0, 0, heading(t_s_ + k * kPeriod_s)), u_ref, kPeriod_s, a_k, b_k);
-      e = a_k * e + b_k * (u_prev_ - u_ref);
-      sens = a_k * sens;
+      e = propagate(a_k, e, b_k, u_prev_ - u_ref);
+      sens = (a_k * sens).eval();
       for (int j = 0; j <= (k < kNc ? k : kNc - 1); ++j) sens.middleCols(kNu * j, kNu) += b_k;
-      free.segment(kNx * k, kNx) = e;
+      for (int i = 0; i < kNx; ++i) free(kNx * k + i) = e(i);
       theta.middleRows(kNx * k, kNx) = sens;
     }
     Eigen::Matrix<Scalar, kNp * kNx, 1> q_diag;
@@ -146,12 +146,23 @@ class MpcSequence {
     MatB b_k;
     model.discretize(State(0, 0, heading(t_s_)), u_ref, kPeriod_s, a_k, b_k);
     u_prev_ += du;
-    error_ = a_k * error_ + b_k * (u_prev_ - u_ref);
+    error_ = propagate(a_k, error_, b_k, u_prev_ - u_ref);
     for (int i = 0; i < kNx; ++i) error_(i) += uniform(rng_, -0.01, 0.01);
     t_s_ += kPeriod_s;
   }
 
  private:
+  // a e + b du, written out: GCC 12 warns falsely on packet loads of 3-float vectors.
+  static State propagate(const MatA& a, const State& e, const MatB& b, const Input& du) {
+    State next;
+    for (int i = 0; i < kNx; ++i) {
+      next(i) = 0;
+      for (int j = 0; j < kNx; ++j) next(i) += a(i, j) * e(j);
+      for (int j = 0; j < kNu; ++j) next(i) += b(i, j) * du(j);
+    }
+    return next;
+  }
+
   // Reference speed and steering along a path of slowly varying curvature.
   Input reference(Scalar t_s) const {
     return Input(speed_ref_mps_ * (1 + static_cast<Scalar>(0.2) * std::sin(static_cast<Scalar>(0.3) * t_s)),
