@@ -14,3 +14,4 @@ target_compile_definitions(lmpc_silcore PRIVATE LMPC_ECU_PATH="$<TARGET_FILE:lmp
 add_executable(lmpc_sim main.cpp)
 target_link_libraries(lmpc_sim PRIVATE lmpc_silcore lmpc_host_flags)
 add_dependencies(lmpc_sim lmpc-ecu)  # --bus starts it
+include(${CMAKE_CURRENT_SOURCE_DIR}/longrun.cmake)
