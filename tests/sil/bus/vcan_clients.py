@@ -11,7 +11,8 @@ equality : the paper suite over vcan0 equals --quantize can (compare_runs.py), i
 outages  : lmpc-ecu --lockstep driven by python-can; GNSS silent 0.5 s, 3 s and for good,
            odometry silent, a bus-off error frame; each with the reaction of docs/can.md.
 replay   : a SIL run's candump log, inputs replayed with canplayer into a fresh lmpc-ecu, gives
-           the recorded commands and status again (StepTime and its CRC excepted).
+           the recorded commands and status again (StepTime, the overrun flag and the CRC over
+           them excepted: wall time).
 Prints one line per check; exit status 1 if any failed.
 """
 import argparse
@@ -394,16 +395,20 @@ def replay(a, dec, path_csv, work):
     cap.wait(5)
     got = [ln.split()[2] for ln in open(cap_path) if ln.strip()]
 
-    def strip(fr):  # StepTime is wall time: compare everything else
+    def strip(fr):  # StepTime and the overrun flag are wall time: compare everything else
         cid, data = fr.split("#")
         if cid == "300":
             _, _, v = dec(0x300, bytes.fromhex(data))
             v.pop("StepTime"), v.pop("Crc")
+            v["FaultFlags"] = int(v["FaultFlags"]) & ~0x10
             return cid, tuple(sorted(v.items()))
         return fr
-    same = len(got) == len(recorded) and all(strip(x) == strip(y) for x, y in zip(got, recorded))
+    diff = [(i, x, y) for i, (x, y) in enumerate(zip(got, recorded)) if strip(x) != strip(y)]
+    same = len(got) == len(recorded) and not diff
+    if diff:
+        print(f"     {len(diff)} differ, first: frame {diff[0][0]} replayed {diff[0][1]} recorded {diff[0][2]}", flush=True)
     check(same and rc == 0, f"replay: canplayer's {sum(1 for _ in open(ins))} input frames gave the recorded "
-                            f"{len(recorded)} output frames again ({len(got)} captured; StepTime excepted)")
+                            f"{len(recorded)} output frames again ({len(got)} captured; StepTime and overrun flag excepted)")
 
 
 def main():
