@@ -178,6 +178,7 @@ int main(int argc, char** argv) {
   int bus_faults = 0, violations = 0, commanded = 0, restarts = 0, standstill = 0;
   bool prev_sent = false, prev_latched = false;
   int causes[6] = {};  // safe stops by app::SafeStopCause
+  int stops_in_drift = 0, stops_in_outage = 0, stops_after_restart = 0, last_restart_k = -1000000;
   Input prev = Input::Zero();
   Window first, last;
   long rss_after_first_kb = -1;
@@ -269,7 +270,12 @@ int main(int argc, char** argv) {
     } else if (got_steer || got_speed) {
       violation(k, "command frames while not active", 0);
     }
-    if (loop->safeStopLatched() && !prev_latched) ++causes[static_cast<int>(loop->safeStopCause()) % 6];
+    if (loop->safeStopLatched() && !prev_latched) {
+      ++causes[static_cast<int>(loop->safeStopCause()) % 6];
+      stops_in_drift += drift.active(t) || drift.active(t - 3);  // the budget is 3 s
+      stops_in_outage += gnss_outage > 0 || odo_outage > 0;
+      stops_after_restart += k - last_restart_k < 200;  // within 20 s of a restart
+    }
     prev_latched = loop->safeStopLatched();
     prev_sent = out.send_commands;
     prev = out.command;
@@ -280,6 +286,7 @@ int main(int argc, char** argv) {
       prev_sent = prev_latched = false;
       standstill = 0;
       ++restarts;
+      last_restart_k = k;
     }
     dist_m += truth.speed_mps * kT_s;
     plant->step(sim::Command{speed, steer}, kT_s);
@@ -301,6 +308,8 @@ int main(int argc, char** argv) {
               fc.counter_repeated, fc.counter_jump, fc.qp_fallbacks, fc.limit_clamps, fc.non_finite_commands);
   std::printf("safe stops by cause: odometry timeout %d, dead-reckoning budget %d, step failed %d, time jump %d\n",
               causes[1], causes[2], causes[3], causes[4]);
+  std::printf("safe stops with a drift item active (now or 3 s before) %d, during an outage %d, within 20 s of a "
+              "restart %d\n", stops_in_drift, stops_in_outage, stops_after_restart);
   std::printf("tracking (truth, driving): lateral max %.3f m, rms %.3f m, p99 %.3f m\n", max_lat_m,
               lat_samples > 0 ? std::sqrt(sum_lat2 / lat_samples) : 0.0, lat_p99);
   std::printf("memory: VmRSS after setup %ld kB, after first window %ld kB, end %ld kB, VmHWM %ld kB\n", rss_start_kb,
