@@ -15,7 +15,12 @@ function(lmpc_add_test)
   gtest_discover_tests(${T_NAME} PROPERTIES LABELS "${T_LABELS}" DISCOVERY_TIMEOUT 60)
 endfunction()
 
-foreach(module control protocol hal app sil tools fuzz)
+# The single-precision build proves the control core on a float FPU: only its tests run there.
+set(lmpc_test_modules control protocol hal app sil tools fuzz)
+if(LMPC_SCALAR STREQUAL "float")
+  set(lmpc_test_modules control)
+endif()
+foreach(module ${lmpc_test_modules})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})
   endif()

@@ -3,7 +3,6 @@
 // The first q columns J1 of J span H^-1 range(N); the rest J2 span the null space of N'.
 #pragma once
 
-#include <Eigen/Cholesky>
 #include <Eigen/Core>
 
 #include "control/scalar.hpp"
@@ -19,11 +18,31 @@ class ActiveSetFactor {
   // H = L L' (lower triangle of H read), then J = L^-T, no active constraint. R holds L
   // meanwhile; it is overwritten by the first add. False if H is not numerically SPD.
   bool factorize(const MatNN& h) {
-    r_ = h;
-    const Eigen::LLT<Eigen::Ref<MatNN>, Eigen::Lower> llt(r_);  // in place, fixed-size blocks
-    if (llt.info() != Eigen::Success) return false;
-    j_.setIdentity();
-    r_.template triangularView<Eigen::Lower>().transpose().solveInPlace(j_);  // L' J = I
+    // Hand-written on purpose: Eigen's LLT and triangular solve on a 30x30 block go through
+    // the blocked kernels, which link malloc into the bare-metal image (tools/memcheck).
+    MatNN& l = r_;
+    for (int j = 0; j < N; ++j) {
+      Scalar pivot = h(j, j);
+      for (int k = 0; k < j; ++k) pivot -= l(j, k) * l(j, k);
+      if (!(pivot > 0) || !std::isfinite(pivot)) return false;
+      const Scalar l_jj = std::sqrt(pivot);
+      l(j, j) = l_jj;
+      for (int i = j + 1; i < N; ++i) {
+        Scalar s = h(i, j);
+        for (int k = 0; k < j; ++k) s -= l(i, k) * l(j, k);
+        l(i, j) = s / l_jj;
+      }
+    }
+    // Column c of L^-1 by forward substitution L y = e_c; J = L^-T takes it as row c.
+    j_.setZero();
+    for (int c = 0; c < N; ++c) {
+      j_(c, c) = 1 / l(c, c);
+      for (int i = c + 1; i < N; ++i) {
+        Scalar s = 0;
+        for (int k = c; k < i; ++k) s -= l(i, k) * j_(c, k);
+        j_(c, i) = s / l(i, i);
+      }
+    }
     q_ = 0;
     return j_.allFinite();
   }

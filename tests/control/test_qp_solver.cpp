@@ -119,6 +119,10 @@ TEST(QpSolver, GivenEqualBoundsEverywhereThenSolutionIsThePinnedPoint) {
 }
 
 TEST(QpSolver, GivenConditionNumber1e7ThenKktHolds) {
+  if (sizeof(Scalar) == 4) {
+    // cond(H) * eps_float = 1e7 * 6e-8 ~ 0.6: single precision cannot certify this problem.
+    GTEST_SKIP() << "condition 1e7 is beyond single precision (docs/qp.md)";
+  }
   std::mt19937 rng(3);
   QpSolver<30, 30, 200> s;
   for (int trial = 0; trial < 50; ++trial) {

@@ -48,7 +48,8 @@ TEST(ReferencePath, CircleHasItsRadiusHeadingAndSteering) {
   EXPECT_NEAR(path.length_m(), radius * kPi / 2, 1e-3 * radius);
   for (Scalar s = 1; s < path.length_m() - 1; s += 3.7) {
     const PathSample q = path.sampleAt(s);
-    EXPECT_NEAR(q.curvature_1pm, 1 / radius, kTol / radius);
+    // Three-point curvature cancels digits: in float it is good to about 2 %.
+    EXPECT_NEAR(q.curvature_1pm, 1 / radius, (sizeof(Scalar) == 8 ? 1e-3 : 2e-2) / radius);
     EXPECT_NEAR(q.heading_rad, s / radius, kTol);
     EXPECT_NEAR(q.steer_rad, std::atan(2.6 / radius), kTol);
     EXPECT_NEAR(std::hypot(q.x_m, q.y_m - radius), radius, 1e-3);
