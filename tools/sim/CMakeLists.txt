@@ -7,6 +7,7 @@ target_link_libraries(lmpc_silcore PUBLIC lmpc_control lmpc_simlib PRIVATE lmpc_
 # SIL over CAN (--bus, --quantize can): the protocol codec, the firmware loop for the loopback
 # bus, SocketCAN and lmpc-ecu as the child process for a real interface.
 target_sources(lmpc_silcore PRIVATE bus_link.cpp quantize.cpp)
+target_sources(lmpc_silcore PRIVATE faults.cpp)  # --suite faults: injection on the loopback send path
 target_link_libraries(lmpc_silcore PUBLIC lmpc_app lmpc_hal_socketcan)
 target_compile_definitions(lmpc_silcore PRIVATE LMPC_ECU_PATH="$<TARGET_FILE:lmpc-ecu>"
   LMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

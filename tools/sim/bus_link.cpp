@@ -18,6 +18,7 @@
 #include "hal/linux/linux_clock.hpp"
 #include "hal/loopback/loopback_pair.hpp"
 #include "hal/socketcan/socketcan_bus.hpp"
+#include "sim/faults.hpp"
 #include "sim/quantize.hpp"
 
 namespace lmpc::sim {
@@ -77,6 +78,8 @@ class Link {
   virtual void finish() = 0;
   // CLOCK_REALTIME of a received frame, for the log.
   virtual std::uint64_t realtimeOf(const hal::CanFrame& f) const = 0;
+  // --suite faults: the harness sent this period's frames (whatever the injector let through).
+  virtual void endOfPeriod() {}
 };
 
 // lmpc-ecu as a child process; its stderr is kept for error messages.
@@ -245,11 +248,12 @@ class SocketLink final : public Link {
 
 // The firmware loop in-process, stepped by lmpc-ecu's lockstep rule (ecu_main.cpp runLockstep):
 // step k runs at (k+1)T once one frame of each input id arrived, or when an id repeats; the
-// set's frames are stamped kT + 1 us.
+// set's frames are stamped kT + 1 us. With a fault injector (sim/faults.hpp) frames may be lost,
+// so the loop steps at the end of each period instead, as lmpc-ecu's periodic mode does.
 template <class Dims>
 class LoopbackLink final : public Link {
  public:
-  LoopbackLink(const RunSpec& spec, const Polyline& path) : pair_(clock_) {
+  LoopbackLink(const RunSpec& spec, const Polyline& path) : pair_(clock_), fault_(spec.fault) {
     path_ = std::make_unique<HostPath>();
     if (path_->load(path.x_m.data(), path.y_m.data(), static_cast<int>(path.x_m.size()), MpcConfig{}.wheelbase_m) !=
         PathStatus::Ok) {
@@ -267,16 +271,25 @@ class LoopbackLink final : public Link {
   }
   bool receive(hal::CanFrame& f, std::uint32_t) override { return pair_.b().receive(f) == hal::kOk; }
   void requestStop() override {
+    if (fault_) fault_->recordLoop(loop_->counters(), pair_.a().counters(), static_cast<int>(loop_->safeStopCause()));
     loop_->requestSafeStop();
     if (loop_->active()) stepAndSend();
   }
   void finish() override {}
   std::uint64_t realtimeOf(const hal::CanFrame&) const override { return nowUs(CLOCK_REALTIME); }
+  void endOfPeriod() override {
+    if (fault_) stepAndSend();
+  }
 
  private:
   void service() {
     hal::CanFrame f;
     while (pair_.a().receive(f) == hal::kOk) {
+      if (fault_) {
+        f.stamp_us = k_ * Dims::kPeriodUs + 1 + fault_->timeOffset_us(k_);
+        loop_->onFrame(f);
+        continue;
+      }
       const unsigned bit = f.id == protocol::kGnssPosition.id ? 1u : f.id == protocol::kGnssHeading.id ? 2u : 4u;
       if ((seen_ & bit) != 0) stepAndSend();
       f.stamp_us = k_ * Dims::kPeriodUs + 1;
@@ -286,14 +299,22 @@ class LoopbackLink final : public Link {
     }
   }
   void stepAndSend() {
-    const app::StepOutput& out = loop_->step((k_ + 1) * Dims::kPeriodUs);
+    std::uint64_t now_us = (k_ + 1) * Dims::kPeriodUs;
+    if (fault_) {
+      now_us += fault_->timeOffset_us(k_);
+      if (fault_->busOffAt(k_)) pair_.a().injectErrorFrame(true);
+      if (fault_->busRestartAt(k_)) pair_.a().injectRestart();
+      clock_.stretchNextRead(fault_->stepStretch_us(k_));  // the step's entry read; its exit read is later
+    }
+    const app::StepOutput& out = loop_->step(now_us);
     app::sendOutputs(pair_.a(), out, *loop_);
     ++k_;
     seen_ = 0;
   }
 
-  hal::LinuxClock clock_;  // step time only; the loop's time is the simulated one
+  FaultClock clock_;  // CLOCK_MONOTONIC, for the step time only; the loop's time is the simulated one
   hal::LoopbackPair<64> pair_;
+  std::shared_ptr<FaultRun> fault_;
   std::unique_ptr<HostPath> path_;
   std::unique_ptr<app::ControlLoop<Dims, HostPath>> loop_;
   std::uint64_t k_ = 0;
@@ -314,7 +335,7 @@ hal::CanFrame encodeOrThrow(const Msg& m, std::uint8_t& counter, double t_s) {
 class BusController final : public SimController {
  public:
   BusController(const RunSpec& spec, std::unique_ptr<Link> link)
-      : spec_(spec), link_(std::move(link)), log_(spec.candump, spec.bus),
+      : spec_(spec), link_(std::move(link)), log_(spec.candump, spec.bus), fault_(spec.fault),
         heartbeat_every_(protocol::kHeartbeatPeriodMs / spec.period_ms) {
     cfg_ = productMpcConfig();
     cfg_.linearization = spec.linearization;
@@ -333,10 +354,14 @@ class BusController final : public SimController {
   void reset(const State&, const Input&, double) override {}  // the firmware starts itself
 
   ControlOut step(const GnssMeasurement& gnss, const Odometry& odo, double t_s) override {
-    const CanInputs in = toCanInputs(gnss, odo);
-    sendLogged(encodeOrThrow(in.odometry, c_odo_, t_s));
-    sendLogged(encodeOrThrow(in.position, c_pos_, t_s));
-    sendLogged(encodeOrThrow(in.heading, c_head_, t_s));
+    if (fault_) {
+      sendWithFaults(gnss, odo, t_s);
+    } else {
+      const CanInputs in = toCanInputs(gnss, odo);
+      sendLogged(encodeOrThrow(in.odometry, c_odo_, t_s));
+      sendLogged(encodeOrThrow(in.position, c_pos_, t_s));
+      sendLogged(encodeOrThrow(in.heading, c_head_, t_s));
+    }
 
     ControlOut c;
     c.estimate = State::Constant(std::nan(""));  // not on the bus
@@ -360,7 +385,9 @@ class BusController final : public SimController {
         c.u(kV) = decodeOrThrow<protocol::SpeedCommand>(f, rx_speed_).speed_mps;
         speed = true;
       } else if (f.id == protocol::kControllerStatus.id) {
-        applyStatus(decodeOrThrow<protocol::ControllerStatus>(f, rx_status_), c);
+        const protocol::ControllerStatus st = decodeOrThrow<protocol::ControllerStatus>(f, rx_status_);
+        applyStatus(st, c);
+        if (fault_) fault_->observeStatus(t_s, st);
         status = true;
       } else if (f.id == protocol::kHeartbeat.id) {
         decodeOrThrow<protocol::Heartbeat>(f, rx_heartbeat_);
@@ -383,6 +410,29 @@ class BusController final : public SimController {
     log_.write(f, nowUs(CLOCK_REALTIME));
     link_->send(f);
   }
+  // --suite faults: NaN at the sensors, then the frames through the injector. A value the
+  // encoder refuses is not sent (the sensor node fails closed) and keeps its counter.
+  void sendWithFaults(const GnssMeasurement& gnss, const Odometry& odo, double t_s) {
+    GnssMeasurement g = gnss;
+    Odometry o = odo;
+    fault_->mutateSensors(t_s, g, o);
+    const CanInputs in = toCanInputs(g, o);
+    const FaultRun::Deliver deliver = [this](const hal::CanFrame& f) { sendLogged(f); };
+    const auto put = [&](const auto& msg, std::uint8_t& counter) {
+      const protocol::EncodeResult e = protocol::encode(msg, counter);
+      if (e.status != protocol::Status::Ok) {
+        fault_->countEncoderRefusal();
+        return;
+      }
+      counter = protocol::nextCounter(counter);
+      fault_->send(k_, e.frame, deliver);
+    };
+    put(in.odometry, c_odo_);
+    put(in.position, c_pos_);
+    put(in.heading, c_head_);
+    fault_->endOfSends(k_, deliver);
+    link_->endOfPeriod();
+  }
   template <class Msg>
   Msg decodeOrThrow(const hal::CanFrame& f, protocol::E2eReceiver& rx) {
     const protocol::DecodeResult<Msg> r = protocol::decode<Msg>(f, rx);
@@ -396,6 +446,7 @@ class BusController final : public SimController {
   RunSpec spec_;
   std::unique_ptr<Link> link_;
   CandumpLog log_;
+  std::shared_ptr<FaultRun> fault_;
   MpcConfig cfg_;
   std::uint64_t heartbeat_every_;
   std::uint64_t k_ = 0;

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "sim/bus_link.hpp"
+#include "sim/faults.hpp"
 #include "sim/report.hpp"
 #include "sim/runner.hpp"
 #include "sim/suites.hpp"
@@ -21,7 +22,7 @@ using namespace lmpc::sim;
 namespace {
 
 const char* kUsage =
-    "usage: tools/sil [--suite paper|noise|drifts|core|qp] [--path dlc|sine|FILE.csv] [--speed-kmh V]\n"
+    "usage: tools/sil [--suite paper|noise|drifts|core|qp|faults] [--path dlc|sine|FILE.csv] [--speed-kmh V]\n"
     "                 [--controller mpc|lmpc|lmpc-paper] [--plant kinematic|dynamic] [--duration S]\n"
     "                 [--drift none|SPEC[,SPEC...]] [--noise] [--seed N] [--window T0:T1]\n"
     "                 [--period-ms 100|20] [--linearization ltv|single] [--json] [--out DIR]\n"
@@ -70,7 +71,7 @@ Options parse(int argc, char** argv) {
       std::exit(0);
     } else if (a == "--suite") {
       o.suite = value();
-      if (!isSuite(o.suite)) fail("--suite: unknown suite '" + o.suite + "' (paper, noise, drifts, core, qp)");
+      if (!isSuite(o.suite)) fail("--suite: unknown suite '" + o.suite + "' (paper, noise, drifts, core, qp, faults)");
     } else if (a == "--path") {
       o.spec.path = value();
       o.single = true;
@@ -192,6 +193,10 @@ int main(int argc, char** argv) {
   std::vector<RunSpec> specs;
   if (o.single) specs.push_back(o.spec);
   else specs = suiteSpecs(o.suite, o.spec);
+  if (o.suite == "faults") {  // sim/faults.hpp: its own evaluation and JSON
+    if (!o.spec.bus.empty() && o.spec.bus != kLoopbackBus) fail("--suite faults: runs over --bus loopback only");
+    return runFaultSuite(specs, o.json, std::cout);
+  }
 
   std::ofstream dump;
   if (!o.dump_qp.empty()) {

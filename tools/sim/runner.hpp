@@ -13,6 +13,8 @@
 
 namespace lmpc::sim {
 
+class FaultRun;  // sim/faults.hpp
+
 enum class ControllerKind { Mpc, Lmpc, LmpcPaper };
 enum class PlantKind { Kinematic, Dynamic };
 
@@ -37,6 +39,10 @@ struct RunSpec {
   // candump = can-utils log appended per run; quantize_can = in-process with the codec's rounding.
   std::string bus, candump;
   bool quantize_can = false;
+  // --suite faults (sim/faults.hpp): the case's name, and its injector and record on the
+  // loopback bus's send path (shared with the suite, which reads the record after the run).
+  std::string fault_case;
+  std::shared_ptr<FaultRun> fault;
 };
 
 // One control instant, everything the CSV and the metrics need.

@@ -1,5 +1,7 @@
 #include "sim/suites.hpp"
 
+#include "sim/faults.hpp"
+
 namespace lmpc::sim {
 
 namespace {
@@ -18,7 +20,8 @@ const char* kDriftShapes[] = {
 }  // namespace
 
 bool isSuite(const std::string& name) {
-  return name == "paper" || name == "noise" || name == "drifts" || name == "core" || name == "qp";
+  return name == "paper" || name == "noise" || name == "drifts" || name == "core" || name == "qp" ||
+         name == "faults";
 }
 
 std::vector<RunSpec> suiteSpecs(const std::string& name, const RunSpec& base) {
@@ -75,6 +78,8 @@ std::vector<RunSpec> suiteSpecs(const std::string& name, const RunSpec& base) {
               s.speed_kmh = v;
               out.push_back(s);
             }
+  } else if (name == "faults") {  // sim/faults.hpp: every injected fault over the loopback bus
+    out = faultSuiteSpecs(base);
   } else if (name == "core") {  // the MPC alone on its own model, with and without drift
     s.plant = PlantKind::Kinematic;
     s.controller = ControllerKind::Mpc;
