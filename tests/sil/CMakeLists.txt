@@ -23,3 +23,6 @@ endforeach()
 
 # SIL over CAN: loopback equality (sil) and the vcan0 checks (vcan suite).
 include(${CMAKE_CURRENT_SOURCE_DIR}/bus/bus.cmake)
+
+# Fault injection over the loopback bus (tools/sil --suite faults).
+include(${CMAKE_CURRENT_SOURCE_DIR}/faults/faults.cmake)

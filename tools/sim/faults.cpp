@@ -238,6 +238,7 @@ struct Evaluation {
   bool matched = false;
   int violations = 0;
   double max_lat_m = 0;
+  double max_lat_before_stop_m = 0;  // up to the step that latched the safe stop
   bool latched = false;
   double safe_stop_t_s = NAN;
   int dead_reckoning_steps = 0;
@@ -282,6 +283,9 @@ Evaluation evaluate(const RunSpec& spec, const RunResult& r, const FaultRun& f) 
     if (s.verdict == protocol::Verdict::DeadReckoning) ++e.dead_reckoning_steps;
     e.flags_seen |= s.fault_flags;
   }
+  for (std::size_t k = 0; k < r.log.size() && k < st.size(); ++k)
+    if (!e.latched || st[k].t_s <= e.safe_stop_t_s + kEps_s)
+      e.max_lat_before_stop_m = std::max(e.max_lat_before_stop_m, std::abs(r.log[k].e_lat_m));
   e.observed = e.latched ? Reaction::SafeStop : e.dead_reckoning_steps > 0 ? Reaction::DeadReckon : Reaction::Continue;
   // Recovery: the first step at or after the fault's end from which, for 1 s (or to the end),
   // |e_lat| < 0.1 m, no fault flag and the verdict Trusted.
@@ -355,7 +359,8 @@ void writeRun(std::ostream& os, const RunSpec& s, const FaultRun& f, const Evalu
      << ",\"expected_reaction\":" << quoted(toString(c.expected)) << ",\"expected_because\":" << quoted(c.why)
      << ",\"observed_reaction\":" << quoted(toString(e.observed)) << ",\"reaction_matched\":"
      << (e.matched ? "true" : "false") << ",\"metrics\":{\"command_limit_violations\":" << e.violations
-     << ",\"max_abs_lat_m\":" << num(e.max_lat_m) << ",\"recovery_s\":" << num(e.recovery_s)
+     << ",\"max_abs_lat_m\":" << num(e.max_lat_m)
+     << ",\"max_abs_lat_until_safe_stop_m\":" << num(e.max_lat_before_stop_m) << ",\"recovery_s\":" << num(e.recovery_s)
      << ",\"safe_stop_latched\":" << (e.latched ? "true" : "false") << ",\"safe_stop_t_s\":" << num(e.safe_stop_t_s)
      << ",\"safe_stop_cause\":" << quoted(causeName(f.safeStopCause()))
      << ",\"dead_reckoning_steps\":" << e.dead_reckoning_steps << ",\"fault_flags_seen\":" << e.flags_seen
