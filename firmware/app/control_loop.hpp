@@ -30,7 +30,8 @@ enum class SafeStopCause : std::uint8_t {
   None = 0, OdometryTimeout, DeadReckonBudget, StepFailed, TimeJump, External
 };
 
-template <class Dims, class PathT>
+// MaxQpIterations: the QP's compile-time cap (a tiny one forces cap hits in the fault suite).
+template <class Dims, class PathT, int MaxQpIterations = 100>
 class ControlLoop {
  public:
   static constexpr Scalar kPeriod_s = Dims::kPeriod_s;
@@ -201,7 +202,7 @@ class ControlLoop {
   LoopConfig cfg_;
   const PathT& path_;
   const hal::MonotonicClock& clock_;
-  Lmpc<Dims> lmpc_;
+  Lmpc<Dims, MaxQpIterations> lmpc_;
   InputStage inputs_;
   FaultCounters counters_;
   TxCounters tx_;

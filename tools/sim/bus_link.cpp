@@ -250,7 +250,7 @@ class SocketLink final : public Link {
 // step k runs at (k+1)T once one frame of each input id arrived, or when an id repeats; the
 // set's frames are stamped kT + 1 us. With a fault injector (sim/faults.hpp) frames may be lost,
 // so the loop steps at the end of each period instead, as lmpc-ecu's periodic mode does.
-template <class Dims>
+template <class Dims, int MaxQpIterations = 100>
 class LoopbackLink final : public Link {
  public:
   LoopbackLink(const RunSpec& spec, const Polyline& path) : pair_(clock_), fault_(spec.fault) {
@@ -261,7 +261,7 @@ class LoopbackLink final : public Link {
     }
     app::LoopConfig cfg;
     cfg.v_ref_mps = static_cast<Scalar>(spec.speed_kmh / 3.6);
-    loop_ = std::make_unique<app::ControlLoop<Dims, HostPath>>(cfg, *path_, clock_);
+    loop_ = std::make_unique<app::ControlLoop<Dims, HostPath, MaxQpIterations>>(cfg, *path_, clock_);
     if (!loop_->configValid()) throw BusError("loopback: the firmware loop rejects this configuration");
     pair_.a().setFilters(app::kInputIds, std::size(app::kInputIds));
   }
@@ -316,7 +316,7 @@ class LoopbackLink final : public Link {
   hal::LoopbackPair<64> pair_;
   std::shared_ptr<FaultRun> fault_;
   std::unique_ptr<HostPath> path_;
-  std::unique_ptr<app::ControlLoop<Dims, HostPath>> loop_;
+  std::unique_ptr<app::ControlLoop<Dims, HostPath, MaxQpIterations>> loop_;
   std::uint64_t k_ = 0;
   unsigned seen_ = 0;
 };
@@ -475,7 +475,9 @@ bool makeBusController(const RunSpec& spec, const Polyline& path, std::unique_pt
   }
   std::unique_ptr<Link> link;
   if (spec.bus == kLoopbackBus) {
-    if (spec.period_ms == 100) link = std::make_unique<LoopbackLink<PaperDims>>(spec, path);
+    const FaultCase* fc = spec.fault_case.empty() ? nullptr : findFaultCase(spec.fault_case);
+    if (fc && fc->kind == FaultKind::QpCap) link = std::make_unique<LoopbackLink<PaperDims, kFaultQpCap>>(spec, path);
+    else if (spec.period_ms == 100) link = std::make_unique<LoopbackLink<PaperDims>>(spec, path);
     else link = std::make_unique<LoopbackLink<FastDims>>(spec, path);
   } else {
     link = std::make_unique<SocketLink>(spec, path);

@@ -62,14 +62,18 @@ const FaultCase kFaultCases[] = {
      "bus-off error frame on the ECU's endpoint, restart 0.5 s later: counted by the HAL, no loop reaction"},
     {"overrun", FaultKind::Overrun, 4, 5, 150, 10, Reaction::Continue,
      "every step of 1 s takes 150 ms (budget 100 ms): overruns counted and flagged"},
+    {"qp-iteration-cap", FaultKind::QpCap, 0, 10, kFaultQpCap, 10, Reaction::Continue,
+     "the QP capped at 1 iteration for the whole run: MaxIterations reported, the first move projected"},
 };
 const std::size_t kFaultCaseCount = std::size(kFaultCases);
 
 const NotInjected kNotInjected[] = {
-    {"qp-iteration-cap",
-     "ControlLoop<Dims, PathT> holds Lmpc<Dims> with the default cap (100); forcing cap hits needs "
-     "ControlLoop<Dims, PathT, MaxQpIterations = 100> forwarding to Lmpc<Dims, MaxQpIterations>, so the harness "
-     "can instantiate a loop with a cap of 2"},
+    {"--bus vcan0 variant",
+     "lmpc-ecu's lockstep rule steps on the arrival of a complete input set, so a lost frame stalls the "
+     "harness waiting for the reply; loss, delay, reordering and outages over vcan0 need a tick frame or a "
+     "reply timeout that advances the step. The suite runs over the in-process loopback bus with the same "
+     "firmware loop; the vcan0 checks of can.md cover bad CRC, counters, out-of-range values, outages and "
+     "bus-off there"},
 };
 const std::size_t kNotInjectedCount = std::size(kNotInjected);
 

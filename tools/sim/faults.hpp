@@ -31,8 +31,10 @@ const char* toString(Reaction r);
 
 enum class FaultKind {
   None, LossRandom, LossBurst, Delay, Duplicate, Reorder, GnssOutage, OdometryOutage, BadCrc,
-  StaleCounter, OutOfRange, NanGnss, NanOdometry, TimeJump, BusOff, Overrun
+  StaleCounter, OutOfRange, NanGnss, NanOdometry, TimeJump, BusOff, Overrun,
+  QpCap  // the whole run with the loop's QP capped at kFaultQpCap iterations
 };
+constexpr int kFaultQpCap = 1;
 
 struct FaultCase {
   const char* name;

@@ -58,6 +58,8 @@ def main():
               f"recovery {m['recovery_s']}")
         if r["expected_reaction"] == "safe stop":
             check(m["recovery_s"] is None, f"{name}: a latched safe stop has no recovery time")
+    cap_hits = sum(r["metrics"]["loop_counters"]["qp_not_solved"] for r in runs if r["fault"] == "qp-iteration-cap")
+    check(cap_hits > 0, "qp-iteration-cap: the tiny cap was never hit, the case tests nothing")
     check(elapsed <= a.max_seconds, f"suite took {elapsed:.1f} s (limit {a.max_seconds:.0f} s)")
     for ok, what in checks:
         if not ok:
