@@ -4,7 +4,12 @@ QEMU runs with -icount shift=0 (every guest instruction advances virtual time by
 its gdbstub on a unix socket. Before the reset vector runs, a 16-byte snippet placed in the
 free stack (painted over later by main) starts the CMSDK APB timer 0 of the board (0x40000000,
 25 MHz PCLK: 40 ns per tick) from 0xFFFFFFFF: the stub's own memory writes do not reach device
-registers. Instructions = ticks * 40 (resolution 40 instructions). A step is measured
+registers. Instructions = ticks * 40 (resolution 40 instructions).
+Measured: the counts are not exactly repeatable. With the default sleep=on, the virtual clock
+also advances while QEMU waits on the host (gdbstub round trips, semihosting output), which only
+ever adds time; with sleep=off QEMU jumps the clock to the timer's deadline at every stop, which
+makes the timer useless. So measure_min() runs the replay several times and keeps each step's
+minimum, an upper bound of the true count that tightens with the number of runs. A step is measured
 from the entry of DriftSupervisor::step to the return of LtvMpc::step, which brackets the
 inlined Lmpc::step (supervisor, adaptation, MPC) of firmware/m7/replay.cpp; the loop's own
 bookkeeping and the printing of the command are outside. The ELF is not changed.
@@ -160,9 +165,22 @@ def measure(elf, qemu="qemu-system-arm", nm="arm-none-eabi-nm", objdump="arm-non
             "command": " ".join(cmd)}
 
 
+def measure_min(elf, runs=3, **kw):
+    """measure() `runs` times; per step the smallest count (leaked host time only adds)."""
+    results = [measure(elf, **kw) for _ in range(runs)]
+    n = len(results[0]["steps"])
+    if any(len(r["steps"]) != n for r in results):
+        raise RuntimeError("replay step counts differ between runs")
+    best = dict(results[0])
+    best["steps"] = [min(r["steps"][k] for r in results) for k in range(n)]
+    best["spread"] = max(max(r["steps"]) for r in results) - max(best["steps"])
+    best["runs"] = runs
+    return best
+
+
 if __name__ == "__main__":
     import sys
-    r = measure(sys.argv[1])
+    r = measure_min(sys.argv[1])
     s = sorted(r["steps"])
     print(len(s), "steps; median", s[len(s) // 2], "max", s[-1], "total", r["total"])
     print(r["output"][-200:])
