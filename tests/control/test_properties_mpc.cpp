@@ -20,7 +20,8 @@ namespace {
 
 using Path = ReferencePath<1024>;
 constexpr Scalar kT = PaperDims::kPeriod_s;
-constexpr Scalar kTol = static_cast<Scalar>(1e-9);
+// Rounding allowance of a limit check: u - u_prev of up to 30 m/s loses a few float ulps.
+constexpr Scalar kTol = static_cast<Scalar>(sizeof(Scalar) == 8 ? 1e-9 : 1e-5);
 
 double uni(std::mt19937_64& rng, double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng); }
 

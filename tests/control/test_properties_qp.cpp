@@ -92,6 +92,9 @@ struct Generator {
   }
 };
 
+// Scaled KKT residual a solved problem must meet; single precision gets its own bound.
+constexpr double kKktTol = sizeof(Scalar) == 8 ? 1e-6 : 1e-3;
+
 template <int N, int M, int MaxIter>
 void checkStatusSemantics(std::uint64_t seed, int cases) {
   Generator<N, M> gen(seed);
@@ -113,7 +116,7 @@ void checkStatusSemantics(std::uint64_t seed, int cases) {
         EXPECT_TRUE(st == QpStatus::Solved || st == QpStatus::MaxIterations);
         if (st == QpStatus::Solved) {
           ++solved;
-          EXPECT_LT(test::kktResiduals(p, solver).worst(), 1e-6);
+          EXPECT_LT(test::kktResiduals(p, solver).worst(), kKktTol);
         }
         break;
       case BoundSet::Infeasible:
@@ -153,7 +156,7 @@ TEST(QpProperties, GivenTinyIterationCapThenMaxIterationsIsFiniteNeverAClaimOfOp
       EXPECT_EQ(solver.iterations(), 2);
     } else {
       EXPECT_EQ(st, QpStatus::Solved);
-      EXPECT_LT(test::kktResiduals(p, solver).worst(), 1e-6);
+      EXPECT_LT(test::kktResiduals(p, solver).worst(), kKktTol);
     }
   }
   EXPECT_GT(capped, 20);
