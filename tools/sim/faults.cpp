@@ -315,21 +315,6 @@ Evaluation evaluate(const RunSpec& spec, const RunResult& r, const FaultRun& f) 
   return e;
 }
 
-std::string num(double v) {
-  if (!std::isfinite(v)) return "null";
-  std::ostringstream ss;
-  ss << std::setprecision(10) << v;
-  return ss.str();
-}
-
-std::string quoted(const std::string& s) {
-  std::string o = "\"";
-  for (char c : s) {
-    if (c == '"' || c == '\\') o += '\\';
-    o += c;
-  }
-  return o + "\"";
-}
 
 const char* causeName(int c) {
   static const char* const names[] = {"none", "odometry_timeout", "dead_reckon_budget", "step_failed", "time_jump",
@@ -350,7 +335,7 @@ void writeCounters(std::ostream& os, const app::FaultCounters& c) {
   os << "{";
   bool first = true;
   for (const auto& [name, v] : items) {
-    os << (first ? "" : ",") << quoted(name) << ":" << v;
+    os << (first ? "" : ",") << jsonQuoted(name) << ":" << v;
     first = false;
   }
   os << "}";
@@ -358,15 +343,15 @@ void writeCounters(std::ostream& os, const app::FaultCounters& c) {
 
 void writeRun(std::ostream& os, const RunSpec& s, const FaultRun& f, const Evaluation& e) {
   const FaultCase& c = f.fault();
-  os << "{\"fault\":" << quoted(c.name) << ",\"path\":" << quoted(s.path) << ",\"speed_kmh\":" << num(s.speed_kmh)
-     << ",\"duration_s\":" << num(s.duration_s) << ",\"fault_t0_s\":" << num(c.t0_s) << ",\"fault_t1_s\":" << num(c.t1_s)
-     << ",\"expected_reaction\":" << quoted(toString(c.expected)) << ",\"expected_because\":" << quoted(c.why)
-     << ",\"observed_reaction\":" << quoted(toString(e.observed)) << ",\"reaction_matched\":"
+  os << "{\"fault\":" << jsonQuoted(c.name) << ",\"path\":" << jsonQuoted(s.path) << ",\"speed_kmh\":" << jsonNumber(s.speed_kmh, 10)
+     << ",\"duration_s\":" << jsonNumber(s.duration_s, 10) << ",\"fault_t0_s\":" << jsonNumber(c.t0_s, 10) << ",\"fault_t1_s\":" << jsonNumber(c.t1_s, 10)
+     << ",\"expected_reaction\":" << jsonQuoted(toString(c.expected)) << ",\"expected_because\":" << jsonQuoted(c.why)
+     << ",\"observed_reaction\":" << jsonQuoted(toString(e.observed)) << ",\"reaction_matched\":"
      << (e.matched ? "true" : "false") << ",\"metrics\":{\"command_limit_violations\":" << e.violations
-     << ",\"max_abs_lat_m\":" << num(e.max_lat_m)
-     << ",\"max_abs_lat_until_safe_stop_m\":" << num(e.max_lat_before_stop_m) << ",\"recovery_s\":" << num(e.recovery_s)
-     << ",\"safe_stop_latched\":" << (e.latched ? "true" : "false") << ",\"safe_stop_t_s\":" << num(e.safe_stop_t_s)
-     << ",\"safe_stop_cause\":" << quoted(causeName(f.safeStopCause()))
+     << ",\"max_abs_lat_m\":" << jsonNumber(e.max_lat_m, 10)
+     << ",\"max_abs_lat_until_safe_stop_m\":" << jsonNumber(e.max_lat_before_stop_m, 10) << ",\"recovery_s\":" << jsonNumber(e.recovery_s, 10)
+     << ",\"safe_stop_latched\":" << (e.latched ? "true" : "false") << ",\"safe_stop_t_s\":" << jsonNumber(e.safe_stop_t_s, 10)
+     << ",\"safe_stop_cause\":" << jsonQuoted(causeName(f.safeStopCause()))
      << ",\"dead_reckoning_steps\":" << e.dead_reckoning_steps << ",\"fault_flags_seen\":" << e.flags_seen
      << ",\"frames_touched\":" << f.framesTouched() << ",\"encoder_refusals\":" << f.encoderRefusals()
      << ",\"hal_error_frames\":" << f.halCounters().error_frames << ",\"hal_bus_off\":" << f.halCounters().bus_off
@@ -411,15 +396,15 @@ int runFaultSuite(const std::vector<RunSpec>& specs, bool json, std::ostream& os
       std::snprintf(line, sizeof line, "%-21s %-4s %3.0f km/h  expected %-11s observed %-11s %-9s viol %d  max|e_lat| %.3f m  recovery %s",
                     c->name, s.path.c_str(), s.speed_kmh, toString(c->expected), toString(e.observed),
                     e.matched ? "matched" : "UNMATCHED", e.violations, e.max_lat_m,
-                    std::isfinite(e.recovery_s) ? (num(e.recovery_s) + " s").c_str() : "-");
+                    std::isfinite(e.recovery_s) ? (jsonNumber(e.recovery_s, 10) + " s").c_str() : "-");
       os << line << "\n";
     }
   }
   if (json) {
     os << "],\"not_injected\":[";
     for (std::size_t i = 0; i < kNotInjectedCount; ++i)
-      os << (i ? "," : "") << "{\"fault\":" << quoted(kNotInjected[i].fault) << ",\"reason\":"
-         << quoted(kNotInjected[i].reason) << "}";
+      os << (i ? "," : "") << "{\"fault\":" << jsonQuoted(kNotInjected[i].fault) << ",\"reason\":"
+         << jsonQuoted(kNotInjected[i].reason) << "}";
     os << "]}\n";
   } else {
     for (const NotInjected& n : kNotInjected) os << n.fault << ": not injected: " << n.reason << "\n";

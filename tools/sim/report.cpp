@@ -9,16 +9,14 @@
 
 namespace lmpc::sim {
 
-namespace {
-
-std::string num(double v) {
+std::string jsonNumber(double v, int precision) {
   if (!std::isfinite(v)) return "null";
   std::ostringstream ss;
-  ss << std::setprecision(17) << v;
+  ss << std::setprecision(precision) << v;
   return ss.str();
 }
 
-std::string quoted(const std::string& s) {
+std::string jsonQuoted(const std::string& s) {
   std::string o = "\"";
   for (char c : s) {
     if (c == '"' || c == '\\') o += '\\';
@@ -26,6 +24,11 @@ std::string quoted(const std::string& s) {
   }
   return o + "\"";
 }
+
+namespace {
+
+std::string num(double v) { return jsonNumber(v); }
+std::string quoted(const std::string& s) { return jsonQuoted(s); }
 
 void writeMetrics(std::ostream& os, const RunMetrics& m) {
   os << "{\"mean_abs_lat_window_m\":" << num(m.mean_abs_lat_window_m)

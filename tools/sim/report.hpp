@@ -9,6 +9,10 @@
 
 namespace lmpc::sim {
 
+// JSON scalars: a number (null when not finite) and a quoted, escaped string.
+std::string jsonNumber(double v, int precision = 17);
+std::string jsonQuoted(const std::string& s);
+
 void writeJson(std::ostream& os, const std::vector<RunResult>& runs, const std::string& suite);
 bool writeCsv(const std::string& file, const RunResult& run, std::string& error);
 std::string runFileStem(const RunSpec& spec);
