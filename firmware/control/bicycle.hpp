@@ -62,6 +62,23 @@ struct KinematicBicycle {
     b_k = period_s * jacobianInput(chi_r, u_r);
   }
 
+  // eqs. 3, 6, 7 and 9 at one point, sharing the trigonometry (the condensing loop's hot path).
+  void linearize(const State& chi_r, const Input& u_r, Scalar period_s, MatA& a_k, MatB& b_k,
+                 State& chi_dot) const {
+    const Scalar c = std::cos(chi_r(kPhi) + slip_rad), s = std::sin(chi_r(kPhi) + slip_rad);
+    const Scalar cd = std::cos(u_r(kDelta)), td = std::tan(u_r(kDelta));
+    const Scalar v = u_r(kV);
+    chi_dot << v * c, v * s, v * td / wheelbase_m;
+    a_k.setIdentity();
+    a_k(kX, kPhi) = -period_s * v * s;
+    a_k(kY, kPhi) = period_s * v * c;
+    b_k.setZero();
+    b_k(kX, kV) = period_s * c;
+    b_k(kY, kV) = period_s * s;
+    b_k(kPhi, kV) = period_s * td / wheelbase_m;
+    b_k(kPhi, kDelta) = period_s * v / (wheelbase_m * cd * cd);
+  }
+
   // Classic RK4 step of the nonlinear model with the input held over the step.
   State rk4Step(const State& chi, const Input& u, Scalar dt_s) const {
     const State k1 = f(chi, u);

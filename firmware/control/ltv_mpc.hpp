@@ -130,11 +130,13 @@ class LtvMpc {
     MatB b_k;
     for (int i = 0; i < Np; ++i) {
       const int lin = cfg_.linearization == Linearization::SinglePoint ? 0 : i;
-      modelAt(lin).discretize(refState(lin), refInput(lin, v_ref_mps), kPeriod_s, a_k, b_k);  // eq. 9
       // Residual of the reference under the Euler model: zero on a straight at constant speed.
       const State xr = refState(i);
       const Input ur = refInput(i, v_ref_mps);
-      State d = xr + kPeriod_s * modelAt(i).f(xr, ur) - refState(i + 1);
+      State xr_dot;
+      modelAt(i).linearize(xr, ur, kPeriod_s, a_k, b_k, xr_dot);  // eqs. 6-9
+      if (lin != i) modelAt(lin).discretize(refState(lin), refInput(lin, v_ref_mps), kPeriod_s, a_k, b_k);
+      State d = xr + kPeriod_s * xr_dot - refState(i + 1);
       d(kPhi) = wrapAngle(d(kPhi));
       const Input du_ref = ur - refInput(i + 1, v_ref_mps);
 
@@ -146,16 +148,15 @@ class LtvMpc {
         s_zeta.template block<kNu, kNu>(0, kNu * i) += Eigen::Matrix<Scalar, kNu, kNu>::Identity();
       }
       // Output eta(i+1) = chi_err(i+1); only the first `cols` columns of Theta_i are nonzero.
+      // Rows copied out once so the inner loop runs down a column of H, contiguous in memory.
+      static_assert(kNx == 3, "the weighted rows below are written out for chi = [x, y, phi]");
       const int cols = kNu * (i + 1 < Nc ? i + 1 : Nc);
-      for (int c1 = 0; c1 < cols; ++c1) {
-        Scalar fc = 0;
-        for (int r = 0; r < kNx; ++r) fc += q[r] * s_chi(r, c1) * e_chi(r);
-        qp_.f(c1) += fc;
-        for (int c2 = 0; c2 <= c1; ++c2) {
-          Scalar h = 0;
-          for (int r = 0; r < kNx; ++r) h += q[r] * s_chi(r, c1) * s_chi(r, c2);
-          qp_.H(c1, c2) += h;
-        }
+      const Eigen::Matrix<Scalar, kNx, N, Eigen::RowMajor> th = s_chi;
+      for (int c2 = 0; c2 < cols; ++c2) {
+        const Scalar w0 = q[0] * th(0, c2), w1 = q[1] * th(1, c2), w2 = q[2] * th(2, c2);
+        qp_.f(c2) += w0 * e_chi(0) + w1 * e_chi(1) + w2 * e_chi(2);
+        Scalar* h_col = &qp_.H(0, c2);
+        for (int c1 = c2; c1 < cols; ++c1) h_col[c1] += w0 * th(0, c1) + w1 * th(1, c1) + w2 * th(2, c1);
       }
     }
     for (int i = 0; i < Nc; ++i) {

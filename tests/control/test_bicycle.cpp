@@ -73,3 +73,17 @@ TEST(KinematicBicycle, Rk4FollowsTheExactArcWithFourthOrderError) {
     EXPECT_NEAR(e1 / e2, 16, 2);  // halving the step: 2^4
   }
 }
+
+TEST(KinematicBicycle, CombinedLinearizationEqualsTheSeparateFunctions) {
+  KinematicBicycle m{2.6, Scalar(0.02)};
+  for (const Case& c : kCases) {
+    MatA a1, a2;
+    MatB b1, b2;
+    State f;
+    m.discretize(c.chi, c.u, Scalar(0.1), a1, b1);
+    m.linearize(c.chi, c.u, Scalar(0.1), a2, b2, f);
+    EXPECT_TRUE(a1.isApprox(a2));
+    EXPECT_TRUE(b1.isApprox(b2));
+    EXPECT_TRUE(f.isApprox(m.f(c.chi, c.u)));
+  }
+}
