@@ -276,7 +276,7 @@ int main(int argc, char** argv) {
     return kExitRuntime;
   }
   auto path = std::make_unique<EcuPath>();
-  std::vector<Scalar> xs(kEcuPathCapacity), ys(kEcuPathCapacity);
+  std::vector<Scalar> xs(kEcuPathCapacity), ys(kEcuPathCapacity);  // start-up only
   const app::CsvResult pr = app::loadPathCsv(o.path, *path, MpcConfig{}.wheelbase_m, xs.data(), ys.data());
   if (pr.status != app::CsvStatus::Ok) {
     std::fprintf(stderr, "lmpc-ecu: error: --path %s: %s", o.path, app::toString(pr.status));

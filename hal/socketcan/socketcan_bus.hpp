@@ -11,7 +11,7 @@ namespace lmpc::hal {
 
 struct SocketCanConfig {
   std::uint32_t tx_retries = 3;             // ENOBUFS re-tries before a frame counts as dropped
-  std::uint32_t tx_retry_budget_us = 1000;  // ... but never past this time since the first try
+  std::uint32_t tx_retry_budget_us = 1000;  // ... but never past this time since the first attempt
   int rcvbuf_bytes = 0;                     // SO_RCVBUF; 0 keeps the kernel default
   bool receive_own = false;                 // CAN_RAW_RECV_OWN_MSGS
 };
