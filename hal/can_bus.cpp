@@ -44,4 +44,13 @@ Status CanBus::setFilters(const std::uint32_t* ids, std::size_t count) {
   return applied;
 }
 
+Status CanBus::setFilterBlocks(const CanIdBlock* blocks, std::size_t count) {
+  CanIdFilter next;
+  const Status s = next.assign(blocks, count);
+  if (s != kOk) return s;
+  const Status applied = driverApplyFilters(next);
+  if (applied == kOk) filter_ = next;
+  return applied;
+}
+
 }  // namespace lmpc::hal

@@ -38,6 +38,8 @@ class CanBus {
 
   // Receive only these ids (count == 0: none). -EINVAL above CanIdFilter::kCapacity.
   Status setFilters(const std::uint32_t* ids, std::size_t count);
+  // Receive only ids inside these blocks (base/mask), e.g. a node's whole receive range.
+  Status setFilterBlocks(const CanIdBlock* blocks, std::size_t count);
 
   const CanIdFilter& filters() const { return filter_; }
   const CanCounters& counters() const { return counters_; }

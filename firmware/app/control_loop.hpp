@@ -12,22 +12,53 @@
 #include "app/output_stage.hpp"
 #include "app/safety_limits.hpp"
 #include "control/lmpc.hpp"
+#include "hal/can_bus.hpp"
 #include "hal/monotonic_clock.hpp"
 
 namespace lmpc::app {
 
+// Which controller the loop runs. Lmpc is the product; the other two are the paper's methods
+// (Tables 3 and 4), kept so that the comparison runs on the ECU and over the bus too.
+enum class ControllerMode : std::uint8_t {
+  Lmpc,       // robust supervisor, product MPC configuration, online model adaptation
+  LmpcPaper,  // the paper's supervisor (eqs. 10-21) and MPC weights, no adaptation
+  Mpc,        // the paper's plain MPC: no supervisor, the measurement is used as it is
+};
+
 // The product's controller: the same configuration as tools/sim's `lmpc` controller.
 struct LoopConfig {
   Scalar v_ref_mps = static_cast<Scalar>(30.0 / 3.6);
+  ControllerMode mode = ControllerMode::Lmpc;
   MpcConfig mpc = productMpcConfig();
   SupervisorParams supervisor{};  // Robust mode
   AdaptationParams adaptation{};  // online rear-axle slip model, enabled
   SafetyLimits limits = kDefaultSafetyLimits;
 };
 
+// The configuration of each mode, as tools/sim's controllers of the same name use it.
+inline LoopConfig loopConfigFor(ControllerMode mode) {
+  LoopConfig c;
+  c.mode = mode;
+  if (mode != ControllerMode::Lmpc) {
+    c.mpc = MpcConfig{};  // the paper's weights, no delay compensation
+    c.supervisor.mode = SupervisorMode::Paper;
+    c.adaptation.enabled = false;
+  }
+  return c;
+}
+
+inline const char* toString(ControllerMode m) {
+  switch (m) {
+    case ControllerMode::Lmpc: return "lmpc";
+    case ControllerMode::LmpcPaper: return "lmpc-paper";
+    case ControllerMode::Mpc: return "mpc";
+  }
+  return "?";
+}
+
 // Why the safe stop latched (the first cause wins; reported by safeStopCause()).
 enum class SafeStopCause : std::uint8_t {
-  None = 0, OdometryTimeout, DeadReckonBudget, StepFailed, TimeJump, External
+  None = 0, OdometryTimeout, DeadReckonBudget, StepFailed, TimeJump, External, BusOff
 };
 
 // MaxQpIterations: the QP's compile-time cap (a tiny one forces cap hits in the fault suite).
@@ -43,6 +74,7 @@ class ControlLoop {
   // the loop in EcuState::Fault, where it never sends a command.
   ControlLoop(const LoopConfig& cfg, const PathT& path, const hal::MonotonicClock& clock)
       : cfg_(cfg), path_(path), clock_(clock), lmpc_(cfg.mpc, cfg.supervisor, cfg.adaptation), inputs_(kPeriodMs) {
+    lmpc_.setSupervision(cfg.mode != ControllerMode::Mpc);
     config_ok_ = path.loaded() && limitsValid(cfg.limits, cfg.mpc) && std::isfinite(cfg.v_ref_mps) &&
                  cfg.v_ref_mps >= cfg.mpc.speed_min_mps && cfg.v_ref_mps <= cfg.mpc.speed_max_mps;
     budget_us_ = cfg.limits.step_budget_us != 0 ? cfg.limits.step_budget_us
@@ -52,6 +84,19 @@ class ControlLoop {
   }
 
   void onFrame(const hal::CanFrame& frame) { inputs_.onFrame(frame, counters_); }
+
+  // The bus's counters after a receive pass (app::reportBusState). A new bus-off event means
+  // command frames were lost for an unknown time and the actuators may have fallen back on their
+  // own command timeouts: an active loop latches a safe stop (docs/can.md). Counted always.
+  void onBusState(const hal::CanCounters& bus) {
+    if (bus.bus_off != bus_off_seen_) {
+      const std::uint32_t events = bus.bus_off - bus_off_seen_;  // unsigned: wraps correctly
+      bus_off_seen_ = bus.bus_off;
+      counters_.bus_off = UINT32_MAX - counters_.bus_off < events ? UINT32_MAX : counters_.bus_off + events;
+      if (active_) latch(SafeStopCause::BusOff);
+    }
+    in_bus_off_ = bus.in_bus_off;
+  }
 
   // The only way out of a latched safe stop besides a restart: back to Standby, the Lmpc is
   // re-initialised from the next complete input set. The counters are kept.
@@ -103,6 +148,7 @@ class ControlLoop {
     }
     rep.uptime_ms = static_cast<std::uint32_t>((now_us > start_us_ ? now_us - start_us_ : 0) / 1000u);
     rep.period_ms = kPeriodMs;
+    rep.bus_off_count = counters_.bus_off > 255u ? 255u : static_cast<std::uint8_t>(counters_.bus_off);
     rep.heartbeat_due = steps_ % (protocol::kHeartbeatPeriodMs / kPeriodMs) == 0;
     encodeOutputs(rep, tx_, counters_, out);
     ++steps_;
@@ -119,6 +165,7 @@ class ControlLoop {
   bool safeStopLatched() const { return safe_stop_; }
   SafeStopCause safeStopCause() const { return cause_; }
   bool configValid() const { return config_ok_; }
+  bool inBusOff() const { return in_bus_off_; }
   const LoopConfig& config() const { return cfg_; }
 
  private:
@@ -222,6 +269,8 @@ class ControlLoop {
   std::uint64_t start_us_ = 0;
   bool have_start_ = false;
   std::uint64_t steps_ = 0;
+  std::uint32_t bus_off_seen_ = 0;  // the HAL's bus_off count at the last onBusState()
+  bool in_bus_off_ = false;
 };
 
 }  // namespace lmpc::app

@@ -32,6 +32,7 @@ struct Options {
   const char* path = nullptr;
   bool rt = false;
   bool lockstep = false;
+  app::ControllerMode controller = app::ControllerMode::Lmpc;
   double speed_kmh = 30;
   int period_ms = 100;
 };
@@ -39,7 +40,9 @@ struct Options {
 void usage() {
   std::fprintf(stderr,
                "usage: lmpc-ecu --can IFNAME --path FILE.csv [--rt] [--lockstep] [--speed-kmh V] "
-               "[--period-ms 100|20]\n");
+               "[--period-ms 100|20] [--controller lmpc|lmpc-paper|mpc]\n"
+               "  --controller: lmpc (default) is the product; lmpc-paper and mpc are the paper's methods,\n"
+               "                for comparison runs (tools/sil --bus)\n");
 }
 
 bool parseArgs(int argc, char** argv, Options& o) {
@@ -50,6 +53,16 @@ bool parseArgs(int argc, char** argv, Options& o) {
     else if (std::strcmp(a, "--path") == 0 && has_value) o.path = argv[++i];
     else if (std::strcmp(a, "--rt") == 0) o.rt = true;
     else if (std::strcmp(a, "--lockstep") == 0) o.lockstep = true;
+    else if (std::strcmp(a, "--controller") == 0 && has_value) {
+      const char* v = argv[++i];
+      if (std::strcmp(v, "lmpc") == 0) o.controller = app::ControllerMode::Lmpc;
+      else if (std::strcmp(v, "lmpc-paper") == 0) o.controller = app::ControllerMode::LmpcPaper;
+      else if (std::strcmp(v, "mpc") == 0) o.controller = app::ControllerMode::Mpc;
+      else {
+        std::fprintf(stderr, "lmpc-ecu: --controller: expected lmpc, lmpc-paper or mpc, not '%s'\n", v);
+        return false;
+      }
+    }
     else if (std::strcmp(a, "--speed-kmh") == 0 && has_value) {
       char* end = nullptr;
       o.speed_kmh = std::strtod(argv[++i], &end);
@@ -118,6 +131,7 @@ const char* causeName(app::SafeStopCause c) {
     case app::SafeStopCause::StepFailed: return "controller step failed";
     case app::SafeStopCause::TimeJump: return "time jump";
     case app::SafeStopCause::External: return "stop requested";
+    case app::SafeStopCause::BusOff: return "CAN bus-off (commands were lost)";
   }
   return "?";
 }
@@ -129,6 +143,12 @@ class Runner {
       : loop_(loop), bus_(bus), clock_(clock), sigs_(sigs) {}
 
   void stepAndSend(std::uint64_t now_us) {
+    const std::uint32_t bus_off = loop_.counters().bus_off;
+    if (bus_off != reported_bus_off_) {
+      std::fprintf(stderr, "lmpc-ecu: CAN bus-off (%u event(s) so far)%s\n", bus_off,
+                   loop_.inBusOff() ? "; controller not yet restarted" : "");
+      reported_bus_off_ = bus_off;
+    }
     const app::StepOutput& out = loop_.step(now_us);
     app::sendOutputs(bus_, out, loop_);
     if (out.state != last_state_) {
@@ -194,6 +214,7 @@ class Runner {
       while (bus_.receive(f) == hal::kOk) {
         const unsigned bit = inputBit(f.id);
         if (bit != 0 && (seen & bit) != 0) {  // next set began: the current one is incomplete
+          app::reportBusState(bus_, loop_);
           stepAndSend((k + 1) * period_us);
           ++k;
           seen = 0;
@@ -202,11 +223,13 @@ class Runner {
         loop_.onFrame(f);
         seen |= bit;
         if (seen == kAll) {
+          app::reportBusState(bus_, loop_);
           stepAndSend((k + 1) * period_us);
           ++k;
           seen = 0;
         }
       }
+      app::reportBusState(bus_, loop_);  // error frames were counted by the receives above
     }
   }
 
@@ -226,6 +249,7 @@ class Runner {
   hal::MonotonicClock& clock_;
   const sigset_t& sigs_;
   protocol::EcuState last_state_ = protocol::EcuState::Init;
+  std::uint32_t reported_bus_off_ = 0;
 };
 
 void printCounters(const app::FaultCounters& c) {
@@ -234,17 +258,23 @@ void printCounters(const app::FaultCounters& c) {
                "counter_jump %u out_of_range %u gnss_no_fix %u gnss_timeouts %u odometry_timeouts %u "
                "gnss_missing_steps %u qp_not_solved %u qp_fallbacks %u projections %u non_finite %u "
                "limit_clamps %u command_rejected %u tx_failed %u overruns %u time_backward %u "
-               "time_forward_jump %u safe_stops %u\n",
+               "time_forward_jump %u safe_stops %u bus_off %u\n",
                c.unknown_id, c.wrong_length, c.bad_crc, c.counter_repeated, c.counter_jump, c.out_of_range,
                c.gnss_no_fix, c.gnss_timeouts, c.odometry_timeouts, c.gnss_missing_steps, c.qp_not_solved,
                c.qp_fallbacks, c.projections, c.non_finite_commands, c.limit_clamps, c.command_rejected,
-               c.tx_failed, c.overruns, c.time_backward, c.time_forward_jump, c.safe_stops);
+               c.tx_failed, c.overruns, c.time_backward, c.time_forward_jump, c.safe_stops, c.bus_off);
+}
+
+void printBusCounters(const hal::CanCounters& c) {
+  std::fprintf(stderr,
+               "lmpc-ecu: can: tx_ok %u tx_dropped %u rx_ok %u rx_overflow %u error_frames %u bus_off %u\n",
+               c.tx_ok, c.tx_dropped, c.rx_ok, c.rx_overflow, c.error_frames, c.bus_off);
 }
 
 template <class Dims>
 int run(const Options& o, const EcuPath& path, hal::SocketCanBus& bus, const sigset_t& sigs) {
   hal::LinuxClock clock;
-  app::LoopConfig cfg;
+  app::LoopConfig cfg = app::loopConfigFor(o.controller);
   cfg.v_ref_mps = static_cast<Scalar>(o.speed_kmh / 3.6);
   auto loop = std::make_unique<app::ControlLoop<Dims, EcuPath>>(cfg, path, clock);  // start-up heap
   if (!loop->configValid()) {
@@ -253,12 +283,13 @@ int run(const Options& o, const EcuPath& path, hal::SocketCanBus& bus, const sig
                  static_cast<double>(cfg.mpc.speed_min_mps) * 3.6, static_cast<double>(cfg.mpc.speed_max_mps) * 3.6);
     return kExitUsage;
   }
-  std::fprintf(stderr, "lmpc-ecu: %s on %s, period %d ms, %.1f km/h, path %d points (%.1f m)\n",
-               o.lockstep ? "lockstep" : "periodic", o.ifname, o.period_ms, o.speed_kmh, path.size(),
-               static_cast<double>(path.length_m()));
+  std::fprintf(stderr, "lmpc-ecu: %s on %s, controller %s, period %d ms, %.1f km/h, path %d points (%.1f m)\n",
+               o.lockstep ? "lockstep" : "periodic", o.ifname, app::toString(o.controller), o.period_ms,
+               o.speed_kmh, path.size(), static_cast<double>(path.length_m()));
   Runner<app::ControlLoop<Dims, EcuPath>> runner(*loop, bus, clock, sigs);
   const int rc = o.lockstep ? runner.runLockstep(Dims::kPeriodUs) : runner.runPeriodic(Dims::kPeriodUs);
   printCounters(loop->counters());
+  printBusCounters(bus.counters());
   return rc;
 }
 
@@ -295,7 +326,7 @@ int main(int argc, char** argv) {
                  std::strerror(-st), st == -EAFNOSUPPORT ? "; this kernel has no SocketCAN" : "");
     return kExitCan;
   }
-  const hal::Status fs = bus.setFilters(app::kInputIds, std::size(app::kInputIds));
+  const hal::Status fs = bus.setFilterBlocks(app::kInputBlock, std::size(app::kInputBlock));
   if (fs != hal::kOk) {
     std::fprintf(stderr, "lmpc-ecu: error: CAN filters on %s (%s)\n", o.ifname, std::strerror(-fs));
     return kExitCan;

@@ -43,6 +43,7 @@ void encodeOutputs(const ControllerReport& rep, TxCounters& tx, FaultCounters& c
     hb.state = rep.state;
     hb.uptime_ms = rep.uptime_ms;
     hb.control_period_ms = rep.period_ms;
+    hb.bus_off_count = rep.bus_off_count;
     push(hb, tx.heartbeat, c, out, status_rejected);
   }
   out.state = rep.state;

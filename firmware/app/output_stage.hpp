@@ -26,6 +26,7 @@ struct ControllerReport {
   std::uint32_t step_time_us = 0;  // already saturated at 65535
   std::uint32_t uptime_ms = 0;
   std::uint8_t period_ms = 100;
+  std::uint8_t bus_off_count = 0;  // saturating
   bool heartbeat_due = false;
 };
 

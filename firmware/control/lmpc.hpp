@@ -38,6 +38,11 @@ class Lmpc {
     have_estimate_ = allFinite(start.data(), kNx);
   }
 
+  // Off: the paper's plain MPC behind the same interface (the comparison method of Tables 3
+  // and 4): every finite measurement is used as it is; a non-finite one keeps the last pose.
+  void setSupervision(bool on) { supervised_ = on; }
+  bool supervised() const { return supervised_; }
+
   const Mpc& mpc() const { return mpc_; }
   const DriftSupervisor& supervisor() const { return supervisor_; }
   const ModelAdaptation& adaptation() const { return adaptation_; }
@@ -61,7 +66,15 @@ class Lmpc {
       r.mpc = mpc_.step(path, meas, u_prev, v_ref_mps);  // non-finite input: fallback plan
       return r;
     }
-    r.verdict = supervisor_.update(meas, estimate_, u_prev, odo, kPeriod_s);
+    if (supervised_) {
+      r.verdict = supervisor_.update(meas, estimate_, u_prev, odo, kPeriod_s);
+    } else {
+      r.verdict = SupervisorVerdict{};
+      const bool finite = allFinite(meas.data(), kNx);
+      r.verdict.drifted = !finite;
+      r.verdict.reasons = finite ? drift_reason::kNone : drift_reason::kNonFinite;
+      r.verdict.estimate = finite ? meas : estimate_;
+    }
     estimate_ = r.verdict.estimate;  // eq. 21: the prediction replaces a drifted measurement
     r.estimate = estimate_;
     if (odometryUsable(odo)) {
@@ -78,6 +91,7 @@ class Lmpc {
   ModelAdaptation adaptation_;
   State estimate_ = State::Zero();
   bool have_estimate_ = false;
+  bool supervised_ = true;
   LmpcStepResult result_;
 };
 

@@ -114,6 +114,7 @@ inline constexpr SignalSpec kHeartbeatSignals[] = {
     {"EcuState", 12, 4, false, 1, 0, 0, 4, "", LMPC_ENUM(kEcuStateNames)},
     {"Uptime", 16, 32, false, 1, 0, 0, 4294967295.0, "ms"},
     {"ControlPeriod", 48, 8, false, 1, 0, 1, 255, "ms"},
+    {"BusOffCount", 56, 8, false, 1, 0, 0, 255, ""},
 };
 
 #undef LMPC_E2E_SIGNALS

@@ -104,16 +104,17 @@ template <> struct Mapping<ControllerStatus> {
 template <> struct Mapping<Heartbeat> {
   static constexpr const FrameSpec& f = kHeartbeat;
   static constexpr std::uint8_t kState = idx(f, "EcuState"), kUp = idx(f, "Uptime"),
-                                kPeriod = idx(f, "ControlPeriod");
-  static_assert(found(f, kState, kUp, kPeriod));
+                                kPeriod = idx(f, "ControlPeriod"), kBusOff = idx(f, "BusOffCount");
+  static_assert(found(f, kState, kUp, kPeriod, kBusOff));
   static void put(const Heartbeat& m, SignalValues& s) {
     s.v[kState] = static_cast<double>(m.state);
     s.v[kUp] = static_cast<double>(m.uptime_ms);
     s.v[kPeriod] = static_cast<double>(m.control_period_ms);
+    s.v[kBusOff] = static_cast<double>(m.bus_off_count);
   }
   static Heartbeat get(const SignalValues& s) {
     return {toEnum<EcuState>(s.v[kState]), toUnsigned<std::uint32_t>(s.v[kUp]),
-            toUnsigned<std::uint8_t>(s.v[kPeriod])};
+            toUnsigned<std::uint8_t>(s.v[kPeriod]), toUnsigned<std::uint8_t>(s.v[kBusOff])};
   }
 };
 

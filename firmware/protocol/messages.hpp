@@ -53,6 +53,7 @@ struct Heartbeat {
   EcuState state = EcuState::Init;
   std::uint32_t uptime_ms = 0;  // wraps after 49.7 days
   std::uint8_t control_period_ms = kControlPeriodMs;  // 1..255
+  std::uint8_t bus_off_count = 0;  // CAN bus-off events since start-up, saturating at 255
 };
 
 // Frame table of each message type.

@@ -124,10 +124,10 @@ Status SocketCanBus::driverApplyFilters(const CanIdFilter& filter) {
     rules[0] = can_filter{0, 0};
     n = 1;
   } else {
-    // Exact 11-bit id, data frames only: EFF and RTR bits are part of the compared mask.
+    // 11-bit id or id block, data frames only: EFF and RTR bits are part of the compared mask.
     for (; n < filter.size(); ++n) {
       rules[n].can_id = filter[n];
-      rules[n].can_mask = CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG;
+      rules[n].can_mask = (filter.mask(n) & CAN_SFF_MASK) | CAN_EFF_FLAG | CAN_RTR_FLAG;
     }
   }
   const socklen_t len = static_cast<socklen_t>(n * sizeof(can_filter));

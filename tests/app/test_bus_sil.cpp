@@ -121,7 +121,7 @@ TEST(AppBusSil, LoopOverLoopbackBusMatchesInProcessController) {
   auto pair = std::make_unique<hal::LoopbackPair<64>>(clock);
   hal::CanBus& ecu_bus = pair->a();
   hal::CanBus& sim_bus = pair->b();
-  ASSERT_EQ(ecu_bus.setFilters(kInputIds, std::size(kInputIds)), hal::kOk);
+  ASSERT_EQ(ecu_bus.setFilterBlocks(kInputBlock, std::size(kInputBlock)), hal::kOk);
   LoopConfig cfg;
   cfg.v_ref_mps = w.v_ref;
   auto loop = std::make_unique<ControlLoop<PaperDims, HostPath>>(cfg, *w.path, clock);

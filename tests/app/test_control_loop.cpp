@@ -326,6 +326,96 @@ TEST(AppControlLoop, ExternalStopRequestRampsDown) {
   EXPECT_NEAR(b.loop->lastCommand()(kV), v0 - 2.0 * kT, 1e-12);
 }
 
+TEST(AppControlLoop, BusOffLatchesSafeStopAndIsReportedInTheHeartbeat) {
+  // Given an active, tracking loop
+  Bench b;
+  for (int k = 0; k < 5; ++k) b.tick();
+  hal::CanCounters bus;
+  b.loop->onBusState(bus);  // nothing new: no reaction
+  b.tick();
+  EXPECT_FALSE(b.loop->safeStopLatched());
+  // When the bus reports a bus-off event
+  bus.bus_off = 1;
+  bus.in_bus_off = true;
+  b.loop->onBusState(bus);
+  EXPECT_TRUE(b.loop->inBusOff());
+  const double v0 = b.loop->lastCommand()(kV);
+  b.tick();
+  // Then the safe stop latches with its cause, is counted once and the speed ramps down
+  EXPECT_TRUE(b.loop->safeStopLatched());
+  EXPECT_EQ(b.loop->safeStopCause(), SafeStopCause::BusOff);
+  EXPECT_EQ(b.last.status.verdict, protocol::Verdict::SafeStop);
+  EXPECT_NEAR(b.loop->lastCommand()(kV), v0 - 2.0 * kT, 1e-12);
+  // When the controller restarts (same count), Then nothing more is counted; the heartbeat
+  // carries the count
+  bus.in_bus_off = false;
+  b.loop->onBusState(bus);
+  EXPECT_FALSE(b.loop->inBusOff());
+  bool heartbeat = false;
+  for (int k = 0; k < 12 && !heartbeat; ++k) {
+    b.tick();
+    heartbeat = b.last.has_heartbeat;
+  }
+  ASSERT_TRUE(heartbeat);
+  EXPECT_EQ(b.last.heartbeat.bus_off_count, 1);
+  EXPECT_EQ(b.last.heartbeat.state, protocol::EcuState::SafeStop);
+  EXPECT_EQ(b.loop->counters().bus_off, 1u);
+  EXPECT_EQ(b.loop->counters().safe_stops, 1u);
+  // Several events between two receive passes are all counted; the heartbeat saturates at 255
+  bus.bus_off = 400;
+  b.loop->onBusState(bus);
+  EXPECT_EQ(b.loop->counters().bus_off, 400u);
+  heartbeat = false;
+  for (int k = 0; k < 12 && !heartbeat; ++k) {
+    b.tick();
+    heartbeat = b.last.has_heartbeat;
+  }
+  EXPECT_EQ(b.last.heartbeat.bus_off_count, 255);
+}
+
+TEST(AppControlLoop, BusOffBeforeActivationIsOnlyCounted) {
+  Bench b;
+  b.send_odometry = false;
+  b.tick();  // Standby
+  hal::CanCounters bus;
+  bus.bus_off = 1;
+  b.loop->onBusState(bus);
+  b.send_odometry = true;
+  for (int k = 0; k < 3; ++k) b.tick();
+  EXPECT_TRUE(b.loop->active());
+  EXPECT_FALSE(b.loop->safeStopLatched());
+  EXPECT_EQ(b.loop->counters().bus_off, 1u);
+}
+
+TEST(AppControlLoop, ControllerModesTreatADriftedFixAsThePaperSays) {
+  // Given the three modes tracking a straight road, When GNSS jumps 10 m sideways for one step
+  for (ControllerMode mode : {ControllerMode::Lmpc, ControllerMode::LmpcPaper, ControllerMode::Mpc}) {
+    Bench b(loopConfigFor(mode));
+    for (int k = 0; k < 5; ++k) b.tick();
+    b.gnss_offset_m = 0;
+    const hal::CanFrame pos = b.src.position(b.car.x_m, b.car.y_m + 10, b.now_us - kPeriodUs / 2);
+    b.loop->onFrame(pos);
+    b.loop->onFrame(b.src.heading(b.car.phi_rad, b.now_us - kPeriodUs / 2));
+    b.loop->onFrame(b.src.odometry(b.car.v_mps, b.car.yawRate(), b.car.steer_rad, b.now_us - kPeriodUs / 2));
+    b.loop->step(b.now_us);
+    const LmpcStepResult& r = b.loop->lastResult();
+    // Then both supervised modes dead-reckon, and the plain MPC takes the fix as it is
+    if (mode == ControllerMode::Mpc) {
+      EXPECT_FALSE(r.verdict.drifted) << toString(mode);
+      EXPECT_NEAR(r.estimate(kY), b.car.y_m + 10, 1e-3) << toString(mode);
+    } else {
+      EXPECT_TRUE(r.verdict.drifted) << toString(mode);
+      EXPECT_LT(std::abs(r.estimate(kY) - b.car.y_m), 0.1) << toString(mode);
+    }
+  }
+  // The paper's methods use the paper's MPC weights without delay compensation or adaptation
+  const LoopConfig paper = loopConfigFor(ControllerMode::LmpcPaper);
+  EXPECT_EQ(paper.supervisor.mode, SupervisorMode::Paper);
+  EXPECT_FALSE(paper.adaptation.enabled);
+  EXPECT_EQ(paper.mpc.delay_compensation_s, MpcConfig{}.delay_compensation_s);
+  EXPECT_EQ(loopConfigFor(ControllerMode::Lmpc).mpc.delay_compensation_s, productMpcConfig().delay_compensation_s);
+}
+
 TEST(AppControlLoop, QpCountersMatchTheControllerResults) {
   // Given a hard start (1.5 m off, 20 deg heading error), When it runs, Then every non-solved
   // status, fallback and projection the MPC reported is counted.

@@ -94,6 +94,34 @@ TEST(LoopbackBus, FiltersKeepOnlyListedIdsAndDoNotOccupyTheRing) {
   EXPECT_EQ(-EAGAIN, pair.b().receive(f));
 }
 
+TEST(LoopbackBus, FilterBlocksAcceptARangeByMask) {
+  ManualClock clock;
+  LoopbackPair<8> pair(clock);
+  const CanIdBlock blocks[] = {{0x100, 0x700}, {0x7FF, 0x7FF}};
+  ASSERT_EQ(kOk, pair.b().setFilterBlocks(blocks, 2));
+  EXPECT_TRUE(pair.b().filters().accepts(0x100));
+  EXPECT_TRUE(pair.b().filters().accepts(0x1FF));
+  EXPECT_FALSE(pair.b().filters().accepts(0x0FF));
+  EXPECT_FALSE(pair.b().filters().accepts(0x200));
+  EXPECT_EQ(0x700u, pair.b().filters().mask(0));
+  for (std::uint32_t id : {0x0FFu, 0x100u, 0x1A5u, 0x200u, 0x7FEu, 0x7FFu}) {
+    ASSERT_EQ(kOk, pair.a().send(makeFrame(id, 0)));
+  }
+  CanFrame f;
+  for (std::uint32_t want : {0x100u, 0x1A5u, 0x7FFu}) {
+    ASSERT_EQ(kOk, pair.b().receive(f));
+    EXPECT_EQ(want, f.id);
+  }
+  EXPECT_EQ(-EAGAIN, pair.b().receive(f));
+  // Invalid blocks are refused and the previous filter stays
+  const CanIdBlock wide[] = {{0x800, 0x7FF}};
+  const CanIdBlock wide_mask[] = {{0x100, 0xFFF}};
+  EXPECT_EQ(-EINVAL, pair.b().setFilterBlocks(wide, 1));
+  EXPECT_EQ(-EINVAL, pair.b().setFilterBlocks(wide_mask, 1));
+  EXPECT_EQ(-EINVAL, pair.b().setFilterBlocks(nullptr, 1));
+  EXPECT_EQ(2u, pair.b().filters().size());
+}
+
 TEST(LoopbackBus, EmptyFilterListAcceptsNothing) {
   ManualClock clock;
   LoopbackPair<2> pair(clock);

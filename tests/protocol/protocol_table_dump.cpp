@@ -88,10 +88,12 @@ void printSamples() {
   sample(top, 12,
          {{"Verdict", 3}, {"SafeStopRequest", 0}, {"QpStatus", 5}, {"FaultFlags", 63}, {"DriftReasons", 255},
           {"DeadReckoningTime", 12.75}, {"QpIterations", 255}, {"StepTime", 65535}});
-  sample(Heartbeat{EcuState::Active, 123456789u, 20}, 4,
-         {{"EcuState", 2}, {"Uptime", 123456789}, {"ControlPeriod", 20}});
-  sample(Heartbeat{EcuState::Fault, 4294967295u, 255}, 13,
-         {{"EcuState", 4}, {"Uptime", 4294967295.0}, {"ControlPeriod", 255}});
+  sample(Heartbeat{EcuState::Active, 123456789u, 20, 0}, 4,
+         {{"EcuState", 2}, {"Uptime", 123456789}, {"ControlPeriod", 20}, {"BusOffCount", 0}});
+  sample(Heartbeat{EcuState::Fault, 4294967295u, 255, 255}, 13,
+         {{"EcuState", 4}, {"Uptime", 4294967295.0}, {"ControlPeriod", 255}, {"BusOffCount", 255}});
+  sample(Heartbeat{EcuState::SafeStop, 1000u, 100, 3}, 7,
+         {{"EcuState", 3}, {"Uptime", 1000}, {"ControlPeriod", 100}, {"BusOffCount", 3}});
   std::printf("\n]\n");
 }
 

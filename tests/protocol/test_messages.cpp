@@ -121,11 +121,13 @@ TEST_P(ProtocolRoundTrip, Heartbeat) {
     const auto& f = kHeartbeat;
     Heartbeat m{static_cast<EcuState>(std::lround(at(f, "EcuState", fraction(GetParam(), rng)))),
                 static_cast<std::uint32_t>(std::llround(at(f, "Uptime", fraction(GetParam(), rng)))),
-                static_cast<std::uint8_t>(std::lround(at(f, "ControlPeriod", fraction(GetParam(), rng))))};
+                static_cast<std::uint8_t>(std::lround(at(f, "ControlPeriod", fraction(GetParam(), rng)))),
+                static_cast<std::uint8_t>(std::lround(at(f, "BusOffCount", fraction(GetParam(), rng))))};
     const Heartbeat r = roundTrip(m);
     EXPECT_EQ(r.state, m.state);
     EXPECT_EQ(r.uptime_ms, m.uptime_ms);
     EXPECT_EQ(r.control_period_ms, m.control_period_ms);
+    EXPECT_EQ(r.bus_off_count, m.bus_off_count);
   }
 }
 

@@ -36,6 +36,15 @@ std::uint64_t nowUs(clockid_t clock) {
   return static_cast<std::uint64_t>(ts.tv_sec) * 1000000u + static_cast<std::uint64_t>(ts.tv_nsec) / 1000u;
 }
 
+app::ControllerMode modeOf(ControllerKind k) {
+  switch (k) {
+    case ControllerKind::Mpc: return app::ControllerMode::Mpc;
+    case ControllerKind::LmpcPaper: return app::ControllerMode::LmpcPaper;
+    case ControllerKind::Lmpc: break;
+  }
+  return app::ControllerMode::Lmpc;
+}
+
 std::string hex3(std::uint32_t id) {
   char b[16];
   std::snprintf(b, sizeof b, "0x%03X", id);
@@ -202,7 +211,7 @@ class SocketLink final : public Link {
     std::snprintf(kmh, sizeof kmh, "%.17g", spec.speed_kmh);
     ecu_ = std::make_unique<EcuProcess>(std::vector<std::string>{
         ecuBinary(), "--can", ifname_, "--path", csv_, "--lockstep", "--speed-kmh", kmh, "--period-ms",
-        std::to_string(spec.period_ms)});
+        std::to_string(spec.period_ms), "--controller", app::toString(modeOf(spec.controller))});
     ecu_->waitReady("lockstep on");
   }
   ~SocketLink() override { std::remove(csv_.c_str()); }
@@ -259,11 +268,11 @@ class LoopbackLink final : public Link {
         PathStatus::Ok) {
       throw BusError("loopback: path rejected");
     }
-    app::LoopConfig cfg;
+    app::LoopConfig cfg = app::loopConfigFor(modeOf(spec.controller));
     cfg.v_ref_mps = static_cast<Scalar>(spec.speed_kmh / 3.6);
     loop_ = std::make_unique<app::ControlLoop<Dims, HostPath, MaxQpIterations>>(cfg, *path_, clock_);
     if (!loop_->configValid()) throw BusError("loopback: the firmware loop rejects this configuration");
-    pair_.a().setFilters(app::kInputIds, std::size(app::kInputIds));
+    pair_.a().setFilterBlocks(app::kInputBlock, std::size(app::kInputBlock));
   }
   void send(const hal::CanFrame& f) override {
     if (pair_.b().send(f) != hal::kOk) throw BusError("loopback: send of " + hex3(f.id) + " failed");
@@ -306,6 +315,7 @@ class LoopbackLink final : public Link {
       if (fault_->busRestartAt(k_)) pair_.a().injectRestart();
       clock_.stretchNextRead(fault_->stepStretch_us(k_));  // the step's entry read; its exit read is later
     }
+    app::reportBusState(pair_.a(), *loop_);
     const app::StepOutput& out = loop_->step(now_us);
     app::sendOutputs(pair_.a(), out, *loop_);
     ++k_;
@@ -337,7 +347,7 @@ class BusController final : public SimController {
   BusController(const RunSpec& spec, std::unique_ptr<Link> link)
       : spec_(spec), link_(std::move(link)), log_(spec.candump, spec.bus), fault_(spec.fault),
         heartbeat_every_(protocol::kHeartbeatPeriodMs / spec.period_ms) {
-    cfg_ = productMpcConfig();
+    cfg_ = app::loopConfigFor(modeOf(spec.controller)).mpc;
     cfg_.linearization = spec.linearization;
   }
   ~BusController() override {
@@ -457,10 +467,10 @@ class BusController final : public SimController {
 }  // namespace
 
 std::string busUnsupported(const RunSpec& spec) {
-  if (spec.controller != ControllerKind::Lmpc)
-    return std::string("--bus: the ECU runs the product controller (lmpc) only, not '") + toString(spec.controller) + "'";
   if (!spec.tune.empty()) return "--bus: --tune is not available (the ECU has fixed weights)";
-  if (spec.adapt && !*spec.adapt) return "--bus: --adapt off is not available (the ECU adapts)";
+  if (spec.adapt && *spec.adapt != (spec.controller == ControllerKind::Lmpc))
+    return std::string("--bus: --adapt ") + (*spec.adapt ? "on" : "off") + " is not available for " +
+           toString(spec.controller) + " (the ECU adapts in lmpc only)";
   if (spec.linearization != Linearization::AlongHorizon) return "--bus: --linearization single is not available";
   return "";
 }

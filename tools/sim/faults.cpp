@@ -58,8 +58,9 @@ const FaultCase kFaultCases[] = {
      "NaN wheel speed at the sensor: the encoder refuses Odometry, odometry timeout, safe stop"},
     {"time-jump", FaultKind::TimeJump, 5, 5, 1000, 10, Reaction::SafeStop,
      "the loop's time jumps 1 s forward (above the 300 ms step gap): safe stop (TimeJump)"},
-    {"bus-off", FaultKind::BusOff, 5, 5.5, 0, 10, Reaction::Continue,
-     "bus-off error frame on the ECU's endpoint, restart 0.5 s later: counted by the HAL, no loop reaction"},
+    {"bus-off", FaultKind::BusOff, 5, 5.5, 0, 10, Reaction::SafeStop,
+     "bus-off error frame on the ECU's endpoint, restart 0.5 s later: counted (Heartbeat BusOffCount), commands "
+     "were lost for an unknown time: safe stop latched"},
     {"overrun", FaultKind::Overrun, 4, 5, 150, 10, Reaction::Continue,
      "every step of 1 s takes 150 ms (budget 100 ms): overruns counted and flagged"},
     {"qp-iteration-cap", FaultKind::QpCap, 0, 10, kFaultQpCap, 10, Reaction::Continue,
@@ -318,8 +319,8 @@ Evaluation evaluate(const RunSpec& spec, const RunResult& r, const FaultRun& f) 
 
 const char* causeName(int c) {
   static const char* const names[] = {"none", "odometry_timeout", "dead_reckon_budget", "step_failed", "time_jump",
-                                      "external"};
-  return c >= 0 && c < 6 ? names[c] : "?";
+                                      "external", "bus_off"};
+  return c >= 0 && c < 7 ? names[c] : "?";
 }
 
 void writeCounters(std::ostream& os, const app::FaultCounters& c) {
@@ -331,7 +332,7 @@ void writeCounters(std::ostream& os, const app::FaultCounters& c) {
       {"qp_fallbacks", c.qp_fallbacks}, {"non_finite_commands", c.non_finite_commands},
       {"limit_clamps", c.limit_clamps}, {"command_rejected", c.command_rejected}, {"tx_failed", c.tx_failed},
       {"overruns", c.overruns}, {"time_backward", c.time_backward}, {"time_forward_jump", c.time_forward_jump},
-      {"safe_stops", c.safe_stops}};
+      {"safe_stops", c.safe_stops}, {"bus_off", c.bus_off}};
   os << "{";
   bool first = true;
   for (const auto& [name, v] : items) {

@@ -166,7 +166,7 @@ int main(int argc, char** argv) {
   auto pair = std::make_unique<hal::LoopbackPair<64>>(clock);
   hal::CanBus& ecu_bus = pair->a();
   hal::CanBus& sim_bus = pair->b();
-  ecu_bus.setFilters(app::kInputIds, std::size(app::kInputIds));
+  ecu_bus.setFilterBlocks(app::kInputBlock, std::size(app::kInputBlock));
   auto loop = std::make_unique<Loop>(cfg, *path, clock);
   const app::SafetyLimits& l = cfg.limits;
   const long rss_start_kb = rssKb("VmRSS:");  // after setup: the path and the loop are allocated

@@ -34,7 +34,8 @@ const char* kUsage =
     "            outlier:T0:T1:PROB:MAG_M heading:T0:T1:DPHI_DEG\n"
     "--bus: the firmware (lmpc-ecu --lockstep) as a separate process on a SocketCAN interface\n"
     "(vcan0 through tools/vcan-run's VM where this kernel has no CAN), or in-process behind a\n"
-    "loopback bus; lmpc runs only. --quantize can: in-process with the CAN codec's rounding.\n";
+    "loopback bus (lmpc-ecu --controller lmpc|lmpc-paper|mpc; no --tune).\n"
+    "--quantize can: in-process with the CAN codec's rounding.\n";
 
 [[noreturn]] void fail(const std::string& msg) {
   std::cerr << "tools/sil: " << msg << "\n";
@@ -181,7 +182,7 @@ void prepareBus(const Options& o, std::vector<RunSpec>& specs, int argc, char** 
               specs.end());
   if (specs.size() != before) {
     std::cerr << "tools/sil: --bus: " << before - specs.size() << " of " << before
-              << " runs skipped: the ECU runs the product controller (lmpc) only\n";
+              << " runs skipped: " << busUnsupported(o.spec) << "\n";
   }
   if (!o.spec.candump.empty() && !startCandumpLog(o.spec.candump, error)) fail(error);
 }

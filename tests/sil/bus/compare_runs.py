@@ -2,7 +2,7 @@
 """SIL over CAN equals SIL in-process with the CAN rounding.
 
 Runs `lmpc_sim --suite S --quantize can --json` and `lmpc_sim --suite S --bus B --json` and
-requires every metric of every run the bus can carry (controller lmpc) to agree to --tol
+requires every metric of every run (mpc, lmpc and lmpc-paper) to agree to --tol
 (step_time fields excluded: wall time). With --candump, the bus run also writes a can-utils log,
 which is then decoded with canmatrix against docs/lmpc.dbc: every frame known, CRC-8 J1850 and
 alive counter right, every signal inside its DBC range, the frame count what the lockstep rule

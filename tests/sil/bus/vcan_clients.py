@@ -7,9 +7,11 @@ periodic : lmpc-ecu in periodic mode fed by python-can at 10 Hz; cansend injects
            cangen bursts random frames. The ECU must not crash, must count the rejections (its
            counter dump on SIGTERM), flag them in ControllerStatus, and every command candump
            captured meanwhile must be inside the limits (decoded with canmatrix).
-equality : the paper suite over vcan0 equals --quantize can (compare_runs.py), its log decodes.
+equality : the paper suite (mpc, lmpc, lmpc-paper) over vcan0 equals --quantize can
+           (compare_runs.py), its log decodes.
 outages  : lmpc-ecu --lockstep driven by python-can; GNSS silent 0.5 s, 3 s and for good,
-           odometry silent, a bus-off error frame; each with the reaction of docs/can.md.
+           odometry silent, a bus-off error frame (safe stop, Heartbeat BusOffCount); each with
+           the reaction of docs/can.md.
 replay   : a SIL run's candump log, inputs replayed with canplayer into a fresh lmpc-ecu, gives
            the recorded commands and status again (StepTime, the overrun flag and the CRC over
            them excepted: wall time).
@@ -158,6 +160,8 @@ def steps_of(msgs, dec):
             cur.update(v)
             steps.append(cur)
             cur = {}
+        elif can_id == 0x301 and steps:  # sent after its step's status
+            steps[-1]["hb"] = v
     return steps
 
 
@@ -233,7 +237,9 @@ def periodic(a, dec, path_csv, work):
     for raw in (0x7FFF, 0x8000, round(81 / 0.01)):  # 327.67, -327.68, 81 m/s: outside [-20, 80]
         c, x = at_mid_period()
         cansend(hexframe(0x102, frame(0x102, (c + 1) % 15, [(8, 16, raw)])))
-    for f in ("123#0011223344556677", "7FF#00", "0FF#DEADBEEF"):  # unknown ids
+    # Unknown ids: 0x123 lies in the ECU's receive block 0x100-0x1FF (counted), 0x7FF and 0x0FF
+    # outside it (dropped by the kernel filter).
+    for f in ("123#0011223344556677", "7FF#00", "0FF#DEADBEEF"):
         cansend(f)
     subprocess.run(["cangen", IFACE, "-I", "100", "-L", "8", "-D", "r", "-g", "2", "-n", "100"], check=True)
     # Ids 0x000..0x12B (inputs among them, our outputs not, so the capture stays the ECU's),
@@ -257,8 +263,10 @@ def periodic(a, dec, path_csv, work):
           f"periodic: repeated and jumped counters counted (repeated {counters.get('counter_repeated')}, "
           f"jump {counters.get('counter_jump')})")
     check(counters.get("wrong_length", 0) >= 1, f"periodic: wrong length counted ({counters.get('wrong_length')})")
-    check(counters.get("unknown_id", -1) == 0,
-          "periodic: unknown ids never reach the loop (kernel CAN_RAW filter on the input ids)")
+    # 0x123 by cansend and cangen's 0x103..0x12B (41 ids) are inside the block; the rest is not.
+    check(counters.get("unknown_id", 0) >= 42,
+          f"periodic: unknown ids inside the receive block counted ({counters.get('unknown_id')}; 1 cansend + "
+          f"41 cangen ids), those outside dropped by the kernel's CAN_RAW filter")
     check(counters.get("odometry_timeouts", -1) == 0, "periodic: no odometry timeout (fed at 10 Hz throughout)")
     steps = steps_of(reader.msgs, dec)
     flags = [int(s["FaultFlags"]) for s in steps]
@@ -315,10 +323,11 @@ def outages(a, dec, path_csv, work):
     ODO = {0x102}
     GNSS = {0x100, 0x101}
 
-    # GNSS silent 0.5 s (steps 30..34), then a bus-off error frame at step 60.
-    st, fc = lockstep(a, dec, path_csv, work, "gnss-0.5s+bus-off", 90, lambda k: ODO if 30 <= k < 35 else ALL,
+    # GNSS silent 0.5 s (steps 30..34), then a bus-off error frame after step 60's inputs.
+    # 110 steps: the safe-stop ramp from 8.3 m/s at 2 m/s^2 takes 42 of them.
+    st, fc = lockstep(a, dec, path_csv, work, "gnss-0.5s+bus-off", 110, lambda k: ODO if 30 <= k < 35 else ALL,
                       lambda k: k == 60 and cansend("20000040#0000000000000000"))
-    if len(st) > 80:
+    if len(st) > 105:
         dr = [k for k in range(len(st)) if int(st[k]["Verdict"]) == 2]
         to = [k for k in range(len(st)) if int(st[k]["FaultFlags"]) & 1]
         check(set(range(30, 35)) <= set(dr) and all(int(st[k]["DriftReasons"]) & 16 for k in range(30, 35)),
@@ -326,11 +335,21 @@ def outages(a, dec, path_csv, work):
         check(to and to[0] == 32 and max(to) <= 34, f"gnss-0.5s: FaultFlags bit 0 (GNSS timeout) from the 3rd "
                                                     f"silent period on (steps {to})")
         back = first(st, lambda s: int(s["Verdict"]) == 1, 35)
-        check(back is not None and back <= 36 and not any(int(s["SafeStopRequest"]) for s in st[:-1]),
-              f"gnss-0.5s: trusted again at step {back}, no safe stop")
-        check(all(int(s["FaultFlags"]) == 0 and int(s["Verdict"]) == 1 for s in st[60:-1]) and fc.get("safe_stops") == 1,
-              "bus-off error frame at step 60: ignored by the loop (HAL counts it); steps 60.. trusted, no flags, "
-              "only the SIGTERM safe stop")
+        check(back is not None and back <= 36 and not any(int(s["SafeStopRequest"]) for s in st[:60]),
+              f"gnss-0.5s: trusted again at step {back}, no safe stop before the bus-off")
+        ss = first(st, lambda s: int(s["SafeStopRequest"]) == 1)
+        hb = [s["hb"] for s in st if "hb" in s]
+        check(ss in (60, 61) and all(int(s["SafeStopRequest"]) == 1 and int(s["Verdict"]) == 3 for s in st[ss:])
+              and fc.get("bus_off") == 1 and fc.get("safe_stops") == 1,
+              f"bus-off error frame after step 60's inputs: safe stop latched at step {ss} and held, "
+              f"bus_off {fc.get('bus_off')}, safe_stops {fc.get('safe_stops')}")
+        check(hb and int(hb[0]["BusOffCount"]) == 0 and int(hb[-1]["BusOffCount"]) == 1 and int(hb[-1]["EcuState"]) == 3,
+              f"bus-off: Heartbeat BusOffCount {[int(h['BusOffCount']) for h in hb]}, EcuState "
+              f"{int(hb[-1]['EcuState']) if hb else '-'} (3 = SafeStop)")
+        ramp = [s["speed"] for s in st[ss:] if "speed" in s] if ss is not None else []
+        check(ramp and ramp[-1] == 0 and all(abs((ramp[i] - ramp[i + 1]) - min(0.2, ramp[i])) < 0.011
+                                             for i in range(len(ramp) - 1)),
+              f"bus-off: speed ramps to 0 at 2 m/s^2 ({ramp[0] if ramp else '-'} -> {ramp[-1] if ramp else '-'} m/s)")
 
     # GNSS silent 3 s (steps 30..59) and for good (30..): the 3 s dead-reckoning budget.
     for name, on in (("gnss-3s", lambda k: ODO if 30 <= k < 60 else ALL), ("gnss-forever", lambda k: ODO if k >= 30 else ALL)):
