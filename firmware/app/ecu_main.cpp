@@ -136,6 +136,13 @@ const char* causeName(app::SafeStopCause c) {
   return "?";
 }
 
+// One line, "name value" pairs (tools/sil --bus reads it back for the fault suite).
+void printCounters(const char* label, const app::FaultCounters& c) {
+  std::fprintf(stderr, "lmpc-ecu: %s:", label);
+  for (const app::FaultCounterField& f : app::kFaultCounterFields) std::fprintf(stderr, " %s %u", f.name, c.*f.member);
+  std::fprintf(stderr, "\n");
+}
+
 template <class Loop>
 class Runner {
  public:
@@ -191,17 +198,20 @@ class Runner {
     }
   }
 
-  // Lockstep (docs/app.md): step k runs at simulated time (k + 1) * T once one frame of each
-  // input id arrived since step k-1, or when an id repeats (that set lost a frame). The set's
-  // frames are stamped k * T + 1 us: received during the period the step closes.
+  // Lockstep (docs/app.md): the SIL harness is the time master. The frames received since the
+  // previous SilTick are the period's; the tick carries the step's simulated time t, the frames
+  // are stamped t - T + 1 us (received during the period the step closes), then the step runs at
+  // t. Loss, delay, reordering or a total outage of input frames cannot stall or shift a step.
   int runLockstep(std::uint32_t period_us) {
-    constexpr unsigned kAll = 0x7u;
-    unsigned seen = 0;
-    std::uint64_t k = 0;
     for (;;) {
       if (stopRequested(sigs_)) {
+        // The run's record before the final safe-stop set (tools/sil --suite faults reads it).
+        std::fprintf(stderr, "lmpc-ecu: safe-stop cause: %d (%s)\n", static_cast<int>(loop_.safeStopCause()),
+                     causeName(loop_.safeStopCause()));
+        printCounters("faults before stop", loop_.counters());
         loop_.requestSafeStop();
-        if (loop_.active()) stepAndSend((k + 1) * period_us);  // one last, safe-stop command set
+        if (loop_.active()) stepAndSend(last_tick_us_ + period_us);  // one last, safe-stop command set
+        printLockstepCounters();
         return kExitOk;
       }
       const hal::Status w = bus_.waitReadable(100000);
@@ -212,34 +222,35 @@ class Runner {
       }
       hal::CanFrame f;
       while (bus_.receive(f) == hal::kOk) {
-        const unsigned bit = inputBit(f.id);
-        if (bit != 0 && (seen & bit) != 0) {  // next set began: the current one is incomplete
-          app::reportBusState(bus_, loop_);
-          stepAndSend((k + 1) * period_us);
-          ++k;
-          seen = 0;
+        if (f.id != protocol::kSilTick.id) {
+          if (pending_count_ < kMaxPending) pending_[pending_count_++] = f;
+          else ++pending_dropped_;  // more than a period's worth: the harness misbehaves
+          continue;
         }
-        f.stamp_us = k * period_us + 1;  // simulated time: timeouts count simulated periods
-        loop_.onFrame(f);
-        seen |= bit;
-        if (seen == kAll) {
-          app::reportBusState(bus_, loop_);
-          stepAndSend((k + 1) * period_us);
-          ++k;
-          seen = 0;
+        const protocol::DecodeResult<protocol::SilTick> t = protocol::decode<protocol::SilTick>(f, tick_rx_);
+        if (t.status != protocol::Status::Ok) {  // a corrupt tick: that period's step is lost
+          ++bad_ticks_;
+          continue;
         }
+        const std::uint64_t now_us = std::uint64_t{t.value.sim_time_ms} * 1000u;
+        const std::uint64_t stamp_us = now_us >= period_us ? now_us - period_us + 1 : 1;
+        for (std::size_t i = 0; i < pending_count_; ++i) {
+          pending_[i].stamp_us = stamp_us;  // simulated time: timeouts count simulated periods
+          loop_.onFrame(pending_[i]);
+        }
+        pending_count_ = 0;
+        app::reportBusState(bus_, loop_);  // error frames were counted by the receives above
+        stepAndSend(now_us);
+        last_tick_us_ = now_us;
       }
-      app::reportBusState(bus_, loop_);  // error frames were counted by the receives above
     }
   }
 
- private:
-  static unsigned inputBit(std::uint32_t id) {
-    if (id == protocol::kGnssPosition.id) return 1u;
-    if (id == protocol::kGnssHeading.id) return 2u;
-    if (id == protocol::kOdometry.id) return 4u;
-    return 0u;
+  void printLockstepCounters() const {
+    std::fprintf(stderr, "lmpc-ecu: lockstep: bad_ticks %u frames_dropped %u\n", bad_ticks_, pending_dropped_);
   }
+
+ private:
   static const char* stateName(protocol::EcuState s) {
     return protocol::kEcuStateNames[static_cast<int>(s)].name;
   }
@@ -250,20 +261,15 @@ class Runner {
   const sigset_t& sigs_;
   protocol::EcuState last_state_ = protocol::EcuState::Init;
   std::uint32_t reported_bus_off_ = 0;
+  // Lockstep: the frames of the current period, until its tick (no heap: a fixed array).
+  static constexpr std::size_t kMaxPending = 64;
+  hal::CanFrame pending_[kMaxPending] = {};
+  std::size_t pending_count_ = 0;
+  std::uint32_t pending_dropped_ = 0;
+  std::uint32_t bad_ticks_ = 0;
+  protocol::E2eReceiver tick_rx_;
+  std::uint64_t last_tick_us_ = 0;
 };
-
-void printCounters(const app::FaultCounters& c) {
-  std::fprintf(stderr,
-               "lmpc-ecu: faults: unknown_id %u wrong_length %u bad_crc %u counter_repeated %u "
-               "counter_jump %u out_of_range %u gnss_no_fix %u gnss_timeouts %u odometry_timeouts %u "
-               "gnss_missing_steps %u qp_not_solved %u qp_fallbacks %u projections %u non_finite %u "
-               "limit_clamps %u command_rejected %u tx_failed %u overruns %u time_backward %u "
-               "time_forward_jump %u safe_stops %u bus_off %u\n",
-               c.unknown_id, c.wrong_length, c.bad_crc, c.counter_repeated, c.counter_jump, c.out_of_range,
-               c.gnss_no_fix, c.gnss_timeouts, c.odometry_timeouts, c.gnss_missing_steps, c.qp_not_solved,
-               c.qp_fallbacks, c.projections, c.non_finite_commands, c.limit_clamps, c.command_rejected,
-               c.tx_failed, c.overruns, c.time_backward, c.time_forward_jump, c.safe_stops, c.bus_off);
-}
 
 void printBusCounters(const hal::CanCounters& c) {
   std::fprintf(stderr,
@@ -288,7 +294,7 @@ int run(const Options& o, const EcuPath& path, hal::SocketCanBus& bus, const sig
                o.speed_kmh, path.size(), static_cast<double>(path.length_m()));
   Runner<app::ControlLoop<Dims, EcuPath>> runner(*loop, bus, clock, sigs);
   const int rc = o.lockstep ? runner.runLockstep(Dims::kPeriodUs) : runner.runPeriodic(Dims::kPeriodUs);
-  printCounters(loop->counters());
+  printCounters("faults", loop->counters());
   printBusCounters(bus.counters());
   return rc;
 }

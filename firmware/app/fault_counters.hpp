@@ -34,6 +34,38 @@ struct FaultCounters {
   std::uint32_t safe_stops = 0;           // times the safe stop latched
 };
 
+// Every counter by name, in declaration order (logs, the SIL's JSON).
+struct FaultCounterField {
+  const char* name;
+  std::uint32_t FaultCounters::*member;
+};
+inline constexpr FaultCounterField kFaultCounterFields[] = {
+    {"unknown_id", &FaultCounters::unknown_id},
+    {"wrong_length", &FaultCounters::wrong_length},
+    {"bad_crc", &FaultCounters::bad_crc},
+    {"counter_repeated", &FaultCounters::counter_repeated},
+    {"counter_jump", &FaultCounters::counter_jump},
+    {"out_of_range", &FaultCounters::out_of_range},
+    {"gnss_no_fix", &FaultCounters::gnss_no_fix},
+    {"gnss_timeouts", &FaultCounters::gnss_timeouts},
+    {"odometry_timeouts", &FaultCounters::odometry_timeouts},
+    {"gnss_missing_steps", &FaultCounters::gnss_missing_steps},
+    {"qp_not_solved", &FaultCounters::qp_not_solved},
+    {"qp_fallbacks", &FaultCounters::qp_fallbacks},
+    {"projections", &FaultCounters::projections},
+    {"non_finite_commands", &FaultCounters::non_finite_commands},
+    {"limit_clamps", &FaultCounters::limit_clamps},
+    {"command_rejected", &FaultCounters::command_rejected},
+    {"tx_failed", &FaultCounters::tx_failed},
+    {"overruns", &FaultCounters::overruns},
+    {"time_backward", &FaultCounters::time_backward},
+    {"time_forward_jump", &FaultCounters::time_forward_jump},
+    {"safe_stops", &FaultCounters::safe_stops},
+    {"bus_off", &FaultCounters::bus_off},
+};
+static_assert(sizeof(FaultCounters) == sizeof(kFaultCounterFields) / sizeof(kFaultCounterFields[0]) * sizeof(std::uint32_t),
+              "every counter has its name");
+
 inline void bump(std::uint32_t& c) {
   if (c != UINT32_MAX) ++c;
 }

@@ -109,6 +109,11 @@ inline constexpr SignalSpec kControllerStatusSignals[] = {
     {"QpIterations", 40, 8, false, 1, 0, 0, 255, ""},
     {"StepTime", 48, 16, false, 1, 0, 0, 65535, "us"},
 };
+// SIL only: the harness's clock in lockstep runs (lmpc-ecu --lockstep steps on it).
+inline constexpr SignalSpec kSilTickSignals[] = {
+    LMPC_E2E_SIGNALS,
+    {"SimTime", 16, 32, false, 1, 0, 0, 4294967295.0, "ms"},
+};
 inline constexpr SignalSpec kHeartbeatSignals[] = {
     LMPC_E2E_SIGNALS,
     {"EcuState", 12, 4, false, 1, 0, 0, 4, "", LMPC_ENUM(kEcuStateNames)},
@@ -134,6 +139,8 @@ inline constexpr FrameSpec kSpeedCommand{
     "SpeedCommand", 0x201, 8, kControlPeriodMs, timeoutForPeriodMs(kControlPeriodMs), 0x4C21, "LMPC", LMPC_SIGNALS(kSpeedCommandSignals)};
 inline constexpr FrameSpec kControllerStatus{
     "ControllerStatus", 0x300, 8, kControlPeriodMs, timeoutForPeriodMs(kControlPeriodMs), 0x4C30, "LMPC", LMPC_SIGNALS(kControllerStatusSignals)};
+inline constexpr FrameSpec kSilTick{
+    "SilTick", 0x1F0, 8, kControlPeriodMs, timeoutForPeriodMs(kControlPeriodMs), 0x4C1F, "SIL", LMPC_SIGNALS(kSilTickSignals)};
 inline constexpr FrameSpec kHeartbeat{
     "Heartbeat", 0x301, 8, kHeartbeatPeriodMs, timeoutForPeriodMs(kHeartbeatPeriodMs), 0x4C31, "LMPC",
     LMPC_SIGNALS(kHeartbeatSignals)};
@@ -142,7 +149,7 @@ inline constexpr FrameSpec kHeartbeat{
 
 inline constexpr const FrameSpec* kFrames[] = {&kGnssPosition,    &kGnssHeading,  &kOdometry,
                                                &kSteeringCommand, &kSpeedCommand, &kControllerStatus,
-                                               &kHeartbeat};
+                                               &kHeartbeat,      &kSilTick};
 
 constexpr bool framesDistinct() {
   for (std::size_t i = 0; i < std::size(kFrames); ++i)
@@ -157,6 +164,7 @@ static_assert(isValidFrame(kSteeringCommand));
 static_assert(isValidFrame(kSpeedCommand));
 static_assert(isValidFrame(kControllerStatus));
 static_assert(isValidFrame(kHeartbeat));
+static_assert(isValidFrame(kSilTick));
 static_assert(framesDistinct(), "CAN ids and E2E data IDs must be unique");
 
 }  // namespace lmpc::protocol

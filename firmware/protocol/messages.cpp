@@ -118,6 +118,14 @@ template <> struct Mapping<Heartbeat> {
   }
 };
 
+template <> struct Mapping<SilTick> {
+  static constexpr const FrameSpec& f = kSilTick;
+  static constexpr std::uint8_t kTime = idx(f, "SimTime");
+  static_assert(found(f, kTime));
+  static void put(const SilTick& m, SignalValues& s) { s.v[kTime] = static_cast<double>(m.sim_time_ms); }
+  static SilTick get(const SignalValues& s) { return {toUnsigned<std::uint32_t>(s.v[kTime])}; }
+};
+
 template <class Msg>
 EncodeResult encodeAs(const Msg& msg, std::uint8_t counter) {
   SignalValues s{};
@@ -144,6 +152,7 @@ EncodeResult encode(const SteeringCommand& msg, std::uint8_t counter) { return e
 EncodeResult encode(const SpeedCommand& msg, std::uint8_t counter) { return encodeAs(msg, counter); }
 EncodeResult encode(const ControllerStatus& msg, std::uint8_t counter) { return encodeAs(msg, counter); }
 EncodeResult encode(const Heartbeat& msg, std::uint8_t counter) { return encodeAs(msg, counter); }
+EncodeResult encode(const SilTick& msg, std::uint8_t counter) { return encodeAs(msg, counter); }
 
 template <class Msg>
 DecodeResult<Msg> decode(const hal::CanFrame& frame) {
@@ -169,6 +178,7 @@ LMPC_PROTOCOL_INSTANTIATE(SteeringCommand);
 LMPC_PROTOCOL_INSTANTIATE(SpeedCommand);
 LMPC_PROTOCOL_INSTANTIATE(ControllerStatus);
 LMPC_PROTOCOL_INSTANTIATE(Heartbeat);
+LMPC_PROTOCOL_INSTANTIATE(SilTick);
 #undef LMPC_PROTOCOL_INSTANTIATE
 
 }  // namespace lmpc::protocol

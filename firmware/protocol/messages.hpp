@@ -56,6 +56,11 @@ struct Heartbeat {
   std::uint8_t bus_off_count = 0;  // CAN bus-off events since start-up, saturating at 255
 };
 
+// SIL lockstep clock (tools/sil --bus): the end of the simulated period whose step is due.
+struct SilTick {
+  std::uint32_t sim_time_ms = 0;  // wraps after 49.7 days
+};
+
 // Frame table of each message type.
 template <class Msg> struct FrameOf;
 template <> struct FrameOf<GnssPosition> { static constexpr const FrameSpec& spec = kGnssPosition; };
@@ -65,6 +70,7 @@ template <> struct FrameOf<SteeringCommand> { static constexpr const FrameSpec& 
 template <> struct FrameOf<SpeedCommand> { static constexpr const FrameSpec& spec = kSpeedCommand; };
 template <> struct FrameOf<ControllerStatus> { static constexpr const FrameSpec& spec = kControllerStatus; };
 template <> struct FrameOf<Heartbeat> { static constexpr const FrameSpec& spec = kHeartbeat; };
+template <> struct FrameOf<SilTick> { static constexpr const FrameSpec& spec = kSilTick; };
 
 struct EncodeResult {
   Status status = Status::Ok;
@@ -85,6 +91,7 @@ EncodeResult encode(const SteeringCommand& msg, std::uint8_t counter);
 EncodeResult encode(const SpeedCommand& msg, std::uint8_t counter);
 EncodeResult encode(const ControllerStatus& msg, std::uint8_t counter);
 EncodeResult encode(const Heartbeat& msg, std::uint8_t counter);
+EncodeResult encode(const SilTick& msg, std::uint8_t counter);
 
 // Stateless: id, length, CRC and ranges (for logs and tools).
 template <class Msg>

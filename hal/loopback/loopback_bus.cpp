@@ -11,7 +11,11 @@ void LoopbackBus::injectErrorFrame(bool bus_off) {
   }
 }
 
-void LoopbackBus::injectRestart() { mutableCounters().in_bus_off = false; }
+void LoopbackBus::injectRestart() {  // SocketCAN reports the restart as an error frame too
+  CanCounters& c = mutableCounters();
+  ++c.error_frames;
+  c.in_bus_off = false;
+}
 
 Status LoopbackBus::driverSend(const CanFrame& frame) {
   if (peer_ == nullptr) return -ENOTCONN;

@@ -161,6 +161,16 @@ Status SocketCanBus::driverSend(const CanFrame& frame) {
   }
 }
 
+Status SocketCanBus::sendErrorFrame(bool bus_off) {
+  if (fd_ < 0) return -EBADF;
+  can_frame cf{};
+  cf.can_id = CAN_ERR_FLAG | (bus_off ? CAN_ERR_BUSOFF : CAN_ERR_RESTARTED);
+  cf.can_dlc = CAN_ERR_DLC;
+  const ssize_t n = ::send(fd_, &cf, sizeof cf, MSG_DONTWAIT);
+  if (n == static_cast<ssize_t>(sizeof cf)) return kOk;
+  return n >= 0 ? -EIO : -errno;
+}
+
 Status SocketCanBus::driverReceive(CanFrame& frame) {
   if (fd_ < 0) return -EBADF;
   for (int skipped = 0; skipped <= kMaxErrorFramesPerReceive; ++skipped) {

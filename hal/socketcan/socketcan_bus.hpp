@@ -28,6 +28,11 @@ class SocketCanBus final : public CanBus {
   void close();
 
   bool isOpen() const { return fd_ >= 0; }
+
+  // Writes an error frame as a CAN controller reports one: bus-off (CAN_ERR_BUSOFF) or restarted
+  // (CAN_ERR_RESTARTED). For virtual buses (SIL, tests) where no controller exists: other sockets
+  // on vcan receive it like a driver's report. Real CAN drivers refuse it (-EINVAL).
+  Status sendErrorFrame(bool bus_off);
   const char* failedStep() const { return failed_step_; }
 
  private:

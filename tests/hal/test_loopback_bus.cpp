@@ -189,6 +189,7 @@ TEST(LoopbackBus, InjectedBusOffIsCountedUntilRestart) {
   pair.a().injectRestart();
   EXPECT_FALSE(pair.a().counters().in_bus_off);
   EXPECT_EQ(1u, pair.a().counters().bus_off);
+  EXPECT_EQ(3u, pair.a().counters().error_frames);  // the restart report is an error frame
 }
 
 TEST(LoopbackBus, TwoPairsAreIndependent) {

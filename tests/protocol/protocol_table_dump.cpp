@@ -92,6 +92,8 @@ void printSamples() {
          {{"EcuState", 2}, {"Uptime", 123456789}, {"ControlPeriod", 20}, {"BusOffCount", 0}});
   sample(Heartbeat{EcuState::Fault, 4294967295u, 255, 255}, 13,
          {{"EcuState", 4}, {"Uptime", 4294967295.0}, {"ControlPeriod", 255}, {"BusOffCount", 255}});
+  sample(SilTick{5100u}, 9, {{"SimTime", 5100}});
+  sample(SilTick{4294967295u}, 14, {{"SimTime", 4294967295.0}});
   sample(Heartbeat{EcuState::SafeStop, 1000u, 100, 3}, 7,
          {{"EcuState", 3}, {"Uptime", 1000}, {"ControlPeriod", 100}, {"BusOffCount", 3}});
   std::printf("\n]\n");

@@ -115,6 +115,14 @@ TEST_P(ProtocolRoundTrip, ControllerStatus) {
   }
 }
 
+TEST_P(ProtocolRoundTrip, SilTick) {
+  std::mt19937 rng(7);
+  for (int i = 0; i < (GetParam() < 0 ? 500 : 1); ++i) {
+    const SilTick m{static_cast<std::uint32_t>(std::llround(at(kSilTick, "SimTime", fraction(GetParam(), rng))))};
+    EXPECT_EQ(roundTrip(m).sim_time_ms, m.sim_time_ms);
+  }
+}
+
 TEST_P(ProtocolRoundTrip, Heartbeat) {
   std::mt19937 rng(6);
   for (int i = 0; i < (GetParam() < 0 ? 500 : 1); ++i) {

@@ -12,6 +12,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <sstream>
 
 #include "app/bus_io.hpp"
 #include "app/control_loop.hpp"
@@ -87,8 +88,12 @@ class Link {
   virtual void finish() = 0;
   // CLOCK_REALTIME of a received frame, for the log.
   virtual std::uint64_t realtimeOf(const hal::CanFrame& f) const = 0;
-  // --suite faults: the harness sent this period's frames (whatever the injector let through).
-  virtual void endOfPeriod() {}
+  // --suite faults: a bus-off (or the controller's restart) reported to the ECU before the tick.
+  virtual void injectBusState(bool bus_off) = 0;
+  // --suite faults, in-process only: the next step takes this much longer (overrun).
+  virtual void stretchNextStep(std::uint64_t) {}
+  // --suite faults: the ECU's counters and safe-stop cause once it has stopped.
+  virtual void recordInto(FaultRun&) {}
 };
 
 // lmpc-ecu as a child process; its stderr is kept for error messages.
@@ -241,6 +246,42 @@ class SocketLink final : public Link {
   void finish() override {
     if (!ecu_->wait(3000)) std::fprintf(stderr, "tools/sil: warning: lmpc-ecu did not stop on SIGTERM; killed\n");
   }
+  void injectBusState(bool bus_off) override {
+    const hal::Status st = bus_.sendErrorFrame(bus_off);
+    if (st != hal::kOk) throw BusError("--bus " + ifname_ + ": error frame refused (" + std::strerror(-st) + ")");
+  }
+  // From lmpc-ecu's lines at the stop request ("safe-stop cause: n", "faults before stop: name n
+  // ...") and at exit ("can: name n ..."): what LoopbackLink records in-process.
+  void recordInto(FaultRun& run) override {
+    const std::string log = ecu_->describe();
+    app::FaultCounters c;
+    hal::CanCounters h;
+    const auto pairs = [&](const char* tag, const auto& on) {
+      const std::size_t at = log.find(tag);
+      if (at == std::string::npos) return;
+      std::size_t end = log.find('\n', at);
+      std::istringstream is(log.substr(at + std::strlen(tag), end == std::string::npos ? std::string::npos : end - at));
+      std::string name;
+      std::uint32_t v = 0;
+      while (is >> name >> v) on(name, v);
+    };
+    pairs("lmpc-ecu: faults before stop: ", [&](const std::string& n, std::uint32_t v) {
+      for (const app::FaultCounterField& f : app::kFaultCounterFields)
+        if (n == f.name) c.*f.member = v;
+    });
+    pairs("lmpc-ecu: can: ", [&](const std::string& n, std::uint32_t v) {
+      if (n == "tx_ok") h.tx_ok = v;
+      else if (n == "tx_dropped") h.tx_dropped = v;
+      else if (n == "rx_ok") h.rx_ok = v;
+      else if (n == "rx_overflow") h.rx_overflow = v;
+      else if (n == "error_frames") h.error_frames = v;
+      else if (n == "bus_off") h.bus_off = v;
+    });
+    int cause = 0;
+    const std::size_t at = log.find("lmpc-ecu: safe-stop cause: ");
+    if (at != std::string::npos) cause = std::atoi(log.c_str() + at + std::strlen("lmpc-ecu: safe-stop cause: "));
+    run.recordLoop(c, h, cause);
+  }
   std::uint64_t realtimeOf(const hal::CanFrame& f) const override {
     const std::uint64_t mono = nowUs(CLOCK_MONOTONIC), real = nowUs(CLOCK_REALTIME);
     return real - (mono > f.stamp_us ? mono - f.stamp_us : 0);
@@ -255,10 +296,9 @@ class SocketLink final : public Link {
   bool stopping_ = false;
 };
 
-// The firmware loop in-process, stepped by lmpc-ecu's lockstep rule (ecu_main.cpp runLockstep):
-// step k runs at (k+1)T once one frame of each input id arrived, or when an id repeats; the
-// set's frames are stamped kT + 1 us. With a fault injector (sim/faults.hpp) frames may be lost,
-// so the loop steps at the end of each period instead, as lmpc-ecu's periodic mode does.
+// The firmware loop in-process behind a loopback pair, stepped by lmpc-ecu's lockstep rule
+// (ecu_main.cpp runLockstep): the frames received since the previous SilTick are the period's,
+// stamped t - T + 1 us, and the step runs at the tick's time t.
 template <class Dims, int MaxQpIterations = 100>
 class LoopbackLink final : public Link {
  public:
@@ -280,46 +320,47 @@ class LoopbackLink final : public Link {
   }
   bool receive(hal::CanFrame& f, std::uint32_t) override { return pair_.b().receive(f) == hal::kOk; }
   void requestStop() override {
-    if (fault_) fault_->recordLoop(loop_->counters(), pair_.a().counters(), static_cast<int>(loop_->safeStopCause()));
+    stopped_cause_ = static_cast<int>(loop_->safeStopCause());
+    stopped_counters_ = loop_->counters();
     loop_->requestSafeStop();
-    if (loop_->active()) stepAndSend();
+    if (loop_->active()) stepAndSend(last_tick_us_ + Dims::kPeriodUs);  // lmpc-ecu's last set
   }
   void finish() override {}
   std::uint64_t realtimeOf(const hal::CanFrame&) const override { return nowUs(CLOCK_REALTIME); }
-  void endOfPeriod() override {
-    if (fault_) stepAndSend();
+  void injectBusState(bool bus_off) override {
+    if (bus_off) pair_.a().injectErrorFrame(true);
+    else pair_.a().injectRestart();
   }
+  void stretchNextStep(std::uint64_t us) override { stretch_us_ = us; }
+  void recordInto(FaultRun& run) override { run.recordLoop(stopped_counters_, pair_.a().counters(), stopped_cause_); }
 
  private:
   void service() {
     hal::CanFrame f;
     while (pair_.a().receive(f) == hal::kOk) {
-      if (fault_) {
-        f.stamp_us = k_ * Dims::kPeriodUs + 1 + fault_->timeOffset_us(k_);
-        loop_->onFrame(f);
+      if (f.id != protocol::kSilTick.id) {
+        pending_.push_back(f);
         continue;
       }
-      const unsigned bit = f.id == protocol::kGnssPosition.id ? 1u : f.id == protocol::kGnssHeading.id ? 2u : 4u;
-      if ((seen_ & bit) != 0) stepAndSend();
-      f.stamp_us = k_ * Dims::kPeriodUs + 1;
-      loop_->onFrame(f);
-      seen_ |= bit;
-      if (seen_ == 7u) stepAndSend();
+      const protocol::DecodeResult<protocol::SilTick> t = protocol::decode<protocol::SilTick>(f, tick_rx_);
+      if (t.status != protocol::Status::Ok) throw BusError("loopback: SilTick rejected");
+      const std::uint64_t now_us = std::uint64_t{t.value.sim_time_ms} * 1000u;
+      const std::uint64_t stamp_us = now_us >= Dims::kPeriodUs ? now_us - Dims::kPeriodUs + 1 : 1;
+      for (hal::CanFrame& p : pending_) {
+        p.stamp_us = stamp_us;
+        loop_->onFrame(p);
+      }
+      pending_.clear();
+      app::reportBusState(pair_.a(), *loop_);
+      stepAndSend(now_us);
+      last_tick_us_ = now_us;
     }
   }
-  void stepAndSend() {
-    std::uint64_t now_us = (k_ + 1) * Dims::kPeriodUs;
-    if (fault_) {
-      now_us += fault_->timeOffset_us(k_);
-      if (fault_->busOffAt(k_)) pair_.a().injectErrorFrame(true);
-      if (fault_->busRestartAt(k_)) pair_.a().injectRestart();
-      clock_.stretchNextRead(fault_->stepStretch_us(k_));  // the step's entry read; its exit read is later
-    }
-    app::reportBusState(pair_.a(), *loop_);
+  void stepAndSend(std::uint64_t now_us) {
+    clock_.stretchNextRead(stretch_us_);  // the step's entry read; its exit read is later
+    stretch_us_ = 0;
     const app::StepOutput& out = loop_->step(now_us);
     app::sendOutputs(pair_.a(), out, *loop_);
-    ++k_;
-    seen_ = 0;
   }
 
   FaultClock clock_;  // CLOCK_MONOTONIC, for the step time only; the loop's time is the simulated one
@@ -327,8 +368,12 @@ class LoopbackLink final : public Link {
   std::shared_ptr<FaultRun> fault_;
   std::unique_ptr<HostPath> path_;
   std::unique_ptr<app::ControlLoop<Dims, HostPath, MaxQpIterations>> loop_;
-  std::uint64_t k_ = 0;
-  unsigned seen_ = 0;
+  std::vector<hal::CanFrame> pending_;
+  protocol::E2eReceiver tick_rx_;
+  std::uint64_t last_tick_us_ = 0;
+  std::uint64_t stretch_us_ = 0;
+  int stopped_cause_ = 0;
+  app::FaultCounters stopped_counters_;
 };
 
 template <class Msg>
@@ -356,6 +401,7 @@ class BusController final : public SimController {
       hal::CanFrame f;
       while (link_->receive(f, 300000)) log_.write(f, link_->realtimeOf(f));
       link_->finish();
+      if (fault_) link_->recordInto(*fault_);
     } catch (const std::exception& e) {
       std::fprintf(stderr, "tools/sil: warning: stopping the ECU: %s\n", e.what());
     }
@@ -372,6 +418,7 @@ class BusController final : public SimController {
       sendLogged(encodeOrThrow(in.position, c_pos_, t_s));
       sendLogged(encodeOrThrow(in.heading, c_head_, t_s));
     }
+    tick(t_s);
 
     ControlOut c;
     c.estimate = State::Constant(std::nan(""));  // not on the bus
@@ -441,7 +488,20 @@ class BusController final : public SimController {
     put(in.position, c_pos_);
     put(in.heading, c_head_);
     fault_->endOfSends(k_, deliver);
-    link_->endOfPeriod();
+  }
+  // The period's end: with --suite faults a bus-off report or a slow step is set up, then the
+  // SilTick with the step's simulated time (shifted by a time-jump fault) makes the ECU step.
+  void tick(double t_s) {
+    std::uint64_t now_us = (k_ + 1) * static_cast<std::uint64_t>(spec_.period_ms) * 1000u;
+    if (fault_) {
+      now_us += fault_->timeOffset_us(k_);
+      if (fault_->busOffAt(k_)) link_->injectBusState(true);
+      if (fault_->busRestartAt(k_)) link_->injectBusState(false);
+      link_->stretchNextStep(fault_->stepStretch_us(k_));
+    }
+    protocol::SilTick t;
+    t.sim_time_ms = static_cast<std::uint32_t>(now_us / 1000u);
+    sendLogged(encodeOrThrow(t, c_tick_, t_s));
   }
   template <class Msg>
   Msg decodeOrThrow(const hal::CanFrame& f, protocol::E2eReceiver& rx) {
@@ -460,7 +520,7 @@ class BusController final : public SimController {
   MpcConfig cfg_;
   std::uint64_t heartbeat_every_;
   std::uint64_t k_ = 0;
-  std::uint8_t c_pos_ = 0, c_head_ = 0, c_odo_ = 0;
+  std::uint8_t c_pos_ = 0, c_head_ = 0, c_odo_ = 0, c_tick_ = 0;
   protocol::E2eReceiver rx_steer_, rx_speed_, rx_status_, rx_heartbeat_;
 };
 

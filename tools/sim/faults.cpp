@@ -68,15 +68,15 @@ const FaultCase kFaultCases[] = {
 };
 const std::size_t kFaultCaseCount = std::size(kFaultCases);
 
-const NotInjected kNotInjected[] = {
-    {"--bus vcan0 variant",
-     "lmpc-ecu's lockstep rule steps on the arrival of a complete input set, so a lost frame stalls the "
-     "harness waiting for the reply; loss, delay, reordering and outages over vcan0 need a tick frame or a "
-     "reply timeout that advances the step. The suite runs over the in-process loopback bus with the same "
-     "firmware loop; the vcan0 checks of can.md cover bad CRC, counters, out-of-range values, outages and "
-     "bus-off there"},
+// Over a real bus (lmpc-ecu as a process) only what travels on the bus can be injected.
+const NotInjected kNotInjectedOverSocket[] = {
+    {"overrun", "lmpc-ecu times its step on its own CLOCK_MONOTONIC; a slow step cannot be forced from the "
+                "bus. Injected in-process (--bus loopback) with the same firmware loop"},
+    {"qp-iteration-cap", "needs the firmware built with a 1-iteration QP cap, which lmpc-ecu is not. Injected "
+                         "in-process (--bus loopback)"},
 };
-const std::size_t kNotInjectedCount = std::size(kNotInjected);
+
+bool overTheBus(FaultKind k) { return k != FaultKind::Overrun && k != FaultKind::QpCap; }
 
 const FaultCase* findFaultCase(const std::string& name) {
   for (const FaultCase& c : kFaultCases)
@@ -219,13 +219,14 @@ bool FaultRun::busRestartAt(std::uint64_t k) const {
 std::vector<RunSpec> faultSuiteSpecs(const RunSpec& base) {
   std::vector<RunSpec> out;
   RunSpec s = base;
-  s.bus = kLoopbackBus;
+  s.bus = base.bus.empty() ? std::string(kLoopbackBus) : base.bus;
   s.controller = ControllerKind::Lmpc;
   s.plant = PlantKind::Dynamic;
   s.drift = "none";
   s.noise = false;
   for (const FaultCase& c : kFaultCases)
     for (const char* p : {"dlc", "sine"})
+      if (s.bus == kLoopbackBus || overTheBus(c.kind))
       for (double v : {30.0, 50.0}) {
         s.path = p;
         s.speed_kmh = v;
@@ -324,15 +325,8 @@ const char* causeName(int c) {
 }
 
 void writeCounters(std::ostream& os, const app::FaultCounters& c) {
-  const std::pair<const char*, std::uint32_t> items[] = {
-      {"wrong_length", c.wrong_length}, {"bad_crc", c.bad_crc}, {"counter_repeated", c.counter_repeated},
-      {"counter_jump", c.counter_jump}, {"out_of_range", c.out_of_range}, {"gnss_no_fix", c.gnss_no_fix},
-      {"gnss_timeouts", c.gnss_timeouts}, {"odometry_timeouts", c.odometry_timeouts},
-      {"gnss_missing_steps", c.gnss_missing_steps}, {"qp_not_solved", c.qp_not_solved},
-      {"qp_fallbacks", c.qp_fallbacks}, {"non_finite_commands", c.non_finite_commands},
-      {"limit_clamps", c.limit_clamps}, {"command_rejected", c.command_rejected}, {"tx_failed", c.tx_failed},
-      {"overruns", c.overruns}, {"time_backward", c.time_backward}, {"time_forward_jump", c.time_forward_jump},
-      {"safe_stops", c.safe_stops}, {"bus_off", c.bus_off}};
+  std::vector<std::pair<const char*, std::uint32_t>> items;
+  for (const app::FaultCounterField& f : app::kFaultCounterFields) items.emplace_back(f.name, c.*f.member);
   os << "{";
   bool first = true;
   for (const auto& [name, v] : items) {
@@ -366,6 +360,9 @@ void writeRun(std::ostream& os, const RunSpec& s, const FaultRun& f, const Evalu
 int runFaultSuite(const std::vector<RunSpec>& specs, bool json, std::ostream& os) {
   std::vector<std::string> lines;
   int unmatched = 0, violations = 0;
+  const std::string bus = specs.empty() ? std::string(kLoopbackBus) : specs[0].bus;
+  std::vector<NotInjected> not_injected;
+  if (bus != kLoopbackBus) not_injected.assign(std::begin(kNotInjectedOverSocket), std::end(kNotInjectedOverSocket));
   if (json) os << "{\"suite\":\"faults\",\"runs\":[";
   for (std::size_t i = 0; i < specs.size(); ++i) {
     RunSpec s = specs[i];
@@ -402,13 +399,13 @@ int runFaultSuite(const std::vector<RunSpec>& specs, bool json, std::ostream& os
     }
   }
   if (json) {
-    os << "],\"not_injected\":[";
-    for (std::size_t i = 0; i < kNotInjectedCount; ++i)
-      os << (i ? "," : "") << "{\"fault\":" << jsonQuoted(kNotInjected[i].fault) << ",\"reason\":"
-         << jsonQuoted(kNotInjected[i].reason) << "}";
+    os << "],\"bus\":" << jsonQuoted(bus) << ",\"not_injected\":[";
+    for (std::size_t i = 0; i < not_injected.size(); ++i)
+      os << (i ? "," : "") << "{\"fault\":" << jsonQuoted(not_injected[i].fault) << ",\"reason\":"
+         << jsonQuoted(not_injected[i].reason) << "}";
     os << "]}\n";
   } else {
-    for (const NotInjected& n : kNotInjected) os << n.fault << ": not injected: " << n.reason << "\n";
+    for (const NotInjected& n : not_injected) os << n.fault << ": not injected: " << n.reason << "\n";
     os << specs.size() << " runs, " << unmatched << " unmatched reactions, " << violations << " command-limit violations\n";
   }
   return 0;

@@ -50,10 +50,8 @@ extern const FaultCase kFaultCases[];
 extern const std::size_t kFaultCaseCount;
 const FaultCase* findFaultCase(const std::string& name);
 
-// Faults the suite cannot inject, with the reason (JSON "not_injected", docs/faults.md).
+// Faults the suite cannot inject on its bus, with the reason (JSON "not_injected", docs/faults.md).
 struct NotInjected { const char* fault; const char* reason; };
-extern const NotInjected kNotInjected[];
-extern const std::size_t kNotInjectedCount;
 
 // The ControllerStatus of one step as the harness decoded it.
 struct StatusSample {
@@ -139,7 +137,8 @@ class FaultRun {
   bool have_stale_ = false;
 };
 
-// The suite's runs: both paths at 30 and 50 km/h, every case, over the loopback bus.
+// The suite's runs: both paths at 30 and 50 km/h, every case, over base.bus (empty: the loopback
+// bus); over a SocketCAN interface the cases that travel on the bus.
 std::vector<RunSpec> faultSuiteSpecs(const RunSpec& base);
 // Runs them, prints the table or (json) the document; returns the exit status.
 int runFaultSuite(const std::vector<RunSpec>& specs, bool json, std::ostream& os);

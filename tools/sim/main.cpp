@@ -195,7 +195,7 @@ int main(int argc, char** argv) {
   if (o.single) specs.push_back(o.spec);
   else specs = suiteSpecs(o.suite, o.spec);
   if (o.suite == "faults") {  // sim/faults.hpp: its own evaluation and JSON
-    if (!o.spec.bus.empty() && o.spec.bus != kLoopbackBus) fail("--suite faults: runs over --bus loopback only");
+    if (!o.spec.bus.empty() && o.spec.bus != kLoopbackBus) prepareBus(o, specs, argc, argv);
     return runFaultSuite(specs, o.json, std::cout);
   }
 

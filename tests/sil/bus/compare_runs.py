@@ -6,7 +6,7 @@ requires every metric of every run (mpc, lmpc and lmpc-paper) to agree to --tol
 (step_time fields excluded: wall time). With --candump, the bus run also writes a can-utils log,
 which is then decoded with canmatrix against docs/lmpc.dbc: every frame known, CRC-8 J1850 and
 alive counter right, every signal inside its DBC range, the frame count what the lockstep rule
-gives (3 inputs and 3 replies per step, a heartbeat per simulated second, a last safe-stop set).
+gives (3 inputs, a SilTick and 3 replies per step, a heartbeat per simulated second, a last safe-stop set).
 Prints the measured figures; exit status 1 on any failure.
 """
 import argparse
@@ -86,7 +86,7 @@ def check_log(path, dbc, runs, period_ms):
         by_id[f.name] = by_id.get(f.name, 0) + 1
     steps = sum(r["metrics"]["steps"] for r in runs)
     beats = sum((r["metrics"]["steps"] + 1000 // period_ms - 1) // (1000 // period_ms) for r in runs)
-    want = {"Odometry": steps, "GNSS_Position": steps, "GNSS_Heading": steps,
+    want = {"Odometry": steps, "GNSS_Position": steps, "GNSS_Heading": steps, "SilTick": steps,
             "SteeringCommand": steps + len(runs), "SpeedCommand": steps + len(runs),
             "ControllerStatus": steps + len(runs), "Heartbeat": beats}
     if by_id != want:

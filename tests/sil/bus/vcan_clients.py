@@ -12,6 +12,8 @@ equality : the paper suite (mpc, lmpc, lmpc-paper) over vcan0 equals --quantize 
 outages  : lmpc-ecu --lockstep driven by python-can; GNSS silent 0.5 s, 3 s and for good,
            odometry silent, a bus-off error frame (safe stop, Heartbeat BusOffCount); each with
            the reaction of docs/can.md.
+faults   : tools/sil --suite faults over vcan0 (tests/sil/faults/check_faults.py --bus vcan0):
+           the bus-level faults with lmpc-ecu as a process, equal to the loopback runs.
 replay   : a SIL run's candump log, inputs replayed with canplayer into a fresh lmpc-ecu, gives
            the recorded commands and status again (StepTime, the overrun flag and the CRC over
            them excepted: wall time).
@@ -39,7 +41,8 @@ T = 0.1
 STEER_MAX = math.radians(25)
 STEER_STEP = math.radians(64.7) * T
 IDS = {"pos": 0x100, "head": 0x101, "odo": 0x102}
-DATA_ID = {0x100: 0x4C10, 0x101: 0x4C11, 0x102: 0x4C12}
+DATA_ID = {0x100: 0x4C10, 0x101: 0x4C11, 0x102: 0x4C12, 0x1F0: 0x4C1F}
+TICK = 0x1F0  # SilTick: lmpc-ecu --lockstep steps on it
 results = []
 
 
@@ -75,6 +78,10 @@ def inputs(x_m, v_mps, counter):
         0x100: frame(0x100, counter, [(12 - 8, 4, 4), (16 - 8, 24, round(x_m / 0.001)), (40 - 8, 24, 0)]),
         0x101: frame(0x101, counter, [(12 - 8, 4, 3), (16 - 8, 20, 0), (36 - 8, 16, 10)]),
     }
+
+
+def tick(sim_time_ms, counter):
+    return frame(TICK, counter, [(16 - 8, 32, sim_time_ms)])
 
 
 class Decoder:
@@ -298,18 +305,20 @@ def lockstep(a, dec, path_csv, work, name, steps, send_ids, action=None):
                 counters[cid] = (counters[cid] + 1) % 15
         if action:
             action(k)
-        # A set is answered when complete, or when the next set starts: at most one behind.
+        # The period ends: the tick makes step k run at (k + 1) T with the frames sent since.
+        tx.send(can.Message(arbitration_id=TICK, data=tick(round((k + 1) * T * 1000), k % 15), is_extended_id=False))
         deadline = time.monotonic() + 5
-        while reader.statuses < k and time.monotonic() < deadline:
+        while reader.statuses < k + 1 and time.monotonic() < deadline:
             time.sleep(0.002)
-        if reader.statuses < k:
+        if reader.statuses < k + 1:
             break
     rc, fc, text = ecu.stop()
     time.sleep(0.3)
     reader.close()
     tx.shutdown()
     st = steps_of(reader.msgs, dec)
-    check(rc == 0 and len(st) >= steps - 1, f"{name}: lmpc-ecu answered {len(st)} of {steps} steps, exit {rc}")
+    check(rc == 0 and len(st) >= steps, f"{name}: lmpc-ecu answered {len(st)} of {steps} steps (+1 at the stop), "
+                                       f"exit {rc}")
     check_limits(st, name)
     return st, fc
 
@@ -339,7 +348,7 @@ def outages(a, dec, path_csv, work):
               f"gnss-0.5s: trusted again at step {back}, no safe stop before the bus-off")
         ss = first(st, lambda s: int(s["SafeStopRequest"]) == 1)
         hb = [s["hb"] for s in st if "hb" in s]
-        check(ss in (60, 61) and all(int(s["SafeStopRequest"]) == 1 and int(s["Verdict"]) == 3 for s in st[ss:])
+        check(ss == 60 and all(int(s["SafeStopRequest"]) == 1 and int(s["Verdict"]) == 3 for s in st[ss:])
               and fc.get("bus_off") == 1 and fc.get("safe_stops") == 1,
               f"bus-off error frame after step 60's inputs: safe stop latched at step {ss} and held, "
               f"bus_off {fc.get('bus_off')}, safe_stops {fc.get('safe_stops')}")
@@ -392,6 +401,20 @@ def equality(a, dec, path_csv, work):
                         f"candump log decodes with canmatrix")
 
 
+# --- the fault suite over vcan0 -------------------------------------------------------------------
+def faults(a, dec, path_csv, work):
+    script = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "faults", "check_faults.py")
+    out = subprocess.run([sys.executable, script, "--sim", a.sim, "--bus", IFACE], capture_output=True, text=True)
+    lines = out.stdout.strip().split("\n")
+    for ln in lines:
+        if ln.startswith(("FAIL", "GAP", "     ")) or ln == lines[-1] or " runs, " in ln:
+            print("     " + ln.strip(), flush=True)
+    if out.returncode != 0 and out.stderr:
+        print("     " + out.stderr.strip()[-1500:], flush=True)
+    check(out.returncode == 0, f"faults: tools/sil --suite faults --bus {IFACE} (lmpc-ecu as a process): every "
+                               f"reaction as documented, no command-limit violation, every run equal to the loopback run")
+
+
 # --- replay a SIL run with canplayer -------------------------------------------------------------
 def replay(a, dec, path_csv, work):
     rec = os.path.join(work, "sil.candump")
@@ -400,8 +423,8 @@ def replay(a, dec, path_csv, work):
     lines = open(rec).read().split("\n")[:-1]
     ins = os.path.join(work, "sil-inputs.candump")
     with open(ins, "w") as f:
-        f.writelines(ln + "\n" for ln in lines if ln.split()[2][:3] in ("100", "101", "102"))
-    recorded = [ln.split()[2] for ln in lines if ln.split()[2][:3] not in ("100", "101", "102")]
+        f.writelines(ln + "\n" for ln in lines if ln.split()[2][:3] in ("100", "101", "102", "1F0"))
+    recorded = [ln.split()[2] for ln in lines if ln.split()[2][:3] not in ("100", "101", "102", "1F0")]
     ecu = Ecu(a.ecu, path_csv, ["--lockstep", "--speed-kmh", "30"], work, "replay")
     cap_path = os.path.join(work, "replay.candump")
     cap = subprocess.Popen(["candump", "-L", IFACE + ",200:7FE,300:7FE"], stdout=open(cap_path, "w"))
@@ -435,7 +458,7 @@ def main():
     ap.add_argument("--ecu", required=True)
     ap.add_argument("--sim", required=True)
     ap.add_argument("--dbc", required=True)
-    ap.add_argument("--only", default="equality,periodic,outages,replay")
+    ap.add_argument("--only", default="equality,periodic,outages,replay,faults")
     ap.add_argument("--log-dir", help="keep the paper suite's candump log here")
     a = ap.parse_args()
     dec = Decoder(a.dbc)
@@ -447,7 +470,8 @@ def main():
             f.writelines(f"{0.5 * i:.1f},0\n" for i in range(-40, 1600))
         for part in a.only.split(","):
             t0 = time.monotonic()
-            {"equality": equality, "periodic": periodic, "outages": outages, "replay": replay}[part](a, dec, path_csv, work)
+            {"equality": equality, "periodic": periodic, "outages": outages, "replay": replay,
+             "faults": faults}[part](a, dec, path_csv, work)
             print(f"     {part}: {time.monotonic() - t0:.1f} s", flush=True)
     print(f"{results.count(True)} passed, {results.count(False)} failed")
     return 0 if results and all(results) else 1
