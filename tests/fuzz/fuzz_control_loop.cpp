@@ -1,6 +1,7 @@
 // The whole receive path of the firmware loop: ControlLoop<PaperDims> fed with arbitrary frame
 // sequences (raw frames, and well-formed frames with fuzzed values and counters, so that the
-// loop gets active), arbitrary step times, resets and external safe-stop requests.
+// loop gets active), arbitrary step times, resets, external safe-stop requests and bus states
+// (bus-off events, counter jumps and wrap-around).
 // Properties, every step: every frame sent decodes; commands only when the loop is active;
 // every command finite, inside the absolute limits and, between consecutive commanded steps,
 // inside the rate limits (the safe-stop ramp included); a latched safe stop stays latched.
@@ -33,6 +34,22 @@ struct Harness {
   bool prev_sent = false;
   Input prev = Input::Zero();
   bool prev_latched = false;
+  hal::CanCounters bus;
+
+  void busState(FuzzInput& in) {
+    const std::uint8_t sel = in.u8();
+    bus.bus_off += sel < 200 ? sel % 3 : in.u32();  // usually 0..2 new events; any jump, wrapping
+    bus.in_bus_off = (in.u8() & 1) != 0;
+    const bool was_active = loop.active();
+    const std::uint32_t before = loop.counters().bus_off;
+    const bool new_event = bus.bus_off != last_bus_off;
+    last_bus_off = bus.bus_off;
+    loop.onBusState(bus);
+    FUZZ_CHECK(loop.inBusOff() == bus.in_bus_off);
+    if (new_event) FUZZ_CHECK(loop.counters().bus_off > before || before == UINT32_MAX);
+    if (new_event && was_active) FUZZ_CHECK(loop.safeStopLatched());
+  }
+  std::uint32_t last_bus_off = 0;
 
   std::uint8_t nextCounter(FuzzInput& in, int i) {
     const std::uint8_t sel = in.u8();
@@ -182,6 +199,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
           h->prev_latched = false;
         } else if (op < 128) {
           h->loop.requestSafeStop();
+        } else if (op < 192) {
+          h->busState(in);
         }
         break;
       default:  // one regular period: all three inputs, then the step on time
