@@ -44,7 +44,8 @@ class Lmpc {
 
   // meas: GNSS pose of this instant; odo: odometry of the last period; u_prev: the input
   // applied over the last period (what was really sent, after the safety layer);
-  // steer_actual_rad: measured road-wheel angle (NaN when unknown: no understeer identification).
+  // steer_actual_rad: measured road-wheel angle (NaN when unknown: no understeer or steering-lag
+  // identification, and the prediction starts from the commanded angle).
   template <class PathT>
   const LmpcStepResult& step(const PathT& path, const State& meas, const Odometry& odo, const Input& u_prev,
                              Scalar v_ref_mps, Scalar steer_actual_rad = std::numeric_limits<Scalar>::quiet_NaN()) {
@@ -68,7 +69,8 @@ class Lmpc {
       adaptation_.update(meas, !r.verdict.drifted, odo.wheel_speed_mps, odo.yaw_rate_rps, steer_actual_rad,
                          kPeriod_s);
     }
-    r.mpc = mpc_.step(path, estimate_, u_prev, v_ref_mps, adaptation_.correction());
+    adaptation_.updateSteering(steer_actual_rad, u_prev(kDelta), kPeriod_s);
+    r.mpc = mpc_.step(path, estimate_, u_prev, v_ref_mps, adaptation_.correction(), steer_actual_rad);
     return r;
   }
 

@@ -3,6 +3,8 @@
 // H = sum Theta_i' Q Theta_i + R, f = sum Theta_i' Q e_i are accumulated (eq. 35).
 #pragma once
 
+#include <limits>
+
 #include "control/model_adaptation.hpp"
 #include "control/mpc_config.hpp"
 #include "control/qp_solver.hpp"
@@ -56,14 +58,19 @@ class LtvMpc {
   // One control step: chi is the pose the controller believes, u_prev the input applied
   // over the last period, v_ref the reference speed; corr adapts the model to the car
   // (zero: the paper's kinematic model).
+  // steer_meas_rad: the measured road-wheel angle (NaN: unknown, taken as u_prev's).
   template <class PathT>
   const MpcStepResult& step(const PathT& path, const State& chi_meas, const Input& u_prev, Scalar v_ref_mps,
-                            const ModelCorrection& corr = ModelCorrection{}) {
+                            const ModelCorrection& corr = ModelCorrection{},
+                            Scalar steer_meas_rad = std::numeric_limits<Scalar>::quiet_NaN()) {
     MpcStepResult& r = result_;
     r = MpcStepResult{};
-    const State chi = cfg_.delay_compensation_s > 0
-                          ? KinematicBicycle{cfg_.wheelbase_m}.rk4Step(chi_meas, u_prev, cfg_.delay_compensation_s)
-                          : chi_meas;
+    setSteerLag(corr, u_prev, steer_meas_rad);
+    State chi = chi_meas;
+    if (cfg_.delay_compensation_s > 0) {
+      if (lag_on_) chi = predictThroughLag(chi_meas, u_prev, corr, v_ref_mps, cfg_.delay_compensation_s);
+      else chi = KinematicBicycle{cfg_.wheelbase_m}.rk4Step(chi_meas, u_prev, cfg_.delay_compensation_s);
+    }
     const bool finite_in = allFinite(chi.data(), kNx) && allFinite(u_prev.data(), kNu) && std::isfinite(v_ref_mps);
     if (finite_in) {
       r.projection = hint_segment_ < 0 ? path.projectGlobal(chi(kX), chi(kY))
@@ -96,6 +103,45 @@ class LtvMpc {
   }
 
  private:
+  // The actuator state of the prediction: the measured angle relaxing towards the command with
+  // tau. Over one period of a held command u the angle moves delta -> u + (delta - u) a, and its
+  // mean is u + (delta - u) c, a = exp(-T / tau), c = tau (1 - a) / T.
+  void setSteerLag(const ModelCorrection& corr, const Input& u_prev, Scalar steer_meas_rad) {
+    const Scalar tau = corr.steer_lag_s;
+    lag_on_ = cfg_.model_steer_lag && std::isfinite(tau) && tau > 0;
+    if (!lag_on_) return;
+    lag_tau_s_ = tau;
+    lag_a_ = std::exp(-kPeriod_s / tau);
+    lag_c_ = tau * (1 - lag_a_) / kPeriod_s;
+    steer_state_rad_ = std::isfinite(steer_meas_rad) ? steer_meas_rad : u_prev(kDelta);
+  }
+
+  // Delay compensation through the lag: the pose dt ahead under u_prev with the road-wheel angle
+  // relaxing towards it (RK4 of the model with the lag state), and the angle at that instant.
+  State predictThroughLag(const State& chi, const Input& u_prev, const ModelCorrection& corr, Scalar v_ref_mps,
+                          Scalar dt_s) {
+    const Scalar v_nom = std::isfinite(v_ref_mps) ? v_ref_mps : Scalar(0);
+    const Scalar l = corr.wheelbaseAt(cfg_.wheelbase_m, v_nom);
+    const Scalar u_d = u_prev(kDelta), tau = lag_tau_s_;
+    using Vec4 = Eigen::Matrix<Scalar, 4, 1>;
+    auto f = [&](const Vec4& z) {
+      const Scalar yaw_rate = u_prev(kV) * std::tan(z(3)) / l;
+      const Scalar slip = -corr.slip_gain_s2pm * u_prev(kV) * yaw_rate;
+      Vec4 d;
+      d << u_prev(kV) * std::cos(z(2) + slip), u_prev(kV) * std::sin(z(2) + slip), yaw_rate, (u_d - z(3)) / tau;
+      return d;
+    };
+    Vec4 z;
+    z << chi(kX), chi(kY), chi(kPhi), steer_state_rad_;
+    const Vec4 k1 = f(z);
+    const Vec4 k2 = f(z + (dt_s / 2) * k1);
+    const Vec4 k3 = f(z + (dt_s / 2) * k2);
+    const Vec4 k4 = f(z + dt_s * k3);
+    z += (dt_s / 6) * (k1 + 2 * k2 + 2 * k3 + k4);
+    steer_state_rad_ = u_d + (steer_state_rad_ - u_d) * std::exp(-dt_s / tau);  // exact for the lag
+    return State(z(0), z(1), wrapAngle(z(2)));
+  }
+
   template <class PathT>
   void sampleReference(const PathT& path, Scalar s0_m, Scalar v_ref_mps, const ModelCorrection& corr) {
     const Scalar ds = v_ref_mps * kPeriod_s;  // reference advanced at the reference speed
@@ -128,6 +174,10 @@ class LtvMpc {
     const Scalar q[kNx] = {cfg_.q_x, cfg_.q_y, cfg_.q_phi};
     MatA a_k;
     MatB b_k;
+    // Steering actuator state (lag_on_): error of the road-wheel angle against the reference
+    // angle, and its sensitivity to Delta U.
+    Scalar e_d = lag_on_ ? steer_state_rad_ - ref_[0].steer_rad : Scalar(0);
+    Eigen::Matrix<Scalar, 1, N> s_d = Eigen::Matrix<Scalar, 1, N>::Zero();
     for (int i = 0; i < Np; ++i) {
       const int lin = cfg_.linearization == Linearization::SinglePoint ? 0 : i;
       // Residual of the reference under the Euler model: zero on a straight at constant speed.
@@ -140,9 +190,24 @@ class LtvMpc {
       d(kPhi) = wrapAngle(d(kPhi));
       const Input du_ref = ur - refInput(i + 1, v_ref_mps);
 
-      e_chi = (a_k * e_chi + b_k * e_zeta + d).eval();
+      if (lag_on_) {
+        // The heading integrates the mean road-wheel angle of the period, (1 - c) u + c delta;
+        // the angle itself moves delta -> a delta + (1 - a) u. The reference holds delta_r(i).
+        const Scalar g = b_k(kPhi, kDelta);
+        b_k(kPhi, kDelta) = g * (1 - lag_c_);
+        const Scalar gc = g * lag_c_;
+        e_chi = (a_k * e_chi + b_k * e_zeta + d).eval();
+        e_chi(kPhi) += gc * e_d;
+        e_d = lag_a_ * e_d + (1 - lag_a_) * e_zeta(kDelta) + (ref_[i].steer_rad - ref_[i + 1].steer_rad);
+        s_chi = (a_k * s_chi + b_k * s_zeta).eval();
+        s_chi.row(kPhi) += gc * s_d;
+        s_d = (lag_a_ * s_d + (1 - lag_a_) * s_zeta.row(kDelta)).eval();
+        if (i < Nc) s_d(kNu * i + kDelta) += 1 - lag_a_;
+      } else {
+        e_chi = (a_k * e_chi + b_k * e_zeta + d).eval();
+        s_chi = (a_k * s_chi + b_k * s_zeta).eval();
+      }
       e_zeta += du_ref;
-      s_chi = (a_k * s_chi + b_k * s_zeta).eval();
       if (i < Nc) {
         s_chi.template block<kNx, kNu>(0, kNu * i) += b_k;
         s_zeta.template block<kNu, kNu>(0, kNu * i) += Eigen::Matrix<Scalar, kNu, kNu>::Identity();
@@ -230,6 +295,10 @@ class LtvMpc {
   PathSample ref_[Np + 1];
   Scalar slip_[Np + 1] = {};
   Scalar wheelbase_eff_m_;
+  // Steering lag of this step (setSteerLag).
+  bool lag_on_ = false;
+  Scalar lag_tau_s_ = 0, lag_a_ = 0, lag_c_ = 0;
+  Scalar steer_state_rad_ = 0;
   MpcStepResult result_;
 };
 

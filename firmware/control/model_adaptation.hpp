@@ -4,6 +4,9 @@
 // squares, bring the kinematic model closer to the car:
 //   sideslip:    beta_rear    = -k_beta * v r   ->  course = heading + beta_rear
 //   understeer:  v tan(delta) = r (L + K v^2)   ->  wheelbase_eff = L + K v^2 (optional)
+// and the steering actuator's first-order lag tau from the commanded against the measured
+// road-wheel angle:
+//   delta(k+1) - u(k) = a (delta(k) - u(k)),  a = exp(-T / tau)
 // docs/deviations.md has the measured effect of each.
 #pragma once
 
@@ -23,12 +26,19 @@ struct AdaptationParams {
   Scalar understeer_max_s2pm = static_cast<Scalar>(0.01);  // K: 0.01 s^2/m = +2 m at 14 m/s
   Scalar slip_gain_max_s2pm = static_cast<Scalar>(0.02);    // k_beta: 5.7 deg at 5 m/s^2
   Scalar prior_weight = 5;            // pseudo-samples at 1 m/s^2 pulling the gain to 0 until excited
+  // Steering actuator lag: identified from the command and the measured road-wheel angle.
+  bool steer_lag = true;
+  Scalar steer_lag_max_s = static_cast<Scalar>(0.3);  // slower than any power steering in service
+  Scalar steer_lag_min_error_rad = static_cast<Scalar>(0.001);  // below, the lag is not observable
+  // Pseudo-samples at 0.01 rad of command-minus-angle saying "no lag" until the steering has moved.
+  Scalar steer_lag_prior_weight = 1;
 };
 
 // What the MPC and the estimator use this step.
 struct ModelCorrection {
   Scalar slip_gain_s2pm = 0;   // k_beta
   Scalar understeer_s2pm = 0;  // K
+  Scalar steer_lag_s = 0;      // tau of the steering actuator (0: follows the command at once)
   Scalar wheelbaseAt(Scalar wheelbase_m, Scalar v_mps) const { return wheelbase_m + understeer_s2pm * v_mps * v_mps; }
   // Rear-axle sideslip of a car driving curvature kappa at speed v.
   Scalar slipAt(Scalar v_mps, Scalar kappa_1pm) const { return -slip_gain_s2pm * v_mps * v_mps * kappa_1pm; }
@@ -41,6 +51,34 @@ class ModelAdaptation {
 
   void reset() { *this = ModelAdaptation(l_, p_); }
   const ModelCorrection& correction() const { return c_; }
+
+  // One period of the steering actuator: steer_meas_rad is the road-wheel angle measured now,
+  // steer_cmd_rad the command held over the period that just ended. Least squares of
+  // y = delta(k+1) - u(k) on x = delta(k) - u(k) gives a = exp(-T / tau); samples where the
+  // angle already sits on the command carry no information and are skipped.
+  void updateSteering(Scalar steer_meas_rad, Scalar steer_cmd_rad, Scalar period_s) {
+    if (!p_.enabled || !p_.steer_lag) return;
+    if (!std::isfinite(steer_meas_rad) || !std::isfinite(steer_cmd_rad) || !std::isfinite(period_s) ||
+        period_s <= 0) {
+      have_prev_steer_ = false;
+      return;
+    }
+    if (have_prev_steer_) {
+      const Scalar x = prev_steer_ - steer_cmd_rad, y = steer_meas_rad - steer_cmd_rad;
+      if (std::abs(x) > p_.steer_lag_min_error_rad) {
+        const Scalar lambda = std::exp(-period_s / p_.forgetting_time_s);
+        sxx_a_ = lambda * sxx_a_ + x * x;
+        sxy_a_ = lambda * sxy_a_ + x * y;
+      }
+      // The prior says a = 0 (no lag), with the weight of pseudo-samples at 0.01 rad.
+      const Scalar prior = p_.steer_lag_prior_weight * static_cast<Scalar>(1e-4);
+      const Scalar a_max = std::exp(-period_s / p_.steer_lag_max_s);
+      const Scalar a = clamp(sxy_a_ / (sxx_a_ + prior), 0, a_max);
+      c_.steer_lag_s = a > static_cast<Scalar>(1e-6) ? -period_s / std::log(a) : Scalar(0);
+    }
+    prev_steer_ = steer_meas_rad;
+    have_prev_steer_ = true;
+  }
 
   // One period: fix and previous fix must both be trusted (accepted by the supervisor);
   // odometry speed, yaw rate and road-wheel angle are of the same period.
@@ -88,6 +126,9 @@ class ModelAdaptation {
   ModelCorrection c_;
   Scalar sxx_b_ = 0, sxy_b_ = 0;  // weighted sums of a_y^2 and -a_y beta
   Scalar sxx_k_ = 0, sxy_k_ = 0;  // the same for the understeer regression
+  Scalar sxx_a_ = 0, sxy_a_ = 0;  // and for the steering lag
+  Scalar prev_steer_ = 0;
+  bool have_prev_steer_ = false;
   State prev_ = State::Zero();
   bool have_prev_ = false;
 };

@@ -44,6 +44,10 @@ struct MpcConfig {
   // The pose is predicted this far ahead with the previous input before the MPC sees it, to
   // cover actuator and vehicle lag (0: the paper's controller).
   Scalar delay_compensation_s = 0;
+  // Predict through the steering actuator's first-order lag (time constant identified online,
+  // ModelCorrection::steer_lag_s) from the measured road-wheel angle. false: the paper's model,
+  // in which the commanded angle acts at once.
+  bool model_steer_lag = false;
   // Half-width of the nearest-point search around the previous segment.
   int search_window_segments = 200;
 };
@@ -54,6 +58,7 @@ struct MpcConfig {
 inline MpcConfig productMpcConfig() {
   MpcConfig c;
   c.delay_compensation_s = static_cast<Scalar>(0.05);
+  c.model_steer_lag = true;
   return c;
 }
 

@@ -72,7 +72,8 @@ class MpcController final : public SimController {
   ControlOut step(const GnssMeasurement& gnss, const Odometry& odo, double) override {
     const State chi(gnss.x_m, gnss.y_m, gnss.heading_rad);
     adaptation_.update(chi, true, odo.wheel_speed_mps, odo.yaw_rate_rps, odo.steer_rad, Dims::kPeriod_s);
-    last_ = mpc_.step(*path_, chi, u_prev_, v_ref_, adaptation_.correction());
+    adaptation_.updateSteering(odo.steer_rad, u_prev_(kDelta), Dims::kPeriod_s);
+    last_ = mpc_.step(*path_, chi, u_prev_, v_ref_, adaptation_.correction(), odo.steer_rad);
 
     u_prev_ = last_.u;
     ControlOut o;
@@ -187,8 +188,9 @@ bool makeController(const RunSpec& spec, const Polyline& poly, std::unique_ptr<S
     else if (name == "r_ddelta") cfg.r_ddelta = value;
     else if (name == "delay") cfg.delay_compensation_s = value;
     else if (name == "understeer") understeer = value != 0;
+    else if (name == "steer_lag") cfg.model_steer_lag = value != 0;
     else {
-      error = "--tune: unknown parameter '" + name + "' (q_pos, q_phi, r_dv, r_ddelta)";
+      error = "--tune: unknown parameter '" + name + "' (q_pos, q_phi, r_dv, r_ddelta, delay, understeer, steer_lag)";
       return false;
     }
   }
