@@ -166,7 +166,9 @@ class ControlLoop {
     // In a safe stop the reference runs at the ramp's speed, so the horizon matches the car.
     const Scalar ramp_v = safeStopSpeed(cfg_.limits, u_sent_(kV), kPeriod_s);
     const Scalar v_ref = safe_stop_ ? ramp_v : cfg_.v_ref_mps;
-    last_ = lmpc_.step(path_, in.gnss_pose, in.odometry, u_sent_, v_ref);
+    // The road-wheel angle travels in the odometry frame: stale with it.
+    const Scalar steer_meas = in.odometry_fresh ? in.measured_steer_rad : std::numeric_limits<Scalar>::quiet_NaN();
+    last_ = lmpc_.step(path_, in.gnss_pose, in.odometry, u_sent_, v_ref, steer_meas);
     const MpcStepResult& m = last_.mpc;
     if (m.status != QpStatus::Solved) bump(counters_.qp_not_solved);
     if (m.projected) bump(counters_.projections);

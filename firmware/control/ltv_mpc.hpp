@@ -58,17 +58,19 @@ class LtvMpc {
   // One control step: chi is the pose the controller believes, u_prev the input applied
   // over the last period, v_ref the reference speed; corr adapts the model to the car
   // (zero: the paper's kinematic model).
-  // steer_meas_rad: the measured road-wheel angle (NaN: unknown, taken as u_prev's).
+  // steer_meas_rad: the measured road-wheel angle (NaN: unknown, taken as u_prev's);
+  // yaw_rate_meas_rps: the odometry yaw rate (NaN: unknown, taken as the angle's steady state).
   template <class PathT>
   const MpcStepResult& step(const PathT& path, const State& chi_meas, const Input& u_prev, Scalar v_ref_mps,
                             const ModelCorrection& corr = ModelCorrection{},
-                            Scalar steer_meas_rad = std::numeric_limits<Scalar>::quiet_NaN()) {
+                            Scalar steer_meas_rad = std::numeric_limits<Scalar>::quiet_NaN(),
+                            Scalar yaw_rate_meas_rps = std::numeric_limits<Scalar>::quiet_NaN()) {
     MpcStepResult& r = result_;
     r = MpcStepResult{};
-    setSteerLag(corr, u_prev, steer_meas_rad);
+    setLags(corr, u_prev, v_ref_mps, steer_meas_rad, yaw_rate_meas_rps);
     State chi = chi_meas;
     if (cfg_.delay_compensation_s > 0) {
-      if (lag_on_) chi = predictThroughLag(chi_meas, u_prev, corr, v_ref_mps, cfg_.delay_compensation_s);
+      if (lag_on_ || yaw_on_) chi = predictThroughLags(chi_meas, u_prev, corr, cfg_.delay_compensation_s);
       else chi = KinematicBicycle{cfg_.wheelbase_m}.rk4Step(chi_meas, u_prev, cfg_.delay_compensation_s);
     }
     const bool finite_in = allFinite(chi.data(), kNx) && allFinite(u_prev.data(), kNu) && std::isfinite(v_ref_mps);
@@ -103,42 +105,53 @@ class LtvMpc {
   }
 
  private:
-  // The actuator state of the prediction: the measured angle relaxing towards the command with
-  // tau. Over one period of a held command u the angle moves delta -> u + (delta - u) a, and its
-  // mean is u + (delta - u) c, a = exp(-T / tau), c = tau (1 - a) / T.
-  void setSteerLag(const ModelCorrection& corr, const Input& u_prev, Scalar steer_meas_rad) {
-    const Scalar tau = corr.steer_lag_s;
+  // The lag states of the prediction. Steering (lag_on_): the measured angle relaxes towards the
+  // command with tau; over one period of a held command u it moves delta -> u + (delta - u) a, and
+  // its mean is u + (delta - u) c, a = exp(-T / tau), c = tau (1 - a) / T. Yaw (yaw_on_): the yaw
+  // rate relaxes towards r_ss = v tan(delta) / wheelbase_eff with tau_r in the same way (b, c_r).
+  void setLags(const ModelCorrection& corr, const Input& u_prev, Scalar v_ref_mps, Scalar steer_meas_rad,
+               Scalar yaw_rate_meas_rps) {
+    const Scalar tau = corr.steer_lag_s, tau_r = corr.yaw_lag_s;
     lag_on_ = cfg_.model_steer_lag && std::isfinite(tau) && tau > 0;
-    if (!lag_on_) return;
-    lag_tau_s_ = tau;
-    lag_a_ = std::exp(-kPeriod_s / tau);
-    lag_c_ = tau * (1 - lag_a_) / kPeriod_s;
-    steer_state_rad_ = std::isfinite(steer_meas_rad) ? steer_meas_rad : u_prev(kDelta);
+    yaw_on_ = cfg_.model_yaw_lag && std::isfinite(tau_r) && tau_r > 0;
+    lag_tau_s_ = lag_on_ ? tau : Scalar(0);
+    lag_a_ = lag_on_ ? std::exp(-kPeriod_s / tau) : Scalar(0);
+    lag_c_ = lag_on_ ? tau * (1 - lag_a_) / kPeriod_s : Scalar(0);
+    yaw_tau_s_ = yaw_on_ ? tau_r : Scalar(0);
+    yaw_b_ = yaw_on_ ? std::exp(-kPeriod_s / tau_r) : Scalar(0);
+    yaw_c_ = yaw_on_ ? tau_r * (1 - yaw_b_) / kPeriod_s : Scalar(0);
+    steer_state_rad_ = lag_on_ && std::isfinite(steer_meas_rad) ? steer_meas_rad : u_prev(kDelta);
+    const Scalar v = std::isfinite(v_ref_mps) ? v_ref_mps : Scalar(0);
+    lag_wheelbase_m_ = corr.wheelbaseAt(cfg_.wheelbase_m, v);
+    yaw_state_rps_ = std::isfinite(yaw_rate_meas_rps)
+                         ? yaw_rate_meas_rps
+                         : u_prev(kV) * std::tan(steer_state_rad_) / lag_wheelbase_m_;
   }
 
-  // Delay compensation through the lag: the pose dt ahead under u_prev with the road-wheel angle
-  // relaxing towards it (RK4 of the model with the lag state), and the angle at that instant.
-  State predictThroughLag(const State& chi, const Input& u_prev, const ModelCorrection& corr, Scalar v_ref_mps,
-                          Scalar dt_s) {
-    const Scalar v_nom = std::isfinite(v_ref_mps) ? v_ref_mps : Scalar(0);
-    const Scalar l = corr.wheelbaseAt(cfg_.wheelbase_m, v_nom);
-    const Scalar u_d = u_prev(kDelta), tau = lag_tau_s_;
-    using Vec4 = Eigen::Matrix<Scalar, 4, 1>;
-    auto f = [&](const Vec4& z) {
-      const Scalar yaw_rate = u_prev(kV) * std::tan(z(3)) / l;
-      const Scalar slip = -corr.slip_gain_s2pm * u_prev(kV) * yaw_rate;
-      Vec4 d;
-      d << u_prev(kV) * std::cos(z(2) + slip), u_prev(kV) * std::sin(z(2) + slip), yaw_rate, (u_d - z(3)) / tau;
+  // Delay compensation through the lags: the pose dt ahead under u_prev with the road-wheel
+  // angle and the yaw rate relaxing as the model says (RK4), and the lag states at that instant.
+  State predictThroughLags(const State& chi, const Input& u_prev, const ModelCorrection& corr, Scalar dt_s) {
+    const Scalar l = lag_wheelbase_m_, u_d = u_prev(kDelta), v = u_prev(kV);
+    using Vec5 = Eigen::Matrix<Scalar, 5, 1>;
+    auto f = [&](const Vec5& z) {
+      const Scalar delta = lag_on_ ? z(3) : u_d;
+      const Scalar r_ss = v * std::tan(delta) / l;
+      const Scalar yaw_rate = yaw_on_ ? z(4) : r_ss;
+      const Scalar slip = -corr.slip_gain_s2pm * v * yaw_rate;
+      Vec5 d;
+      d << v * std::cos(z(2) + slip), v * std::sin(z(2) + slip), yaw_rate,
+          lag_on_ ? (u_d - z(3)) / lag_tau_s_ : Scalar(0), yaw_on_ ? (r_ss - z(4)) / yaw_tau_s_ : Scalar(0);
       return d;
     };
-    Vec4 z;
-    z << chi(kX), chi(kY), chi(kPhi), steer_state_rad_;
-    const Vec4 k1 = f(z);
-    const Vec4 k2 = f(z + (dt_s / 2) * k1);
-    const Vec4 k3 = f(z + (dt_s / 2) * k2);
-    const Vec4 k4 = f(z + dt_s * k3);
+    Vec5 z;
+    z << chi(kX), chi(kY), chi(kPhi), steer_state_rad_, yaw_state_rps_;
+    const Vec5 k1 = f(z);
+    const Vec5 k2 = f(z + (dt_s / 2) * k1);
+    const Vec5 k3 = f(z + (dt_s / 2) * k2);
+    const Vec5 k4 = f(z + dt_s * k3);
     z += (dt_s / 6) * (k1 + 2 * k2 + 2 * k3 + k4);
-    steer_state_rad_ = u_d + (steer_state_rad_ - u_d) * std::exp(-dt_s / tau);  // exact for the lag
+    if (lag_on_) steer_state_rad_ = u_d + (steer_state_rad_ - u_d) * std::exp(-dt_s / lag_tau_s_);
+    yaw_state_rps_ = z(4);
     return State(z(0), z(1), wrapAngle(z(2)));
   }
 
@@ -178,6 +191,9 @@ class LtvMpc {
     // angle, and its sensitivity to Delta U.
     Scalar e_d = lag_on_ ? steer_state_rad_ - ref_[0].steer_rad : Scalar(0);
     Eigen::Matrix<Scalar, 1, N> s_d = Eigen::Matrix<Scalar, 1, N>::Zero();
+    // Yaw state (yaw_on_): error of the yaw rate against the reference's v_ref kappa.
+    Scalar e_r = yaw_on_ ? yaw_state_rps_ - v_ref_mps * ref_[0].curvature_1pm : Scalar(0);
+    Eigen::Matrix<Scalar, 1, N> s_r = Eigen::Matrix<Scalar, 1, N>::Zero();
     for (int i = 0; i < Np; ++i) {
       const int lin = cfg_.linearization == Linearization::SinglePoint ? 0 : i;
       // Residual of the reference under the Euler model: zero on a straight at constant speed.
@@ -189,20 +205,50 @@ class LtvMpc {
       State d = xr + kPeriod_s * xr_dot - refState(i + 1);
       d(kPhi) = wrapAngle(d(kPhi));
       const Input du_ref = ur - refInput(i + 1, v_ref_mps);
+      const bool midpoint = cfg_.discretization == Discretization::Midpoint;
+      if (midpoint) {
+        // Positions advance along the period's mean heading, phi + beta + dphi / 2 (exact on an
+        // arc), instead of the heading at its start: Euler's error ((v T)^2 / 2R per step,
+        // outwards) would otherwise sit in d and be "corrected" by steering inside the path.
+        const Scalar th = xr(kPhi) + slip_[i] + kPeriod_s * xr_dot(kPhi) / 2;
+        const Scalar c = std::cos(th), sn = std::sin(th), v = ur(kV);
+        a_k(kX, kPhi) = -kPeriod_s * v * sn;
+        a_k(kY, kPhi) = kPeriod_s * v * c;
+        b_k(kX, kV) = kPeriod_s * c;
+        b_k(kY, kV) = kPeriod_s * sn;
+        const State xr1 = refState(i + 1);
+        d(kX) = xr(kX) + kPeriod_s * v * c - xr1(kX);
+        d(kY) = xr(kY) + kPeriod_s * v * sn - xr1(kY);
+      }
+      const Scalar e_phi_old = e_chi(kPhi);
+      const Eigen::Matrix<Scalar, 1, N> s_phi_old = midpoint ? Eigen::Matrix<Scalar, 1, N>(s_chi.row(kPhi))
+                                                             : Eigen::Matrix<Scalar, 1, N>::Zero();
 
-      if (lag_on_) {
-        // The heading integrates the mean road-wheel angle of the period, (1 - c) u + c delta;
-        // the angle itself moves delta -> a delta + (1 - a) u. The reference holds delta_r(i).
+      if (lag_on_ || yaw_on_) {
+        // Mean road-wheel angle of the period: (1 - c) u + c delta; the angle moves
+        // delta -> a delta + (1 - a) u. Heading increment: T [(1 - c_r) r_ss + c_r r], the yaw
+        // rate moves r -> b r + (1 - b) r_ss, r_ss linear in the mean angle with gain g / T.
+        // The reference holds delta_r(i) and r_r(i) = v_ref kappa(i).
         const Scalar g = b_k(kPhi, kDelta);
-        b_k(kPhi, kDelta) = g * (1 - lag_c_);
-        const Scalar gc = g * lag_c_;
+        const Scalar gh = g * (1 - yaw_c_);          // heading per mean angle
+        const Scalar gr = (1 - yaw_b_) * g / kPeriod_s;  // yaw rate per mean angle
+        const Scalar cu = 1 - lag_c_;                // mean angle per command (per delta: lag_c_)
+        b_k(kPhi, kDelta) = gh * cu;
         e_chi = (a_k * e_chi + b_k * e_zeta + d).eval();
-        e_chi(kPhi) += gc * e_d;
-        e_d = lag_a_ * e_d + (1 - lag_a_) * e_zeta(kDelta) + (ref_[i].steer_rad - ref_[i + 1].steer_rad);
+        e_chi(kPhi) += gh * lag_c_ * e_d + kPeriod_s * yaw_c_ * e_r;
         s_chi = (a_k * s_chi + b_k * s_zeta).eval();
-        s_chi.row(kPhi) += gc * s_d;
-        s_d = (lag_a_ * s_d + (1 - lag_a_) * s_zeta.row(kDelta)).eval();
-        if (i < Nc) s_d(kNu * i + kDelta) += 1 - lag_a_;
+        s_chi.row(kPhi) += gh * lag_c_ * s_d + kPeriod_s * yaw_c_ * s_r;
+        if (yaw_on_) {
+          const Scalar dr_ref = v_ref_mps * (ref_[i].curvature_1pm - ref_[i + 1].curvature_1pm);
+          e_r = yaw_b_ * e_r + gr * (cu * e_zeta(kDelta) + lag_c_ * e_d) + dr_ref;
+          s_r = (yaw_b_ * s_r + gr * (cu * s_zeta.row(kDelta) + lag_c_ * s_d)).eval();
+          if (i < Nc) s_r(kNu * i + kDelta) += gr * cu;
+        }
+        if (lag_on_) {
+          e_d = lag_a_ * e_d + (1 - lag_a_) * e_zeta(kDelta) + (ref_[i].steer_rad - ref_[i + 1].steer_rad);
+          s_d = (lag_a_ * s_d + (1 - lag_a_) * s_zeta.row(kDelta)).eval();
+          if (i < Nc) s_d(kNu * i + kDelta) += 1 - lag_a_;
+        }
       } else {
         e_chi = (a_k * e_chi + b_k * e_zeta + d).eval();
         s_chi = (a_k * s_chi + b_k * s_zeta).eval();
@@ -211,6 +257,15 @@ class LtvMpc {
       if (i < Nc) {
         s_chi.template block<kNx, kNu>(0, kNu * i) += b_k;
         s_zeta.template block<kNu, kNu>(0, kNu * i) += Eigen::Matrix<Scalar, kNu, kNu>::Identity();
+      }
+      if (midpoint) {  // the half heading increment of the period moves the positions too
+        const Scalar hx = a_k(kX, kPhi) / 2, hy = a_k(kY, kPhi) / 2;
+        const Scalar dphi = e_chi(kPhi) - e_phi_old;
+        e_chi(kX) += hx * dphi;
+        e_chi(kY) += hy * dphi;
+        const Eigen::Matrix<Scalar, 1, N> ds = s_chi.row(kPhi) - s_phi_old;
+        s_chi.row(kX) += hx * ds;
+        s_chi.row(kY) += hy * ds;
       }
       // Output eta(i+1) = chi_err(i+1); only the first `cols` columns of Theta_i are nonzero.
       // Rows copied out once so the inner loop runs down a column of H, contiguous in memory.
@@ -295,10 +350,12 @@ class LtvMpc {
   PathSample ref_[Np + 1];
   Scalar slip_[Np + 1] = {};
   Scalar wheelbase_eff_m_;
-  // Steering lag of this step (setSteerLag).
-  bool lag_on_ = false;
+  // Lag states of this step (setLags).
+  bool lag_on_ = false, yaw_on_ = false;
   Scalar lag_tau_s_ = 0, lag_a_ = 0, lag_c_ = 0;
-  Scalar steer_state_rad_ = 0;
+  Scalar yaw_tau_s_ = 0, yaw_b_ = 0, yaw_c_ = 0;
+  Scalar steer_state_rad_ = 0, yaw_state_rps_ = 0;
+  Scalar lag_wheelbase_m_ = 0;
   MpcStepResult result_;
 };
 

@@ -3,10 +3,13 @@
 // acceleration, and it understeers. Two scalars, identified by exponentially weighted least
 // squares, bring the kinematic model closer to the car:
 //   sideslip:    beta_rear    = -k_beta * v r   ->  course = heading + beta_rear
-//   understeer:  v tan(delta) = r (L + K v^2)   ->  wheelbase_eff = L + K v^2 (optional)
+//   understeer:  v tan(delta) = r (L + K v^2)   ->  wheelbase_eff = L + K v^2
 // and the steering actuator's first-order lag tau from the commanded against the measured
 // road-wheel angle:
 //   delta(k+1) - u(k) = a (delta(k) - u(k)),  a = exp(-T / tau)
+// and the car's yaw response as a first-order lag behind its steady-state yaw rate
+// r_ss = v tan(delta) / wheelbase_eff, from the odometry yaw rate and the measured angle:
+//   r(k+1) - r_ss(k) = b (r(k) - r_ss(k)),  b = exp(-T / tau_r)
 // docs/deviations.md has the measured effect of each.
 #pragma once
 
@@ -20,9 +23,10 @@ struct AdaptationParams {
   Scalar min_speed_mps = 3;           // below, slip angles are not observable in a GNSS step
   Scalar min_lat_accel_mps2 = static_cast<Scalar>(0.3);  // below, both ratios are noise
   // Bounds of plausible passenger cars: they keep a bad excitation from making the model absurd.
-  // Identify K of wheelbase_eff = L + K v^2. Off: it helps the 50 km/h lane change and costs
-  // accuracy at 30-40 km/h (docs/deviations.md).
-  bool understeer = false;
+  // Identify K of wheelbase_eff = L + K v^2 (needs the measured road-wheel angle). It pays off
+  // with the midpoint discretization and the lag states of the product MPC; with the Euler model
+  // it made the tracking worse (docs/deviations.md).
+  bool understeer = true;
   Scalar understeer_max_s2pm = static_cast<Scalar>(0.01);  // K: 0.01 s^2/m = +2 m at 14 m/s
   Scalar slip_gain_max_s2pm = static_cast<Scalar>(0.02);    // k_beta: 5.7 deg at 5 m/s^2
   Scalar prior_weight = 5;            // pseudo-samples at 1 m/s^2 pulling the gain to 0 until excited
@@ -32,6 +36,12 @@ struct AdaptationParams {
   Scalar steer_lag_min_error_rad = static_cast<Scalar>(0.001);  // below, the lag is not observable
   // Pseudo-samples at 0.01 rad of command-minus-angle saying "no lag" until the steering has moved.
   Scalar steer_lag_prior_weight = 1;
+  // Yaw response lag: identified from the odometry yaw rate against the measured angle.
+  bool yaw_lag = true;
+  Scalar yaw_lag_max_s = static_cast<Scalar>(0.5);
+  Scalar yaw_lag_min_error_rps = static_cast<Scalar>(0.01);  // 3 sigma of a MEMS yaw-rate sensor
+  // Pseudo-samples at 0.01 rad/s of yaw rate minus its steady state saying "no lag".
+  Scalar yaw_lag_prior_weight = 1;
 };
 
 // What the MPC and the estimator use this step.
@@ -39,6 +49,7 @@ struct ModelCorrection {
   Scalar slip_gain_s2pm = 0;   // k_beta
   Scalar understeer_s2pm = 0;  // K
   Scalar steer_lag_s = 0;      // tau of the steering actuator (0: follows the command at once)
+  Scalar yaw_lag_s = 0;        // tau_r of the yaw rate behind v tan(delta) / wheelbase_eff (0: at once)
   Scalar wheelbaseAt(Scalar wheelbase_m, Scalar v_mps) const { return wheelbase_m + understeer_s2pm * v_mps * v_mps; }
   // Rear-axle sideslip of a car driving curvature kappa at speed v.
   Scalar slipAt(Scalar v_mps, Scalar kappa_1pm) const { return -slip_gain_s2pm * v_mps * v_mps * kappa_1pm; }
@@ -78,6 +89,38 @@ class ModelAdaptation {
     }
     prev_steer_ = steer_meas_rad;
     have_prev_steer_ = true;
+  }
+
+  // One period of the yaw response: odometry speed and yaw rate and the measured road-wheel
+  // angle of this instant. The steady-state yaw rate of the period is that of its mean speed
+  // and angle with the current understeer estimate; least squares of y = r(k+1) - r_ss on
+  // x = r(k) - r_ss gives b = exp(-T / tau_r).
+  void updateYawResponse(Scalar speed_mps, Scalar yaw_rate_rps, Scalar steer_meas_rad, Scalar period_s) {
+    if (!p_.enabled || !p_.yaw_lag) return;
+    if (!std::isfinite(speed_mps) || !std::isfinite(yaw_rate_rps) || !std::isfinite(steer_meas_rad) ||
+        !std::isfinite(period_s) || period_s <= 0) {
+      have_prev_yaw_ = false;
+      return;
+    }
+    if (have_prev_yaw_) {
+      const Scalar v = (speed_mps + prev_yaw_speed_) / 2;
+      const Scalar delta = (steer_meas_rad + prev_yaw_steer_) / 2;
+      const Scalar r_ss = v * std::tan(delta) / c_.wheelbaseAt(l_, v);
+      const Scalar x = prev_yaw_rate_ - r_ss, y = yaw_rate_rps - r_ss;
+      if (v > p_.min_speed_mps && std::abs(x) > p_.yaw_lag_min_error_rps) {
+        const Scalar lambda = std::exp(-period_s / p_.forgetting_time_s);
+        sxx_r_ = lambda * sxx_r_ + x * x;
+        sxy_r_ = lambda * sxy_r_ + x * y;
+      }
+      const Scalar prior = p_.yaw_lag_prior_weight * static_cast<Scalar>(1e-4);
+      const Scalar b_max = std::exp(-period_s / p_.yaw_lag_max_s);
+      const Scalar b = clamp(sxy_r_ / (sxx_r_ + prior), 0, b_max);
+      c_.yaw_lag_s = b > static_cast<Scalar>(1e-6) ? -period_s / std::log(b) : Scalar(0);
+    }
+    prev_yaw_speed_ = speed_mps;
+    prev_yaw_rate_ = yaw_rate_rps;
+    prev_yaw_steer_ = steer_meas_rad;
+    have_prev_yaw_ = true;
   }
 
   // One period: fix and previous fix must both be trusted (accepted by the supervisor);
@@ -129,6 +172,9 @@ class ModelAdaptation {
   Scalar sxx_a_ = 0, sxy_a_ = 0;  // and for the steering lag
   Scalar prev_steer_ = 0;
   bool have_prev_steer_ = false;
+  Scalar sxx_r_ = 0, sxy_r_ = 0;  // and for the yaw response
+  Scalar prev_yaw_speed_ = 0, prev_yaw_rate_ = 0, prev_yaw_steer_ = 0;
+  bool have_prev_yaw_ = false;
   State prev_ = State::Zero();
   bool have_prev_ = false;
 };

@@ -27,6 +27,11 @@ enum class Linearization : std::uint8_t {
   SinglePoint = 1,   // the paper's form: A_k, B_k of the current reference point for all steps
 };
 
+enum class Discretization : std::uint8_t {
+  Euler = 0,     // eq. 9: positions advance along the heading at the start of the period (paper)
+  Midpoint = 1,  // positions advance along the period's mean heading (exact on an arc)
+};
+
 struct MpcConfig {
   Scalar wheelbase_m = static_cast<Scalar>(2.6);
   // Weights (Table 2): Q on [x, y, phi] errors, R on [dv, d(delta)] increments.
@@ -41,6 +46,7 @@ struct MpcConfig {
   Scalar accel_max_mps2 = static_cast<Scalar>(0.5);
   Scalar steer_rate_max_rps = degToRad(static_cast<Scalar>(64.7));
   Linearization linearization = Linearization::AlongHorizon;
+  Discretization discretization = Discretization::Euler;
   // The pose is predicted this far ahead with the previous input before the MPC sees it, to
   // cover actuator and vehicle lag (0: the paper's controller).
   Scalar delay_compensation_s = 0;
@@ -48,6 +54,10 @@ struct MpcConfig {
   // ModelCorrection::steer_lag_s) from the measured road-wheel angle. false: the paper's model,
   // in which the commanded angle acts at once.
   bool model_steer_lag = false;
+  // Predict the yaw rate as a first-order lag behind v tan(delta) / wheelbase_eff (time constant
+  // identified online, ModelCorrection::yaw_lag_s) from the odometry yaw rate. false: the yaw
+  // rate follows the angle at once (the kinematic model).
+  bool model_yaw_lag = false;
   // Half-width of the nearest-point search around the previous segment.
   int search_window_segments = 200;
 };
@@ -59,6 +69,8 @@ inline MpcConfig productMpcConfig() {
   MpcConfig c;
   c.delay_compensation_s = static_cast<Scalar>(0.05);
   c.model_steer_lag = true;
+  c.model_yaw_lag = true;
+  c.discretization = Discretization::Midpoint;
   return c;
 }
 

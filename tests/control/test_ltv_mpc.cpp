@@ -227,3 +227,168 @@ TEST(LtvMpc, DelayCompensationPredictsThePoseAhead) {
   const Scalar s_without = without.step(*path, chi, u, 12).projection.s_m;
   EXPECT_NEAR(s_with - s_without, 12 * 0.05, 0.01);
 }
+
+namespace {
+
+// The product's error model (midpoint positions, steering-actuator and yaw-rate lag states)
+// written out step by step with absolute inputs, independently of the condensing recursion.
+Rollout rolloutLagged(const Path& path, const MpcConfig& cfg, const ModelCorrection& corr, const State& chi,
+                      const Input& u_prev, Scalar steer_meas, Scalar yaw_meas, Scalar v_ref,
+                      const Eigen::Matrix<Scalar, kN, 1>& du) {
+  const Scalar l = cfg.wheelbase_m;
+  const Scalar a = std::exp(-kT / corr.steer_lag_s), c = corr.steer_lag_s * (1 - a) / kT;
+  const Scalar b = std::exp(-kT / corr.yaw_lag_s), cr = corr.yaw_lag_s * (1 - b) / kT;
+  const PathProjection pr = path.projectGlobal(chi(kX), chi(kY));
+  auto ref = [&](int i) { return path.sampleAt(pr.s_m + v_ref * kT * i); };
+  Rollout out{0, {}};
+  const PathSample r0 = ref(0);
+  State e = chi - State(r0.x_m, r0.y_m, r0.heading_rad);
+  e(kPhi) = wrapAngle(e(kPhi));
+  Scalar e_d = steer_meas - r0.steer_rad, e_r = yaw_meas - v_ref * r0.curvature_1pm;
+  Input u = u_prev;
+  for (int i = 0; i < PaperDims::Np; ++i) {
+    if (i < PaperDims::Nc) u += du.segment<kNu>(kNu * i);
+    const PathSample ri = ref(i), rn = ref(i + 1);
+    const Scalar cd = std::cos(ri.steer_rad), g = kT * v_ref / (l * cd * cd);
+    const Scalar yaw_r = v_ref * std::tan(ri.steer_rad) / l;
+    const Scalar th = ri.heading_rad + kT * yaw_r / 2;  // mean heading of the period
+    const Scalar ev = u(kV) - v_ref, eu = u(kDelta) - ri.steer_rad;
+    const Scalar mean_angle = (1 - c) * eu + c * e_d;
+    const Scalar d_phi = wrapAngle(ri.heading_rad + kT * yaw_r - rn.heading_rad);
+    const Scalar e_phi = e(kPhi) + kT * std::tan(ri.steer_rad) / l * ev + (1 - cr) * g * mean_angle +
+                         kT * cr * e_r + d_phi;
+    const Scalar phi_mid = (e(kPhi) + e_phi) / 2;
+    e(kX) += -kT * v_ref * std::sin(th) * phi_mid + kT * std::cos(th) * ev + ri.x_m + kT * v_ref * std::cos(th) - rn.x_m;
+    e(kY) += kT * v_ref * std::cos(th) * phi_mid + kT * std::sin(th) * ev + ri.y_m + kT * v_ref * std::sin(th) - rn.y_m;
+    e(kPhi) = e_phi;
+    e_r = b * e_r + (1 - b) * g / kT * mean_angle + v_ref * (ri.curvature_1pm - rn.curvature_1pm);
+    e_d = a * e_d + (1 - a) * eu + ri.steer_rad - rn.steer_rad;
+    out.err.push_back(e);
+    out.cost += Scalar(0.5) * (cfg.q_x * e(0) * e(0) + cfg.q_y * e(1) * e(1) + cfg.q_phi * e(2) * e(2));
+  }
+  for (int i = 0; i < PaperDims::Nc; ++i)
+    out.cost += Scalar(0.5) * (cfg.r_dv * du(2 * i) * du(2 * i) + cfg.r_ddelta * du(2 * i + 1) * du(2 * i + 1));
+  return out;
+}
+
+// Exact discretization of a first-order lag: x -> target + (x - target) exp(-dt / tau).
+Scalar relax(Scalar x, Scalar target, Scalar tau, Scalar dt) { return target + (x - target) * std::exp(-dt / tau); }
+
+}  // namespace
+
+TEST(LtvMpc, LaggedMidpointQpEqualsTheRolledOutCost) {
+  auto path = sinePath();
+  MpcConfig cfg = productMpcConfig();
+  cfg.delay_compensation_s = 0;  // the rollout starts from the pose as given
+  ModelCorrection corr;
+  corr.steer_lag_s = Scalar(0.05);
+  corr.yaw_lag_s = Scalar(0.08);
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> uni(-1, 1);
+  for (int trial = 0; trial < 20; ++trial) {
+    Mpc mpc(cfg);
+    const Scalar px = static_cast<Scalar>(20 + 150 * (uni(rng) + 1));
+    const State chi(px + Scalar(0.3 * uni(rng)), 4 * std::sin(2 * kPi * px / 80) + Scalar(0.5 * uni(rng)),
+                    std::atan(4 * 2 * kPi / 80 * std::cos(2 * kPi * px / 80)) + Scalar(0.1 * uni(rng)));
+    const Input u_prev(Scalar(8 + 5 * (uni(rng) + 1)), Scalar(0.1 * uni(rng)));
+    const Scalar steer = u_prev(kDelta) + Scalar(0.05 * uni(rng)), yaw = Scalar(0.3 * uni(rng));
+    const Scalar v_ref = Scalar(8.33 + 3 * (uni(rng) + 1));
+    mpc.step(*path, chi, u_prev, v_ref, corr, steer, yaw);
+    const auto& qp = mpc.problem();
+    EXPECT_TRUE(qp.H.isApprox(qp.H.transpose()));
+    const Eigen::Matrix<Scalar, kN, 1> zero = Eigen::Matrix<Scalar, kN, 1>::Zero();
+    const Scalar j0 = rolloutLagged(*path, cfg, corr, chi, u_prev, steer, yaw, v_ref, zero).cost;
+    for (int k = 0; k < 5; ++k) {
+      Eigen::Matrix<Scalar, kN, 1> z;
+      for (int i = 0; i < kN; ++i) z(i) = Scalar(0.05 * uni(rng));
+      const Scalar direct = rolloutLagged(*path, cfg, corr, chi, u_prev, steer, yaw, v_ref, z).cost - j0;
+      const Scalar condensed = Scalar(0.5) * z.dot(qp.H * z) + qp.f.dot(z);
+      EXPECT_NEAR(condensed, direct, (sizeof(Scalar) == 8 ? 1e-9 : 2e-3) * (1 + std::abs(direct)));
+    }
+  }
+}
+
+// With vanishing lags the lag states follow the command at once: the QP is the lag-free one.
+TEST(LtvMpc, VanishingLagsGiveTheLagFreeQp) {
+  auto path = sinePath();
+  MpcConfig cfg = productMpcConfig();
+  cfg.delay_compensation_s = 0;
+  MpcConfig no_lag = cfg;
+  no_lag.model_steer_lag = no_lag.model_yaw_lag = false;
+  ModelCorrection corr;
+  corr.steer_lag_s = corr.yaw_lag_s = Scalar(1e-7);  // c = tau / T: 1e-6
+  Mpc lagged(cfg), plain(no_lag);
+  const PathSample s = path->sampleAt(70);
+  const State chi(s.x_m, s.y_m + Scalar(0.2), s.heading_rad);
+  const Input u(11, s.steer_rad);
+  const Scalar yaw_ss = 11 * std::tan(s.steer_rad) / cfg.wheelbase_m;
+  lagged.step(*path, chi, u, 11, corr, s.steer_rad, yaw_ss);
+  plain.step(*path, chi, u, 11, corr);
+  const Scalar tol = sizeof(Scalar) == 8 ? Scalar(1e-5) : Scalar(1e-2);
+  EXPECT_TRUE(lagged.problem().H.isApprox(plain.problem().H, tol));
+  EXPECT_LT((lagged.problem().f - plain.problem().f).norm(), tol * (1 + plain.problem().f.norm()));
+}
+
+// Euler's positions cut the chord of every step's arc: on a circle the MPC then settles inside
+// the path by a few centimetres ((v T)^2 / 2R per step, "corrected" by steering). The midpoint
+// form holds the circle on the controller's own model.
+TEST(LtvMpc, MidpointDiscretizationHoldsACircleWithoutOffset) {
+  auto path = circlePath(40);
+  auto settled = [&](Discretization disc) {
+    MpcConfig cfg;
+    cfg.discretization = disc;
+    Mpc mpc(cfg);
+    const KinematicBicycle m{2.6};
+    const Scalar v = Scalar(40 / 3.6);
+    const PathSample s0 = path->sampleAt(0);
+    State x(s0.x_m, s0.y_m, s0.heading_rad);
+    Input u(v, s0.steer_rad);
+    Scalar last = 0;
+    for (int k = 0; k < 150; ++k) {
+      u = mpc.step(*path, x, u, v).u;
+      for (int j = 0; j < 10; ++j) x = m.rk4Step(x, u, kT / 10);
+      last = path->projectGlobal(x(kX), x(kY)).lateral_m;
+    }
+    return std::abs(last);
+  };
+  EXPECT_GT(settled(Discretization::Euler), 0.02);
+  EXPECT_LT(settled(Discretization::Midpoint), 0.003);
+}
+
+// A car whose steering actuator lags by 0.15 s and whose yaw rate lags by 0.1 s behind the
+// kinematic yaw rate: told both lags, the product MPC tracks the sine at 50 km/h closer.
+TEST(LtvMpc, ModelledLagsTrackALaggingCarCloser) {
+  auto path = sinePath();
+  const Scalar tau = Scalar(0.15), tau_r = Scalar(0.1), l = Scalar(2.6);
+  auto worst = [&](bool lags) {
+    MpcConfig cfg = productMpcConfig();
+    cfg.model_steer_lag = cfg.model_yaw_lag = lags;
+    Mpc mpc(cfg);
+    ModelCorrection corr;
+    corr.steer_lag_s = tau;
+    corr.yaw_lag_s = tau_r;
+    const Scalar v = Scalar(50 / 3.6);
+    const PathSample s0 = path->sampleAt(path->projectGlobal(0, 0).s_m);
+    State x(s0.x_m, s0.y_m, s0.heading_rad);
+    Scalar delta = s0.steer_rad, yaw = v * std::tan(delta) / l;
+    Input u(v, delta);
+    Scalar w = 0;
+    for (int k = 0; k < 100; ++k) {
+      u = mpc.step(*path, x, u, v, corr, delta, yaw).u;
+      const int sub = 100;
+      const Scalar h = kT / sub;
+      for (int j = 0; j < sub; ++j) {  // explicit Euler at 1 ms is plenty for this check
+        x(kX) += h * v * std::cos(x(kPhi));
+        x(kY) += h * v * std::sin(x(kPhi));
+        x(kPhi) += h * yaw;
+        yaw = relax(yaw, v * std::tan(delta) / l, tau_r, h);
+        delta = relax(delta, u(kDelta), tau, h);
+      }
+      w = std::max(w, std::abs(path->projectGlobal(x(kX), x(kY)).lateral_m));
+    }
+    return w;
+  };
+  const Scalar with = worst(true), without = worst(false);
+  EXPECT_LT(with, 0.5 * without) << "with " << with << " without " << without;
+  EXPECT_LT(with, 0.05);
+}

@@ -4,6 +4,8 @@
 
 #include "control/model_adaptation.hpp"
 
+#include <limits>
+
 using namespace lmpc;
 
 namespace {
@@ -57,14 +59,88 @@ TEST(ModelAdaptation, BoundedAndFiniteUnderBadData) {
   EXPECT_TRUE(std::isfinite(a.correction().slip_gain_s2pm));
 }
 
-TEST(ModelAdaptation, IdentifiesUndersteerWhenEnabled) {
-  AdaptationParams p;
-  p.understeer = true;
-  ModelAdaptation a(2.6, p);
+TEST(ModelAdaptation, IdentifiesUndersteer) {
+  ModelAdaptation a(2.6);
   driveCircle(a, 0, Scalar(13.9), 40, 300, true, Scalar(0.0035));
   EXPECT_NEAR(a.correction().understeer_s2pm, 0.0035, 0.0035 * 0.1);
   EXPECT_NEAR(a.correction().wheelbaseAt(2.6, Scalar(13.9)), 2.6 + 0.0035 * 13.9 * 13.9, 0.1);
-  ModelAdaptation off(2.6);  // default: not identified
+  AdaptationParams no_us;
+  no_us.understeer = false;
+  ModelAdaptation off(2.6, no_us);
   driveCircle(off, 0, Scalar(13.9), 40, 300, true, Scalar(0.0035));
   EXPECT_EQ(off.correction().understeer_s2pm, 0);
+}
+
+namespace {
+Scalar relaxTo(Scalar x, Scalar target, Scalar tau, Scalar dt) { return target + (x - target) * std::exp(-dt / tau); }
+}  // namespace
+
+TEST(ModelAdaptation, IdentifiesTheSteeringLagOfAFirstOrderActuator) {
+  for (Scalar period : {Scalar(0.1), Scalar(0.02)}) {
+    for (Scalar tau : {Scalar(0.05), Scalar(0.12)}) {
+      ModelAdaptation a(2.6);
+      Scalar delta = 0, u_held = 0;
+      for (int k = 0; k < static_cast<int>(40 / period); ++k) {
+        // The loop's order: measure the angle, hand over the command held over the last period,
+        // then hold the new command over the next one.
+        a.updateSteering(delta, u_held, period);
+        const Scalar t = period * k;
+        u_held = Scalar(0.05) * std::sin(2 * kPi * Scalar(0.3) * t) + Scalar(0.03) * std::sin(2 * kPi * Scalar(0.8) * t);
+        delta = relaxTo(delta, u_held, tau, period);
+      }
+      EXPECT_NEAR(a.correction().steer_lag_s, tau, tau * 0.05) << "T " << period << " tau " << tau;
+    }
+  }
+}
+
+TEST(ModelAdaptation, NoSteeringLagWhenTheAngleFollowsTheCommand) {
+  ModelAdaptation a(2.6);
+  Scalar prev_u = 0;
+  for (int k = 0; k < 200; ++k) {
+    const Scalar u = Scalar(0.05) * std::sin(Scalar(0.3) * k);
+    a.updateSteering(prev_u, prev_u, Scalar(0.1));  // the angle reached last period's command
+    prev_u = u;
+  }
+  EXPECT_EQ(a.correction().steer_lag_s, 0);
+  ModelAdaptation still(2.6);  // the angle never moves: nothing to identify, no lag assumed
+  for (int k = 0; k < 200; ++k) still.updateSteering(Scalar(0.02), Scalar(0.02), Scalar(0.1));
+  EXPECT_EQ(still.correction().steer_lag_s, 0);
+  const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
+  still.updateSteering(nan, 0, Scalar(0.1));
+  still.updateSteering(0, nan, Scalar(0.1));
+  still.updateSteering(0, 0, -1);
+  EXPECT_TRUE(std::isfinite(still.correction().steer_lag_s));
+}
+
+TEST(ModelAdaptation, SteeringLagIsBounded) {
+  AdaptationParams p;
+  ModelAdaptation a(2.6, p);
+  Scalar delta = 0, u_held = 0;
+  for (int k = 0; k < 400; ++k) {  // an actuator ten times slower than the bound
+    a.updateSteering(delta, u_held, Scalar(0.1));
+    u_held = Scalar(0.05) * std::sin(Scalar(0.2) * k);
+    delta = relaxTo(delta, u_held, 10 * p.steer_lag_max_s, Scalar(0.1));
+  }
+  EXPECT_LE(a.correction().steer_lag_s, p.steer_lag_max_s * 1.0001);
+}
+
+// The yaw rate of a car lagging first-order behind v tan(delta) / L, the angle a sum of sines.
+TEST(ModelAdaptation, IdentifiesTheYawLagAgainstTheSteadyStateYawRate) {
+  for (Scalar period : {Scalar(0.1), Scalar(0.02)}) {
+    const Scalar tau_r = Scalar(0.08), v = Scalar(13.9), l = Scalar(2.6);
+    ModelAdaptation a(l);
+    Scalar r = 0, delta = 0;
+    const int sub = 50;
+    for (int k = 0; k < static_cast<int>(40 / period); ++k) {
+      a.updateYawResponse(v, r, delta, period);
+      // Integrate over the period with the angle moving linearly (the estimator's trapezoid).
+      const Scalar t1 = period * (k + 1);
+      const Scalar delta1 = Scalar(0.04) * std::sin(2 * kPi * Scalar(0.4) * t1) +
+                            Scalar(0.02) * std::sin(2 * kPi * Scalar(1.1) * t1);
+      const Scalar r_ss = v * std::tan((delta + delta1) / 2) / l;
+      for (int j = 0; j < sub; ++j) r = relaxTo(r, r_ss, tau_r, period / sub);
+      delta = delta1;
+    }
+    EXPECT_NEAR(a.correction().yaw_lag_s, tau_r, tau_r * 0.05) << "T " << period;
+  }
 }

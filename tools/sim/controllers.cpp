@@ -73,7 +73,8 @@ class MpcController final : public SimController {
     const State chi(gnss.x_m, gnss.y_m, gnss.heading_rad);
     adaptation_.update(chi, true, odo.wheel_speed_mps, odo.yaw_rate_rps, odo.steer_rad, Dims::kPeriod_s);
     adaptation_.updateSteering(odo.steer_rad, u_prev_(kDelta), Dims::kPeriod_s);
-    last_ = mpc_.step(*path_, chi, u_prev_, v_ref_, adaptation_.correction(), odo.steer_rad);
+    adaptation_.updateYawResponse(odo.wheel_speed_mps, odo.yaw_rate_rps, odo.steer_rad, Dims::kPeriod_s);
+    last_ = mpc_.step(*path_, chi, u_prev_, v_ref_, adaptation_.correction(), odo.steer_rad, odo.yaw_rate_rps);
 
     u_prev_ = last_.u;
     ControlOut o;
@@ -189,8 +190,10 @@ bool makeController(const RunSpec& spec, const Polyline& poly, std::unique_ptr<S
     else if (name == "delay") cfg.delay_compensation_s = value;
     else if (name == "understeer") understeer = value != 0;
     else if (name == "steer_lag") cfg.model_steer_lag = value != 0;
+    else if (name == "yaw_lag") cfg.model_yaw_lag = value != 0;
+    else if (name == "midpoint") cfg.discretization = value != 0 ? Discretization::Midpoint : Discretization::Euler;
     else {
-      error = "--tune: unknown parameter '" + name + "' (q_pos, q_phi, r_dv, r_ddelta, delay, understeer, steer_lag)";
+      error = "--tune: unknown parameter '" + name + "' (q_pos, q_phi, r_dv, r_ddelta, delay, understeer, steer_lag, yaw_lag, midpoint)";
       return false;
     }
   }
