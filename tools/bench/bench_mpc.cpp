@@ -38,6 +38,12 @@ void BM_MpcStep(benchmark::State& state) {
   auto qp_copy = std::make_unique<Mpc::Solver>();
   const lmpc::KinematicBicycle car{2.6};
   const double v = 50 / 3.6;
+  // The product's identified model (order of plant (2)), so the lag states are in the step.
+  lmpc::ModelCorrection corr;
+  corr.slip_gain_s2pm = lmpc::Scalar(0.006);
+  corr.understeer_s2pm = lmpc::Scalar(0.0035);
+  corr.steer_lag_s = lmpc::Scalar(0.05);
+  corr.yaw_lag_s = lmpc::Scalar(0.035);
   lmpc::State chi(0, 0, std::atan(4 * 2 * lmpc::kPi / 80));
   lmpc::Input u(v, 0);
   std::vector<double> step_us, qp_us;
@@ -55,7 +61,7 @@ void BM_MpcStep(benchmark::State& state) {
     }
     *qp_copy = mpc->solver();  // the warm start the step will see, for timing the QP alone
     const auto t0 = std::chrono::steady_clock::now();
-    const lmpc::MpcStepResult& r = mpc->step(*path, meas, u, v);
+    const lmpc::MpcStepResult& r = mpc->step(*path, meas, u, v, corr, u(lmpc::kDelta), car.yawRate(u));
     const auto t1 = std::chrono::steady_clock::now();
     benchmark::DoNotOptimize(r.u.data());
     qp_copy->shiftWarmStart(lmpc::kNu);

@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <algorithm>
 #include <memory>
 
@@ -99,12 +100,20 @@ class PhasedController {
       estimate_ = meas;
       adaptation_.update(meas, true, odo.wheel_speed_mps, odo.yaw_rate_rps, raw_odo.steer_rad, Dims::kPeriod_s);
     }
+    // As Lmpc::step: the actuator and yaw-response identification, then the MPC from the
+    // measured road-wheel angle and yaw rate.
+    adaptation_.updateSteering(raw_odo.steer_rad, u_prev(kDelta), Dims::kPeriod_s);
+    const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
+    const bool odo_ok = odometryUsable(odo);
+    if (odo_ok) adaptation_.updateYawResponse(odo.wheel_speed_mps, odo.yaw_rate_rps, raw_odo.steer_rad, Dims::kPeriod_s);
+    else adaptation_.updateYawResponse(nan, nan, nan, Dims::kPeriod_s);
     const Clock::time_point t2 = Clock::now();
     LMPC_COLLECT_TOGGLE();
     *qp_copy_ = mpc_.solver();  // the warm start the step will see
     LMPC_COLLECT_TOGGLE();
     const Clock::time_point t3 = Clock::now();
-    const MpcStepResult& r = mpc_.step(path, estimate_, u_prev, v_ref, adaptation_.correction());
+    const MpcStepResult& r = mpc_.step(path, estimate_, u_prev, v_ref, adaptation_.correction(), raw_odo.steer_rad,
+                                       odo_ok ? odo.yaw_rate_rps : nan);
     const Clock::time_point t4 = Clock::now();
     LMPC_COLLECT_TOGGLE();
     if (!first_) qp_copy_->shiftWarmStart(kNu);
