@@ -62,9 +62,12 @@ struct MpcConfig {
   int search_window_segments = 200;
 };
 
-// The product's settings: the paper's weights, plus the pose predicted half a period ahead.
-// Without it the kinematic MPC oscillates on a car with tire and steering dynamics at 40-50 km/h
-// (the zero-order hold alone delays the input by T/2); docs/deviations.md has the sweep.
+// The product's settings: the paper's weights; positions along the period's mean heading; the
+// steering actuator and the yaw response as first-order lags identified online (with a lag of
+// 0 the model is the kinematic one); and the pose predicted 0.05 s ahead through those lags,
+// for the vehicle lag a first-order yaw model misses. Without the delay compensation the paper's
+// kinematic MPC oscillates on a car with tire and steering dynamics at 40-50 km/h.
+// docs/deviations.md has the sweeps and the effect of each part.
 inline MpcConfig productMpcConfig() {
   MpcConfig c;
   c.delay_compensation_s = static_cast<Scalar>(0.05);
