@@ -135,6 +135,34 @@ class DriftSupervisor {
     return p.slip_base_rad + p.slip_per_lat_accel_rad_per_mps2 * m.lat_accel_mps2;
   }
 
+  // Heading error from odometry samples that are up to tau = odo_sample_age_s old while looking
+  // fresh: integrating r(t - tau) instead of r(t) from the base pose to the end t1 of a stretch
+  // of late samples misses tau (r(base) - r(t1)) of heading (up to O(tau^2 r_dot)). It does not
+  // accumulate with time, but t1 is unknown: the track keeps the largest value seen (grow()).
+  Scalar sampleAgeHeadingUnc(bool use_odo, const Odometry& odo, bool base_valid, Scalar base_yaw_rate) const {
+    if (!use_odo || !base_valid) return 0;
+    return params_.odo_sample_age_s * std::fabs(odo.yaw_rate_rps - base_yaw_rate);
+  }
+
+  // Uncertainty of a dead-reckoned track: position bound, accumulated gyro-bias heading bound,
+  // the sample-age heading bound of its last step, and the yaw rate at its base fix.
+  struct TrackUnc {
+    Scalar pos_m = 0, head_gyro_rad = 0, head_age_rad = 0, base_yaw_rate_rps = 0;
+    bool base_valid = false;
+    Scalar heading() const { return head_gyro_rad + head_age_rad; }
+  };
+
+  // One period more of a track: yaw_allow T of gyro bias, the sample-age bound against its base,
+  // and the position growth from the speed error and the mean heading bound over the period.
+  TrackUnc grow(const TrackUnc& t0, bool use_odo, const Odometry& odo, Scalar speed_allow, Scalar yaw_allow,
+                Scalar slip, Scalar t_s, Scalar dist_m) const {
+    TrackUnc t = t0;
+    t.head_gyro_rad = t0.head_gyro_rad + yaw_allow * t_s;
+    t.head_age_rad = std::fmax(t0.head_age_rad, sampleAgeHeadingUnc(use_odo, odo, t0.base_valid, t0.base_yaw_rate_rps));
+    t.pos_m = t0.pos_m + speed_allow * t_s + ((t0.heading() + t.heading()) / 2 + slip) * dist_m;
+    return t;
+  }
+
   // Slip of the model at one odometry sample; yaw acceleration is the period's.
   Scalar slipAt(Scalar v_mps, Scalar r_rps, Scalar yaw_accel_rps2) const {
     if (!params_.slip_model) return 0;
@@ -245,8 +273,7 @@ class DriftSupervisor {
   bool dead_reckoning_ = false;
   Scalar dr_time_s_ = 0;
   Scalar dr_dist_m_ = 0;
-  Scalar pos_unc_m_ = 0;        // bound on the dead-reckoned position error
-  Scalar heading_unc_rad_ = 0;  // bound on the dead-reckoned heading error
+  TrackUnc unc_;  // bounds on the dead-reckoned pose's error
   int consistent_count_ = 0;
   bool last_meas_valid_ = false;
   State last_meas_ = State::Zero();  // last finite raw measurement, for step consistency
@@ -259,6 +286,10 @@ class DriftSupervisor {
   bool started_ = false;         // false until the first call after reset()
   bool last_odo_valid_ = false;  // odometry sample of the previous call, for linear v, r
   Odometry last_odo_{};
+  bool anchor_valid_ = false;      // anchor track for the roll-back on a CUSUM alarm
+  State anchor_ = State::Zero();
+  Scalar anchor_age_s_ = 0;        // time since the anchor was a fix
+  TrackUnc anchor_unc_;            // bounds on the anchor track's error
   Scalar slip_gain_[2] = {params_.slip_per_lat_accel_rad_per_mps2, params_.slip_yaw_accel_gain_s};
   Scalar slip_cov_[2][2] = {
       {params_.slip_gain_sigma_rad_per_mps2 * params_.slip_gain_sigma_rad_per_mps2, 0},
@@ -330,8 +361,10 @@ inline SupervisorVerdict DriftSupervisor::step(const State& meas_in, const State
 
   std::uint16_t reasons = drift_reason::kNone;
   bool accept = false;
-  Scalar pos_unc_next = 0, heading_unc_next = 0;
+  TrackUnc unc_next;  // of this step's prediction from prev
   bool slip_fit = false;  // this fix updates the slip model once accepted
+  State anchor_pred = pred;
+  TrackUnc anchor_unc_next;
   State slip_fit_pred = State::Zero();
 
   if (!robust) {
@@ -351,18 +384,34 @@ inline SupervisorVerdict DriftSupervisor::step(const State& meas_in, const State
     const Scalar speed_allow =
         (use_odo ? p.speed_err_mps : p.speed_err_no_odo_mps) + p.speed_err_frac * std::fabs(m.speed_mps);
     const Scalar yaw_allow = use_odo ? p.yaw_rate_err_rps : p.yaw_rate_err_no_odo_rps;
-    const Scalar pos0 = dead_reckoning_ ? pos_unc_m_ : Scalar(0);
-    const Scalar head0 = dead_reckoning_ ? heading_unc_rad_ : Scalar(0);
-    heading_unc_next = head0 + yaw_allow * t_s;
-    pos_unc_next = pos0 + speed_allow * t_s + (head0 + yaw_allow * t_s / 2 + slipAllow(m)) * m.dist_m;
-    const Scalar step_pos_unc = speed_allow * t_s + (yaw_allow * t_s / 2 + slipAllow(m)) * m.dist_m;
+    const Scalar slip = slipAllow(m);
+    // The prediction from prev: a fix (zero uncertainty, base yaw rate = its sample) or the
+    // dead-reckoned pose with what the track accumulated since its base fix.
+    TrackUnc unc0 = dead_reckoning_ ? unc_ : TrackUnc{};
+    if (!dead_reckoning_) {
+      unc0.base_valid = last_odo_valid_ && use_odo;
+      unc0.base_yaw_rate_rps = last_odo_.yaw_rate_rps;
+    }
+    unc_next = grow(unc0, use_odo, odo, speed_allow, yaw_allow, slip, t_s, m.dist_m);
+    // One period from a fix: the per-step gates (tight re-acquisition, step consistency).
+    TrackUnc step0;
+    step0.base_valid = m.two_samples;
+    step0.base_yaw_rate_rps = last_odo_.yaw_rate_rps;
+    const TrackUnc step_unc = grow(step0, use_odo, odo, speed_allow, yaw_allow, slip, t_s, m.dist_m);
+    const Scalar step_pos_unc = step_unc.pos_m, step_head_unc = step_unc.heading();
+    // The anchor track: the last fix taken while the CUSUM sums were quiet, carried on by
+    // the same prediction, with its own uncertainty.
+    if (anchor_valid_) {
+      anchor_pred = predict(anchor_, u, odo, m, t_s, ref);
+      anchor_unc_next = grow(anchor_unc_, use_odo, odo, speed_allow, yaw_allow, slip, t_s, m.dist_m);
+    }
 
     // Step-to-step consistency with the previous raw fix; feeds the CUSUM when it passes.
     bool step_ok = false;
     if (meas_ok && last_meas_valid_) {
       const State pred_last = predict(last_meas_, u, odo, m, t_s, ref);
       const CheckResult sc = robustChecks(meas, last_meas_, pred_last, m.speed_mps,
-                                          robustGates(m, t_s, step_pos_unc, yaw_allow * t_s));
+                                          robustGates(m, t_s, step_pos_unc, step_head_unc));
       step_ok = sc.reasons == drift_reason::kNone;
       if (step_ok && use_odo) updateInnovationTests(meas, pred_last, m, t_s);
       // A fix that breaks the chain while dead reckoning starts a new one: the sums measured
@@ -382,7 +431,7 @@ inline SupervisorVerdict DriftSupervisor::step(const State& meas_in, const State
     if (!meas_ok) {
       reasons |= drift_reason::kNonFinite;
     } else {
-      const Gates g = robustGates(m, t_s, pos_unc_next, heading_unc_next);
+      const Gates g = robustGates(m, t_s, unc_next.pos_m, unc_next.heading());
       const CheckResult r = robustChecks(meas, prev, pred, m.speed_mps, g);
       v.position_innovation_m = r.pos_innov_m;
       v.heading_innovation_rad = r.heading_innov_rad;
@@ -400,7 +449,7 @@ inline SupervisorVerdict DriftSupervisor::step(const State& meas_in, const State
         // Inside the un-widened gate the fix agrees with the dead-reckoned pose as closely as
         // with a fresh fix: nothing to confirm.
         const CheckResult tight = robustChecks(meas, prev, pred, m.speed_mps,
-                                               robustGates(m, t_s, step_pos_unc, yaw_allow * t_s));
+                                               robustGates(m, t_s, step_pos_unc, step_head_unc));
         accept = consistent_count_ >= p.reacquire_count || tight.reasons == drift_reason::kNone;
         if (!accept) reasons |= drift_reason::kReacquirePending;
       }
@@ -408,14 +457,25 @@ inline SupervisorVerdict DriftSupervisor::step(const State& meas_in, const State
   }
 
   if (accept && slip_fit) updateSlipModel(meas, slip_fit_pred, odo, m, t_s);
+  // A slow drift is flagged only once its sums have built up: the fixes accepted since the
+  // sums were last quiet are already drifted. Dead reckoning then starts from the anchor track.
+  const bool cusum_alarm = (reasons & drift_reason::kInnovationCusum) != 0;
+  const bool rollback = robust && !accept && !dead_reckoning_ && cusum_alarm && anchor_valid_ &&
+                        anchor_age_s_ + t_s <= p.rollback_max_age_s && allFinite(anchor_pred.data(), kNx);
   if (accept) {
-    if (dead_reckoning_ && robust) restartInnovationTests(t_s);  // re-acquired: new chain
+    // No restart of the innovation tests here: a chain that broke while dead reckoning was
+    // restarted above; one that did not is the same chain (e.g. a ramp still running).
     v.estimate = meas;
     dead_reckoning_ = false;
-    dr_time_s_ = dr_dist_m_ = pos_unc_m_ = heading_unc_rad_ = 0;
+    dr_time_s_ = dr_dist_m_ = 0;
+    unc_ = TrackUnc{};
     consistent_count_ = 0;
   } else {
-    v.estimate = pred;  // eq. 21
+    v.estimate = rollback ? anchor_pred : pred;  // eq. 21
+    if (rollback) {
+      unc_next = anchor_unc_next;
+      v.rolled_back = true;
+    }
     if (!dead_reckoning_) {
       dead_reckoning_ = true;
       dr_time_s_ = dr_dist_m_ = 0;
@@ -423,13 +483,33 @@ inline SupervisorVerdict DriftSupervisor::step(const State& meas_in, const State
     }
     dr_time_s_ += t_s;
     dr_dist_m_ += m.dist_m;
-    pos_unc_m_ = pos_unc_next;
-    heading_unc_rad_ = heading_unc_next;
+    unc_ = unc_next;
     const Scalar tol = static_cast<Scalar>(1e-4);  // sums of periods must reach the budget
     if (robust && (dr_time_s_ >= p.dr_budget_time_s * (1 - tol) ||
                    dr_dist_m_ >= p.dr_budget_distance_m * (1 - tol))) {
       reasons |= drift_reason::kDeadReckonBudget;
       safe_stop_latched_ = true;
+    }
+  }
+  if (robust) {  // the anchor: a quiet accepted fix restarts it, otherwise it is carried on
+    const bool quiet = v.cusum_ratio <= p.rollback_quiet_cusum_ratio;
+    if (accept && (quiet || !anchor_valid_ || anchor_age_s_ + t_s > p.rollback_max_age_s)) {
+      anchor_ = meas;
+      anchor_valid_ = true;
+      anchor_age_s_ = 0;
+      anchor_unc_ = TrackUnc{};
+      anchor_unc_.base_valid = use_odo;
+      anchor_unc_.base_yaw_rate_rps = odo.yaw_rate_rps;
+    } else if (!accept) {  // dead reckoning: the estimate is the anchor's continuation
+      anchor_ = v.estimate;
+      anchor_valid_ = allFinite(v.estimate.data(), kNx);
+      anchor_age_s_ += t_s;
+      anchor_unc_ = unc_;
+    } else if (anchor_valid_) {
+      anchor_ = anchor_pred;
+      anchor_valid_ = allFinite(anchor_pred.data(), kNx);
+      anchor_age_s_ += t_s;
+      anchor_unc_ = anchor_unc_next;
     }
   }
   last_meas_valid_ = meas_ok;

@@ -59,6 +59,9 @@ struct SupervisorParams {
   Scalar yaw_rate_err_rps = degToRad(static_cast<Scalar>(0.5));         // gyro bias allowance
   Scalar yaw_rate_err_no_odo_rps = degToRad(static_cast<Scalar>(5));    // commanded yaw rate
   Scalar slip_base_rad = degToRad(static_cast<Scalar>(0.5));            // rear slip at a_y = 0
+  // Age an odometry sample may have while looking fresh (a frame landing one period late): the
+  // heading uncertainty grows by age |r_dot| T per period on top of the gyro bias.
+  Scalar odo_sample_age_s = static_cast<Scalar>(0.1);
   Scalar slip_per_lat_accel_rad_per_mps2 = static_cast<Scalar>(0.0062); // m lf / (L C_r)
 
   // Rear-axle sideslip model of the odometry prediction (Robust, needs odometry):
@@ -90,6 +93,11 @@ struct SupervisorParams {
   Scalar variance_window_s = 2;
   Scalar variance_ratio_threshold = 3;
 
+  // Roll-back on a CUSUM alarm (Robust): dead reckoning starts from the anchor, the last fix
+  // accepted while the CUSUM sums were quiet, carried on by odometry, if it is not too old.
+  Scalar rollback_quiet_cusum_ratio = static_cast<Scalar>(0.25);
+  Scalar rollback_max_age_s = 2;
+
   int reacquire_count = 3;  // consecutive plausible, step-consistent fixes to end dead reckoning
 
   // Dead-reckoning budget (Robust): beyond it safe_stop_requested latches.
@@ -110,6 +118,7 @@ struct SupervisorVerdict {
   Scalar heading_innovation_rad = 0;
   Scalar heading_gate_rad = 0;
   int reacquire_progress = 0;  // consistent fixes collected while dead reckoning
+  bool rolled_back = false;    // dead reckoning started from the anchor track, not the last estimate
   Scalar cusum_ratio = 0;      // largest CUSUM sum over its threshold (alarm above 1)
   Scalar variance_ratio = 0;   // innovation variance over its white-noise value
 

@@ -5,7 +5,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <random>
+#include <vector>
 
 #include "control/drift_supervisor.hpp"
 
@@ -498,6 +500,175 @@ TEST(DriftSupervisorScenarios, PaperModeCanPredictWithTheLinearizedModel) {
   EXPECT_TRUE(v.drifted);
   EXPECT_NEAR(v.estimate(kX), 1.0, 1e-5);
   EXPECT_NEAR(v.estimate(kY), 0.0, 1e-5);
+}
+
+
+// ---- frames one period late, yaw rate changing (fault case delay-120ms) -------------------
+
+// Noise-free car at 50 km/h whose yaw rate swings from -0.3 to +0.5 rad/s over [4.5, 5.1) s (the
+// second half of a lane change). In [4, 5) every frame lands one period late: the first delayed
+// period has no GNSS and the odometry sample is held, then each fix and odometry sample is one
+// period old (fault case delay-120ms).
+struct LateFramesOutcome {
+  int flags = 0, flags_after = 0, first_fresh_accept = -1;  // steps after 5.0 s
+  bool safe_stop = false;
+  Scalar max_est_err_m = 0;
+};
+
+LateFramesOutcome runLateFrames(const SupervisorParams& params) {
+  const Scalar v = kmh(50);
+  auto yawRate = [](Scalar t) {
+    if (t < Scalar(4.5)) return Scalar(-0.3);
+    if (t >= Scalar(5.1)) return Scalar(0.5);
+    return static_cast<Scalar>(-0.3 + 0.8 * (1 - std::cos(kPi * (t - 4.5) / 0.6)) / 2);
+  };
+  const int n = 100, sub = 100;  // 10 s; exact truth integrated in 1 ms steps
+  std::vector<State> truth(n + 1);
+  std::vector<Scalar> rate(n + 1);
+  State x(0, 0, 0);
+  for (int k = 0; k <= n; ++k) {
+    truth[k] = x;
+    rate[k] = yawRate(k * kT);
+    for (int i = 0; i < sub; ++i) {
+      const Scalar t = k * kT + (i + Scalar(0.5)) * kT / sub;
+      x(kX) += v * std::cos(x(kPhi)) * kT / sub;
+      x(kY) += v * std::sin(x(kPhi)) * kT / sub;
+      x(kPhi) = wrapAngle(x(kPhi) + yawRate(t) * kT / sub);
+    }
+  }
+  SupervisorParams p = params;
+  p.slip_model = false;  // the truth has no sideslip
+  DriftSupervisor sup(kCar, p);
+  State est = truth[0];
+  LateFramesOutcome o;
+  const int d0 = 40, d1 = 50;  // delayed steps [4.0, 5.0) s
+  for (int k = 1; k <= n; ++k) {
+    State meas = truth[k];
+    Odometry odo = odoOf(v, rate[k]);
+    if (k == d0) {
+      meas.setConstant(std::numeric_limits<Scalar>::quiet_NaN());
+      odo = odoOf(v, rate[k - 1]);  // held
+    } else if (k > d0 && k < d1) {
+      meas = truth[k - 1];
+      odo = odoOf(v, rate[k - 1]);
+    }
+    const SupervisorVerdict vd = sup.update(meas, est, Input(v, 0), odo, kT);
+    est = vd.estimate;
+    const Scalar ex = est(kX) - truth[k](kX), ey = est(kY) - truth[k](kY);
+    o.max_est_err_m = std::fmax(o.max_est_err_m, std::sqrt(ex * ex + ey * ey));
+    if (vd.drifted) ++o.flags;
+    if (vd.drifted && k >= d1) ++o.flags_after;
+    if (!vd.drifted && k >= d1 && o.first_fresh_accept < 0) o.first_fresh_accept = k - d1;
+    if (vd.safe_stop_requested) o.safe_stop = true;
+  }
+  return o;
+}
+
+TEST(DriftSupervisorScenarios, LateFramesInALaneChangeAreReacquiredWithTheSampleAgeBound) {
+  const LateFramesOutcome o = runLateFrames(SupervisorParams{});
+  EXPECT_GE(o.flags, 10);  // the stale fixes are one period (1.39 m) behind: all flagged
+  EXPECT_GE(o.first_fresh_accept, 0);
+  EXPECT_LT(o.first_fresh_accept, SupervisorParams{}.reacquire_count);
+  EXPECT_FALSE(o.safe_stop);
+  EXPECT_LT(o.max_est_err_m, 0.3);
+  // Without the bound the heading the late yaw-rate samples missed (0.1 s x 0.7 rad/s) stays
+  // outside the heading gate, which grows by the gyro bias only: the true fixes are rejected
+  // while the dead-reckoned pose runs off.
+  SupervisorParams no_age;
+  no_age.odo_sample_age_s = 0;
+  const LateFramesOutcome old = runLateFrames(no_age);
+  EXPECT_TRUE(old.first_fresh_accept < 0 || old.first_fresh_accept >= 10) << old.first_fresh_accept;
+  EXPECT_GT(old.max_est_err_m, 0.5);
+  std::printf("late frames: re-acquired %d steps after they end, max estimate error %.3f m "
+              "(without the sample-age bound: %d steps, %.2f m, safe stop %d)\n",
+              o.first_fresh_accept, static_cast<double>(o.max_est_err_m), old.first_fresh_accept,
+              static_cast<double>(old.max_est_err_m), old.safe_stop);
+}
+
+TEST(DriftSupervisorChecks, SampleAgeBoundFollowsTheYawRateChangeSinceTheBaseFix) {
+  // One step from a fix: the heading gate with the yaw rate rising 0.5 rad/s over the period is
+  // wider than with a constant yaw rate by odo_sample_age_s x 0.5 rad/s.
+  const SupervisorParams p;
+  const State prev(0, 0, 0);
+  const Scalar v = 10;
+  Scalar gate[2];
+  for (int i = 0; i < 2; ++i) {
+    DriftSupervisor sup(kCar, p);
+    sup.update(prev, prev, Input(v, 0), odoOf(v, 0), 0);  // start-up: same instant
+    const Scalar r1 = i == 0 ? Scalar(0) : Scalar(0.5);
+    const State next = sup.estimator().predictOdometry(prev, odoOf(v, 0), odoOf(v, r1), 0, 0, kT);
+    const SupervisorVerdict vd = sup.update(next, prev, Input(v, 0), odoOf(v, r1), kT);
+    EXPECT_FALSE(vd.drifted);
+    gate[i] = vd.heading_gate_rad - p.gamma * std::fabs(r1 / 2 * kT);  // eq. 12 part removed
+  }
+  EXPECT_NEAR(gate[1] - gate[0], p.odo_sample_age_s * 0.5, 1e-5);
+}
+
+// ---- roll-back on a CUSUM alarm --------------------------------------------------------------
+
+// Noise-free straight at 50 km/h, a 0.5 m/s ramp across the motion from 5 s. The CUSUM flags it
+// only once the fixes are 0.2+ m off; the estimate then continues the odometry track from the
+// last fix accepted while the sums were quiet (roll-back), not from the last drifted fix.
+struct RampFlag {
+  Scalar meas_err_m = -1, est_err_m = -1;
+  bool rolled_back = false;
+  std::uint16_t reasons = 0;
+  int accepted_after_flag = 0;
+};
+
+RampFlag runRampToFirstFlag(const SupervisorParams& p) {
+  const Scalar v = kmh(50);
+  DriftSupervisor sup(kCar, p);
+  State truth(0, 0, 0), est = truth;
+  RampFlag f;
+  bool flagged = false;
+  for (int k = 1; k <= 80; ++k) {
+    truth(kX) += v * kT;
+    const Scalar t = k * kT;
+    State meas = truth;
+    if (t > 5) meas(kY) += static_cast<Scalar>(0.5) * (t - 5);
+    const SupervisorVerdict vd = sup.update(meas, est, Input(v, 0), odoOf(v, 0), kT);
+    est = vd.estimate;
+    if (flagged && !vd.drifted) ++f.accepted_after_flag;
+    if (vd.drifted && !flagged) {
+      flagged = true;
+      f.meas_err_m = std::fabs(meas(kY) - truth(kY));
+      f.est_err_m = std::hypot(est(kX) - truth(kX), est(kY) - truth(kY));
+      f.rolled_back = vd.rolled_back;
+      f.reasons = vd.reasons;
+    }
+  }
+  return f;
+}
+
+TEST(DriftSupervisorScenarios, CusumAlarmRollsBackToTheLastQuietFix) {
+  const RampFlag f = runRampToFirstFlag(SupervisorParams{});
+  ASSERT_GE(f.meas_err_m, 0);
+  EXPECT_EQ(f.reasons, dr::kInnovationCusum);
+  EXPECT_TRUE(f.rolled_back);
+  EXPECT_GT(f.meas_err_m, 0.2);
+  EXPECT_LT(f.est_err_m, 0.1);
+  EXPECT_EQ(f.accepted_after_flag, 0);  // the ramp keeps going: never re-admitted
+  // Without the roll-back dead reckoning starts from the last accepted, already drifted fix.
+  SupervisorParams p;
+  p.rollback_max_age_s = 0;
+  const RampFlag old = runRampToFirstFlag(p);
+  EXPECT_FALSE(old.rolled_back);
+  EXPECT_GT(old.est_err_m, 0.15);
+  std::printf("ramp at its CUSUM flag: fix %.3f m off, estimate %.3f m (without roll-back %.3f m)\n",
+              static_cast<double>(f.meas_err_m), static_cast<double>(f.est_err_m),
+              static_cast<double>(old.est_err_m));
+}
+
+TEST(DriftSupervisorScenarios, RollBackGoesNoFurtherBackThanItsMaximumAge) {
+  // The sums leave the quiet level 5 steps before the flag. An anchor older than
+  // rollback_max_age_s is replaced by the fix just accepted, so with 0.15 s the roll-back only
+  // reaches the fix one step before the flag (0.25 m off) instead of the quiet one (0.05 m).
+  SupervisorParams p;
+  p.rollback_max_age_s = static_cast<Scalar>(0.15);
+  const RampFlag f = runRampToFirstFlag(p);
+  EXPECT_GT(f.est_err_m, 0.15);
+  EXPECT_LT(f.est_err_m, f.meas_err_m);
 }
 
 }  // namespace

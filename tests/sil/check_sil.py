@@ -23,10 +23,10 @@ PAPER_LMPC = {("dlc", 30): 0.0303, ("dlc", 40): 0.0825, ("dlc", 50): 0.0159,
               ("sine", 30): 0.0557, ("sine", 40): 0.0938, ("sine", 50): 0.1903}
 # Cells where the product does not (yet) reach the paper's CarSim figure on plant (2).
 KNOWN_GAPS = {("dlc", 50)}
-# Drift runs at 50 km/h where the product is marginal on plant (2): recovery slower than 2 s,
-# and for the ramp on the lane change a late detection. Reported, bounded, not yet met.
-KNOWN_RECOVERY_GAPS = {("ramp:4:7:0.5:0.5", "sine", 50), ("walk:4:7:0.05", "sine", 50),
-                       ("ramp:4:7:0.5:0.5", "dlc", 50), ("walk:4:7:0.05", "dlc", 50)}
+# (drift, path, km/h) of drift runs where the product is marginal on plant (2): recovery slower
+# than 2 s or a miss. Reported as GAP lines, bounded, not yet met. None at present (the 50 km/h
+# ramp and walk recover since the supervisor's roll-back on CUSUM alarms, docs/supervisor.md).
+KNOWN_RECOVERY_GAPS = set()
 
 
 def main():

@@ -14,11 +14,9 @@ import subprocess
 import sys
 import time
 
-# (fault, path, km/h) -> observed reaction, with the reason (docs/faults.md "Findings").
-KNOWN_UNMATCHED = {
-    ("delay-120ms", "dlc", 50): ("safe stop", "after 1 s of one-period-old frames on the lane change the "
-                                 "supervisor keeps rejecting the returned GNSS until its budget is spent"),
-}
+# (fault, path, km/h) -> observed reaction, with the reason (docs/faults.md "Findings"). Empty:
+# delay-120ms on dlc 50 km/h is re-acquired since the sample-age heading bound (docs/supervisor.md).
+KNOWN_UNMATCHED = {}
 
 
 def main():
