@@ -234,7 +234,8 @@ class DriftSupervisor {
       innov_mean_[i] += alpha * (e[i] - innov_mean_[i]);
       const Scalar d = e[i] - innov_mean_[i];
       const Scalar cap = 100 * sig2;  // bounded memory: one outlier cannot hold the alarm
-      innov_var_[i] = clamp(innov_var_[i] + alpha * (d * d - innov_var_[i]), 0, cap);
+      const Scalar d2 = std::fmin(d * d, p.n_sigma * p.n_sigma * sig2);  // one sample: at most n_sigma^2
+      innov_var_[i] = clamp(innov_var_[i] + alpha * (d2 - innov_var_[i]), 0, cap);
     }
     variance_time_s_ += t_s;
   }

@@ -671,5 +671,30 @@ TEST(DriftSupervisorScenarios, RollBackGoesNoFurtherBackThanItsMaximumAge) {
   EXPECT_LT(f.est_err_m, f.meas_err_m);
 }
 
+
+TEST(DriftSupervisorScenarios, OneOutlierCountsAtMostNSigmaSquaredInTheVariance) {
+  // Noise-free straight at 50 km/h; at 4 s one fix is 0.18 m off sideways (inside the gate, under
+  // the CUSUM threshold). Its two innovations (out and back, 35 and 39 times the white-noise
+  // variance sig2 after the mean removal) would add alpha (35 + 39) / 2 = 1.9 to the variance
+  // ratio; each sample counts at most n_sigma^2 = 25 sig2, so it rises by at most 1.25.
+  const Scalar v = kmh(50);
+  DriftSupervisor sup(kCar);
+  State truth(0, 0, 0), est = truth;
+  Scalar max_ratio = 0;
+  int flags = 0;
+  for (int k = 1; k <= 60; ++k) {
+    truth(kX) += v * kT;
+    State meas = truth;
+    if (k == 40) meas(kY) += static_cast<Scalar>(0.18);
+    const SupervisorVerdict vd = sup.update(meas, est, Input(v, 0), odoOf(v, 0), kT);
+    est = vd.estimate;
+    max_ratio = std::fmax(max_ratio, vd.variance_ratio);
+    if (vd.drifted) ++flags;
+  }
+  EXPECT_EQ(flags, 0);
+  EXPECT_GT(max_ratio, 1.0);
+  EXPECT_LT(max_ratio, 1.3);
+}
+
 }  // namespace
 }  // namespace lmpc
