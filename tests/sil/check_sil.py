@@ -9,9 +9,7 @@ paper  : dynamic plant, paper drift. lmpc at or below the paper's LMPC figure pe
          0.10 m from 2 s after the drift; no false alarm, no miss, no violation.
 noise  : 20 seeds per speed and path, no drift: zero false alarms for lmpc.
 drifts : every drift shape: zero misses and no violation for lmpc, no lock-out after it ends:
-         from 2 s after the drift |e_lat| is under 0.10 m, or (at speeds where the controller
-         itself does not track that well on plant (2)) under 1.2 x the max |e_lat| of the same
-         run without drift.
+         from 2 s after the drift |e_lat| is under 0.10 m.
 Prints one line per failed check and a closing 'N passed, N failed' line.
 """
 import argparse
@@ -38,14 +36,6 @@ def main():
     runs = json.loads(out.stdout)["runs"]
     checks = []
     gaps = []
-    clean_max = {}  # (path, km/h) -> max |e_lat| of lmpc without drift
-
-    def cleanMax(path, kmh):
-        if (path, kmh) not in clean_max:
-            o = subprocess.run([a.sim, "--path", path, "--speed-kmh", str(kmh), "--controller", "lmpc",
-                                "--drift", "none", "--json"], check=True, capture_output=True, text=True)
-            clean_max[(path, kmh)] = json.loads(o.stdout)["runs"][0]["metrics"]["max_abs_lat_m"]
-        return clean_max[(path, kmh)]
 
     def check(ok, what):
         checks.append((bool(ok), what))
@@ -79,7 +69,7 @@ def main():
             check(m["false_alarms"] == 0, f"{name}: {m['false_alarms']} false alarms")
         if a.suite in ("paper", "drifts"):
             after = m["max_abs_lat_after_drift_m"]
-            bar = 0.10 if after is None or after < 0.10 else max(0.10, 1.2 * cleanMax(*key))
+            bar = 0.10
             back = after is not None and after < bar
             if (r["drift"],) + key in KNOWN_RECOVERY_GAPS:
                 check(after is not None and after < 1.0, f"{name}: known gap grew: {after} m after the drift")
