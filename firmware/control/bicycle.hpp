@@ -63,11 +63,14 @@ struct KinematicBicycle {
   }
 
   // eqs. 3, 6, 7 and 9 at one point, sharing the trigonometry (the condensing loop's hot path).
+  // heading_advance: the positions move along the heading reached after this fraction of the
+  // period's heading increment (0: eq. 9's start of the period; 0.5: its midpoint).
   void linearize(const State& chi_r, const Input& u_r, Scalar period_s, MatA& a_k, MatB& b_k,
-                 State& chi_dot) const {
-    const Scalar c = std::cos(chi_r(kPhi) + slip_rad), s = std::sin(chi_r(kPhi) + slip_rad);
+                 State& chi_dot, Scalar heading_advance = 0) const {
     const Scalar cd = std::cos(u_r(kDelta)), td = std::tan(u_r(kDelta));
     const Scalar v = u_r(kV);
+    const Scalar th = chi_r(kPhi) + slip_rad + heading_advance * period_s * (v * td / wheelbase_m);
+    const Scalar c = std::cos(th), s = std::sin(th);
     chi_dot << v * c, v * s, v * td / wheelbase_m;
     a_k.setIdentity();
     a_k(kX, kPhi) = -period_s * v * s;

@@ -180,103 +180,99 @@ class LtvMpc {
     Eigen::Matrix<Scalar, kNx, 1> e_chi = chi - refState(0);
     e_chi(kPhi) = wrapAngle(e_chi(kPhi));
     Eigen::Matrix<Scalar, kNu, 1> e_zeta = u_prev - refInput(0, v_ref_mps);
-    Eigen::Matrix<Scalar, kNx, N> s_chi = Eigen::Matrix<Scalar, kNx, N>::Zero();  // d chi_err / d DeltaU
-    Eigen::Matrix<Scalar, kNu, N> s_zeta = Eigen::Matrix<Scalar, kNu, N>::Zero();
+    // Sensitivities d(.)/d DeltaU, one row each: positions and heading error (s_x, s_y, s_p),
+    // road-wheel angle (s_d) and yaw rate (s_r) states. d zeta / d DeltaU is the cumulative sum
+    // itself (1 in every speed column / steering column of the steps so far), so it is not stored,
+    // and at step i only the first kNu * min(i + 1, Nc) columns can be nonzero.
+    static_assert(kNx == 3 && kNu == 2 && kV == 0 && kDelta == 1, "written out for chi = [x, y, phi], u = [v, delta]");
+    Scalar s_x[N] = {}, s_y[N] = {}, s_p[N] = {}, s_d[N] = {}, s_r[N] = {};
     qp_.H.setZero();
     qp_.f.setZero();
     const Scalar q[kNx] = {cfg_.q_x, cfg_.q_y, cfg_.q_phi};
     MatA a_k;
     MatB b_k;
-    // Steering actuator state (lag_on_): error of the road-wheel angle against the reference
-    // angle, and its sensitivity to Delta U.
+    // Steering actuator state (lag_on_): error of the road-wheel angle against the reference angle.
     Scalar e_d = lag_on_ ? steer_state_rad_ - ref_[0].steer_rad : Scalar(0);
-    Eigen::Matrix<Scalar, 1, N> s_d = Eigen::Matrix<Scalar, 1, N>::Zero();
     // Yaw state (yaw_on_): error of the yaw rate against the reference's v_ref kappa.
     Scalar e_r = yaw_on_ ? yaw_state_rps_ - v_ref_mps * ref_[0].curvature_1pm : Scalar(0);
-    Eigen::Matrix<Scalar, 1, N> s_r = Eigen::Matrix<Scalar, 1, N>::Zero();
+    const bool midpoint = cfg_.discretization == Discretization::Midpoint;
     for (int i = 0; i < Np; ++i) {
       const int lin = cfg_.linearization == Linearization::SinglePoint ? 0 : i;
-      // Residual of the reference under the Euler model: zero on a straight at constant speed.
+      // Residual of the reference under the model: zero on a straight at constant speed.
       const State xr = refState(i);
       const Input ur = refInput(i, v_ref_mps);
       State xr_dot;
-      modelAt(i).linearize(xr, ur, kPeriod_s, a_k, b_k, xr_dot);  // eqs. 6-9
+      // Midpoint: positions advance along the period's mean heading, phi + beta + dphi / 2 (exact
+      // on an arc), instead of the heading at its start: Euler's error ((v T)^2 / 2R per step,
+      // outwards) would otherwise sit in d and be "corrected" by steering inside the path.
+      modelAt(i).linearize(xr, ur, kPeriod_s, a_k, b_k, xr_dot, midpoint ? Scalar(0.5) : Scalar(0));  // eqs. 6-9
       if (lin != i) modelAt(lin).discretize(refState(lin), refInput(lin, v_ref_mps), kPeriod_s, a_k, b_k);
       State d = xr + kPeriod_s * xr_dot - refState(i + 1);
       d(kPhi) = wrapAngle(d(kPhi));
       const Input du_ref = ur - refInput(i + 1, v_ref_mps);
-      const bool midpoint = cfg_.discretization == Discretization::Midpoint;
-      if (midpoint) {
-        // Positions advance along the period's mean heading, phi + beta + dphi / 2 (exact on an
-        // arc), instead of the heading at its start: Euler's error ((v T)^2 / 2R per step,
-        // outwards) would otherwise sit in d and be "corrected" by steering inside the path.
-        const Scalar th = xr(kPhi) + slip_[i] + kPeriod_s * xr_dot(kPhi) / 2;
-        const Scalar c = std::cos(th), sn = std::sin(th), v = ur(kV);
-        a_k(kX, kPhi) = -kPeriod_s * v * sn;
-        a_k(kY, kPhi) = kPeriod_s * v * c;
-        b_k(kX, kV) = kPeriod_s * c;
-        b_k(kY, kV) = kPeriod_s * sn;
-        const State xr1 = refState(i + 1);
-        d(kX) = xr(kX) + kPeriod_s * v * c - xr1(kX);
-        d(kY) = xr(kY) + kPeriod_s * v * sn - xr1(kY);
-      }
-      const Scalar e_phi_old = e_chi(kPhi);
-      const Eigen::Matrix<Scalar, 1, N> s_phi_old = midpoint ? Eigen::Matrix<Scalar, 1, N>(s_chi.row(kPhi))
-                                                             : Eigen::Matrix<Scalar, 1, N>::Zero();
 
-      if (lag_on_ || yaw_on_) {
-        // Mean road-wheel angle of the period: (1 - c) u + c delta; the angle moves
-        // delta -> a delta + (1 - a) u. Heading increment: T [(1 - c_r) r_ss + c_r r], the yaw
-        // rate moves r -> b r + (1 - b) r_ss, r_ss linear in the mean angle with gain g / T.
-        // The reference holds delta_r(i) and r_r(i) = v_ref kappa(i).
-        const Scalar g = b_k(kPhi, kDelta);
-        const Scalar gh = g * (1 - yaw_c_);          // heading per mean angle
-        const Scalar gr = (1 - yaw_b_) * g / kPeriod_s;  // yaw rate per mean angle
-        const Scalar cu = 1 - lag_c_;                // mean angle per command (per delta: lag_c_)
-        b_k(kPhi, kDelta) = gh * cu;
-        e_chi = (a_k * e_chi + b_k * e_zeta + d).eval();
-        e_chi(kPhi) += gh * lag_c_ * e_d + kPeriod_s * yaw_c_ * e_r;
-        s_chi = (a_k * s_chi + b_k * s_zeta).eval();
-        s_chi.row(kPhi) += gh * lag_c_ * s_d + kPeriod_s * yaw_c_ * s_r;
+      // Lag states (zero coefficients without them). Mean road-wheel angle of the period:
+      // (1 - c) u + c delta; the angle moves delta -> a delta + (1 - a) u. Heading increment:
+      // T [(1 - c_r) r_ss + c_r r], the yaw rate moves r -> b r + (1 - b) r_ss, r_ss linear in
+      // the mean angle with gain g / T. The reference holds delta_r(i) and r_r(i) = v_ref kappa(i).
+      const bool lags = lag_on_ || yaw_on_;
+      const Scalar g = b_k(kPhi, kDelta);
+      const Scalar gh = lags ? g * (1 - yaw_c_) : g;      // heading per mean angle
+      const Scalar gr = (1 - yaw_b_) * g / kPeriod_s;      // yaw rate per mean angle
+      const Scalar cu = 1 - lag_c_;                        // mean angle per command (per delta: lag_c_)
+      if (lags) b_k(kPhi, kDelta) = gh * cu;
+      const Scalar k_pd = gh * lag_c_, k_pr = kPeriod_s * yaw_c_;  // heading per angle / yaw-rate state
+      const Scalar e_phi_old = e_chi(kPhi);
+      e_chi = (a_k * e_chi + b_k * e_zeta + d).eval();
+      if (lags) {
+        e_chi(kPhi) += k_pd * e_d + k_pr * e_r;
         if (yaw_on_) {
           const Scalar dr_ref = v_ref_mps * (ref_[i].curvature_1pm - ref_[i + 1].curvature_1pm);
           e_r = yaw_b_ * e_r + gr * (cu * e_zeta(kDelta) + lag_c_ * e_d) + dr_ref;
-          s_r = (yaw_b_ * s_r + gr * (cu * s_zeta.row(kDelta) + lag_c_ * s_d)).eval();
-          if (i < Nc) s_r(kNu * i + kDelta) += gr * cu;
         }
-        if (lag_on_) {
+        if (lag_on_)
           e_d = lag_a_ * e_d + (1 - lag_a_) * e_zeta(kDelta) + (ref_[i].steer_rad - ref_[i + 1].steer_rad);
-          s_d = (lag_a_ * s_d + (1 - lag_a_) * s_zeta.row(kDelta)).eval();
-          if (i < Nc) s_d(kNu * i + kDelta) += 1 - lag_a_;
-        }
-      } else {
-        e_chi = (a_k * e_chi + b_k * e_zeta + d).eval();
-        s_chi = (a_k * s_chi + b_k * s_zeta).eval();
       }
       e_zeta += du_ref;
-      if (i < Nc) {
-        s_chi.template block<kNx, kNu>(0, kNu * i) += b_k;
-        s_zeta.template block<kNu, kNu>(0, kNu * i) += Eigen::Matrix<Scalar, kNu, kNu>::Identity();
-      }
-      if (midpoint) {  // the half heading increment of the period moves the positions too
-        const Scalar hx = a_k(kX, kPhi) / 2, hy = a_k(kY, kPhi) / 2;
-        const Scalar dphi = e_chi(kPhi) - e_phi_old;
-        e_chi(kX) += hx * dphi;
-        e_chi(kY) += hy * dphi;
-        const Eigen::Matrix<Scalar, 1, N> ds = s_chi.row(kPhi) - s_phi_old;
-        s_chi.row(kX) += hx * ds;
-        s_chi.row(kY) += hy * ds;
+      // The half heading increment of the period moves the positions too (midpoint).
+      const Scalar hx = midpoint ? a_k(kX, kPhi) / 2 : Scalar(0), hy = midpoint ? a_k(kY, kPhi) / 2 : Scalar(0);
+      e_chi(kX) += hx * (e_chi(kPhi) - e_phi_old);
+      e_chi(kY) += hy * (e_chi(kPhi) - e_phi_old);
+
+      // The same recursion for each column of the sensitivities. The kinematic model's A_k is
+      // I plus (x, phi) and (y, phi); B_k has (x, v), (y, v), (phi, v), (phi, delta).
+      const Scalar a_xp = a_k(kX, kPhi), a_yp = a_k(kY, kPhi);
+      const Scalar b_xv = b_k(kX, kV), b_yv = b_k(kY, kV), b_pv = b_k(kPhi, kV), b_pd = b_k(kPhi, kDelta);
+      const Scalar r_keep = yaw_on_ ? yaw_b_ : Scalar(0), d_keep = lag_on_ ? lag_a_ : Scalar(0);
+      const Scalar r_in = yaw_on_ ? gr * cu : Scalar(0), r_from_d = yaw_on_ ? gr * lag_c_ : Scalar(0);
+      const Scalar d_in = lag_on_ ? 1 - lag_a_ : Scalar(0);
+      const int cols = kNu * (i + 1 < Nc ? i + 1 : Nc);
+      for (int c = 0; c < cols; c += kNu) {
+        // speed column: d zeta_v = 1, d zeta_delta = 0
+        const Scalar p0 = s_p[c];
+        const Scalar p1 = p0 + b_pv + k_pd * s_d[c] + k_pr * s_r[c];
+        s_x[c] += a_xp * p0 + b_xv + hx * (p1 - p0);
+        s_y[c] += a_yp * p0 + b_yv + hy * (p1 - p0);
+        s_p[c] = p1;
+        s_r[c] = r_keep * s_r[c] + r_from_d * s_d[c];
+        s_d[c] = d_keep * s_d[c];
+        // steering column: d zeta_v = 0, d zeta_delta = 1
+        const int c1 = c + 1;
+        const Scalar q0 = s_p[c1];
+        const Scalar q1 = q0 + b_pd + k_pd * s_d[c1] + k_pr * s_r[c1];
+        s_x[c1] += a_xp * q0 + hx * (q1 - q0);
+        s_y[c1] += a_yp * q0 + hy * (q1 - q0);
+        s_p[c1] = q1;
+        s_r[c1] = r_keep * s_r[c1] + r_in + r_from_d * s_d[c1];
+        s_d[c1] = d_keep * s_d[c1] + d_in;
       }
       // Output eta(i+1) = chi_err(i+1); only the first `cols` columns of Theta_i are nonzero.
-      // Rows copied out once so the inner loop runs down a column of H, contiguous in memory.
-      static_assert(kNx == 3, "the weighted rows below are written out for chi = [x, y, phi]");
-      const int cols = kNu * (i + 1 < Nc ? i + 1 : Nc);
-      const Eigen::Matrix<Scalar, kNx, N, Eigen::RowMajor> th = s_chi;
+      // The inner loop runs down a column of H, contiguous in memory.
       for (int c2 = 0; c2 < cols; ++c2) {
-        const Scalar w0 = q[0] * th(0, c2), w1 = q[1] * th(1, c2), w2 = q[2] * th(2, c2);
+        const Scalar w0 = q[0] * s_x[c2], w1 = q[1] * s_y[c2], w2 = q[2] * s_p[c2];
         qp_.f(c2) += w0 * e_chi(0) + w1 * e_chi(1) + w2 * e_chi(2);
         Scalar* h_col = &qp_.H(0, c2);
-        for (int c1 = c2; c1 < cols; ++c1) h_col[c1] += w0 * th(0, c1) + w1 * th(1, c1) + w2 * th(2, c1);
+        for (int c1 = c2; c1 < cols; ++c1) h_col[c1] += w0 * s_x[c1] + w1 * s_y[c1] + w2 * s_p[c1];
       }
     }
     for (int i = 0; i < Nc; ++i) {
