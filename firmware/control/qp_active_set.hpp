@@ -17,12 +17,13 @@ class ActiveSetFactor {
 
   // H = L L' (lower triangle of H read), then J = L^-T, no active constraint. R holds L
   // meanwhile; it is overwritten by the first add. False if H is not numerically SPD.
-  bool factorize(const MatNN& h) {
+  // Cholesky of h + shift I (shift 0: h itself).
+  bool factorize(const MatNN& h, Scalar shift = 0) {
     // Hand-written on purpose: Eigen's LLT and triangular solve on a 30x30 block go through
     // the blocked kernels, which link malloc into the bare-metal image (tools/memcheck).
     MatNN& l = r_;
     for (int j = 0; j < N; ++j) {
-      Scalar pivot = h(j, j);
+      Scalar pivot = h(j, j) + shift;
       for (int k = 0; k < j; ++k) pivot -= l(j, k) * l(j, k);
       if (!(pivot > 0) || !std::isfinite(pivot)) return false;
       const Scalar l_jj = std::sqrt(pivot);

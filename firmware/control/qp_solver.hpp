@@ -65,6 +65,8 @@ class QpSolver {
   int iterations() const { return iterations_; }
   int activeCount() const { return factor_.active(); }
   int warmStartSize() const { return warm_count_; }
+  // Diagonal shift the last solve needed to factorize H (0: none; see run()).
+  Scalar hessianShift() const { return shift_; }
   int maxIterations() const { return MaxIter; }
 
   // Index i of bounds and of rows becomes i - shift; constraints shifted out are forgotten.
@@ -125,7 +127,17 @@ class QpSolver {
   }
 
   QpStatus run(const QpProblem<N, M>& p) {
-    if (!factor_.factorize(p.H)) return QpStatus::NumericalFailure;
+    shift_ = 0;
+    if (!factor_.factorize(p.H)) {
+      // Rounding can make a positive definite H look indefinite: in single precision the MPC's
+      // QPs have cond(H) x eps ~ 1 (docs/qp.md "Float"). One retry on H + shift I, the shift of
+      // the size of that rounding (N eps max|H_ii|: 2.7 at the MPC's 1.5e6 in float, 1e-8 in
+      // double). A truly indefinite H stays indefinite and is reported.
+      const Scalar shift = static_cast<Scalar>(N) * std::numeric_limits<Scalar>::epsilon() *
+                           p.H.diagonal().cwiseAbs().maxCoeff();
+      if (!(shift > 0) || !std::isfinite(shift) || !factor_.factorize(p.H, shift)) return QpStatus::NumericalFailure;
+      shift_ = shift;
+    }
     // Unconstrained minimizer x = -H^-1 f = -J J' f.
     tmp_.noalias() = factor_.j().transpose() * p.f;
     x_unc_.noalias() = -(factor_.j() * tmp_);
@@ -324,6 +336,7 @@ class QpSolver {
   std::int8_t warm_side_[N] = {};
   int warm_count_ = 0;
   int iterations_ = 0;
+  Scalar shift_ = 0;
   int pending_id_ = -1;
   int pending_side_ = kLower;
   Scalar pending_u_ = 0;

@@ -199,11 +199,35 @@ TEST(QpSolver, GivenNonFiniteOrInconsistentDataThenInvalidProblemWithoutIteratio
 
 TEST(QpSolver, GivenIndefiniteHessianThenNumericalFailureAndNanOutput) {
   auto p = qpgen::randomMpcQp(6);
-  p.H(0, 0) = -1;
+  p.H(0, 0) = -p.H.diagonal().cwiseAbs().maxCoeff();  // indefinite far beyond any rounding
   Mpc s;
   EXPECT_EQ(s.solve(p), QpStatus::NumericalFailure);
   EXPECT_TRUE(s.x().array().isNaN().all());
   EXPECT_TRUE(s.yBounds().array().isNaN().all());
+}
+
+TEST(QpSolver, GivenHessianIndefiniteWithinRoundingThenShiftedSolveOfTheShiftedProblem) {
+  // Given a Hessian whose last pivot is negative by less than N eps max|H_ii|
+  auto p = qpgen::randomMpcQp(6);
+  const int n = qpgen::kVars;
+  const Scalar big = 1e6;
+  const Scalar shift = static_cast<Scalar>(n) * std::numeric_limits<Scalar>::epsilon() * big;
+  p.H.setZero();
+  p.H.diagonal().setConstant(big);
+  p.H(n - 1, n - 1) = -shift / 2;
+  Mpc s;
+  // When solved, Then it is solved as H + shift I, and the shift is reported
+  ASSERT_EQ(s.solve(p), QpStatus::Solved);
+  EXPECT_EQ(s.hessianShift(), shift);
+  auto shifted = p;
+  shifted.H.diagonal().array() += shift;
+  const test::KktResiduals r = test::kktResiduals(shifted, s);
+  EXPECT_LE(r.stationarity, kKktTol * big);
+  EXPECT_LE(r.primal, kKktTol);
+  // A positive definite Hessian needs no shift
+  Mpc t;
+  ASSERT_EQ(t.solve(shifted), QpStatus::Solved);
+  EXPECT_EQ(t.hessianShift(), 0);
 }
 
 TEST(QpSolver, GivenTinyCapThenMaxIterationsWithStationaryDualFeasibleIterate) {
