@@ -222,8 +222,8 @@ TEST(QpSolver, GivenHessianIndefiniteWithinRoundingThenShiftedSolveOfTheShiftedP
   auto shifted = p;
   shifted.H.diagonal().array() += shift;
   const test::KktResiduals r = test::kktResiduals(shifted, s);
-  EXPECT_LE(r.stationarity, kKktTol * big);
-  EXPECT_LE(r.primal, kKktTol);
+  EXPECT_LE(r.stationarity, kKktTolIll * big);  // cond 1e6 / shift: an ill-conditioned problem
+  EXPECT_LE(r.primal, kKktTolIll);
   // A positive definite Hessian needs no shift
   Mpc t;
   ASSERT_EQ(t.solve(shifted), QpStatus::Solved);
