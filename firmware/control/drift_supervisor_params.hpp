@@ -95,8 +95,10 @@ struct SupervisorParams {
 
   // Roll-back on a CUSUM alarm (Robust): dead reckoning starts from the anchor, the last fix
   // accepted while the CUSUM sums were quiet, carried on by odometry, if it is not too old.
+  // Off by default (rollback_max_age_s = 0): with 2 s the 1-hour run (lmpc_longrun, seed 1) lost
+  // the path after 3000 s (590 m off) while the suites all passed; docs/supervisor.md.
   Scalar rollback_quiet_cusum_ratio = static_cast<Scalar>(0.25);
-  Scalar rollback_max_age_s = 2;
+  Scalar rollback_max_age_s = 0;
 
   int reacquire_count = 3;  // consecutive plausible, step-consistent fixes to end dead reckoning
 

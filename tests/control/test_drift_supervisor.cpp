@@ -642,7 +642,10 @@ RampFlag runRampToFirstFlag(const SupervisorParams& p) {
 }
 
 TEST(DriftSupervisorScenarios, CusumAlarmRollsBackToTheLastQuietFix) {
-  const RampFlag f = runRampToFirstFlag(SupervisorParams{});
+  // The roll-back is off by default (docs/supervisor.md: it lost the path in the 1-hour run).
+  SupervisorParams with_rollback;
+  with_rollback.rollback_max_age_s = 2;
+  const RampFlag f = runRampToFirstFlag(with_rollback);
   ASSERT_GE(f.meas_err_m, 0);
   EXPECT_EQ(f.reasons, dr::kInnovationCusum);
   EXPECT_TRUE(f.rolled_back);

@@ -41,11 +41,14 @@ struct Options {
   std::uint64_t seed = 1;
   double window_s = -1;  // default min(600, duration / 6)
   long max_rss_growth_kb = 1024;
+  // The car must stay near its path through every fault: drifts longer than the budget end in
+  // a safe stop, so a few metres at the worst, never the hundreds of a lost estimate.
+  double max_lateral_m = 10;
 };
 
 [[noreturn]] void usage(const char* msg) {
   std::fprintf(stderr, "lmpc_longrun: %s\nusage: lmpc_longrun [--duration S] [--seed N] [--window S] "
-                       "[--max-rss-growth-kb K]\n", msg);
+                       "[--max-rss-growth-kb K] [--max-lateral-m M]\n", msg);
   std::exit(2);
 }
 
@@ -61,6 +64,7 @@ Options parse(int argc, char** argv) {
     else if (a == "--seed") o.seed = static_cast<std::uint64_t>(v);
     else if (a == "--window") o.window_s = v;
     else if (a == "--max-rss-growth-kb") o.max_rss_growth_kb = static_cast<long>(v);
+    else if (a == "--max-lateral-m") o.max_lateral_m = v;
     else usage(("unknown flag " + a).c_str());
   }
   if (o.duration_s < 60) usage("--duration must be at least 60 s");
@@ -323,6 +327,10 @@ int main(int argc, char** argv) {
               first.quantile(0.99) > 0 ? last.quantile(0.99) / first.quantile(0.99) : 0.0);
   std::printf("limit violations: %d\n", violations);
   bool ok = violations == 0;
+  if (!(max_lat_m <= opt.max_lateral_m)) {
+    std::printf("FAIL: the car left its path by %.3f m (limit %.3f m, --max-lateral-m)\n", max_lat_m, opt.max_lateral_m);
+    ok = false;
+  }
   if (rss_after_first_kb >= 0 && rss_end_kb - rss_after_first_kb > opt.max_rss_growth_kb) {
     std::printf("FAIL: RSS grew by %ld kB after the first window (limit %ld kB)\n", rss_end_kb - rss_after_first_kb,
                 opt.max_rss_growth_kb);
