@@ -6,6 +6,7 @@
 #include <sys/mman.h>
 
 #include <cerrno>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -282,6 +283,10 @@ int run(const Options& o, const EcuPath& path, hal::SocketCanBus& bus, const sig
   hal::LinuxClock clock;
   app::LoopConfig cfg = app::loopConfigFor(o.controller);
   cfg.v_ref_mps = static_cast<Scalar>(o.speed_kmh / 3.6);
+  // Lockstep: the harness's ticks are the clock and a step may take as long as the machine
+  // needs (a TCG guest under load can exceed the period); StepTime is still measured and sent,
+  // but a slow step is not an overrun of the simulated car, so the run does not depend on load.
+  if (o.lockstep) cfg.limits.step_budget_us = UINT32_MAX;
   auto loop = std::make_unique<app::ControlLoop<Dims, EcuPath>>(cfg, path, clock);  // start-up heap
   if (!loop->configValid()) {
     std::fprintf(stderr, "lmpc-ecu: error: configuration rejected (speed %.2f km/h outside [%.1f, %.1f] "
