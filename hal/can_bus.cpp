@@ -38,16 +38,17 @@ Status CanBus::waitReadable(std::uint32_t timeout_us) { return driverWaitReadabl
 Status CanBus::setFilters(const std::uint32_t* ids, std::size_t count) {
   CanIdFilter next;
   const Status s = next.assign(ids, count);
-  if (s != kOk) return s;
-  const Status applied = driverApplyFilters(next);
-  if (applied == kOk) filter_ = next;
-  return applied;
+  return s != kOk ? s : applyFilter(next);
 }
 
 Status CanBus::setFilterBlocks(const CanIdBlock* blocks, std::size_t count) {
   CanIdFilter next;
   const Status s = next.assign(blocks, count);
-  if (s != kOk) return s;
+  return s != kOk ? s : applyFilter(next);
+}
+
+// The driver first; the filter is kept only once the driver took it.
+Status CanBus::applyFilter(const CanIdFilter& next) {
   const Status applied = driverApplyFilters(next);
   if (applied == kOk) filter_ = next;
   return applied;

@@ -54,6 +54,7 @@ class CanBus {
   virtual Status driverReceive(CanFrame& frame) = 0;
   virtual Status driverWaitReadable(std::uint32_t timeout_us) = 0;
   virtual Status driverApplyFilters(const CanIdFilter& filter) = 0;
+  Status applyFilter(const CanIdFilter& next);
 
   CanIdFilter filter_;
   CanCounters counters_;

@@ -78,12 +78,12 @@ class Lmpc {
     }
     estimate_ = r.verdict.estimate;  // eq. 21: the prediction replaces a drifted measurement
     r.estimate = estimate_;
-    if (odometryUsable(odo)) {
+    const bool odo_ok = odometryUsable(odo);
+    if (odo_ok) {
       adaptation_.update(meas, !r.verdict.drifted, odo.wheel_speed_mps, odo.yaw_rate_rps, steer_actual_rad,
                          kPeriod_s);
     }
     adaptation_.updateSteering(steer_actual_rad, u_prev(kDelta), kPeriod_s);
-    const bool odo_ok = odometryUsable(odo);
     const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
     if (odo_ok) adaptation_.updateYawResponse(odo.wheel_speed_mps, odo.yaw_rate_rps, steer_actual_rad, kPeriod_s);
     else adaptation_.updateYawResponse(nan, nan, nan, kPeriod_s);

@@ -76,16 +76,8 @@ class ModelAdaptation {
     }
     if (have_prev_steer_) {
       const Scalar x = prev_steer_ - steer_cmd_rad, y = steer_meas_rad - steer_cmd_rad;
-      if (std::abs(x) > p_.steer_lag_min_error_rad) {
-        const Scalar lambda = std::exp(-period_s / p_.forgetting_time_s);
-        sxx_a_ = lambda * sxx_a_ + x * x;
-        sxy_a_ = lambda * sxy_a_ + x * y;
-      }
-      // The prior says a = 0 (no lag), with the weight of pseudo-samples at 0.01 rad.
-      const Scalar prior = p_.steer_lag_prior_weight * static_cast<Scalar>(1e-4);
-      const Scalar a_max = std::exp(-period_s / p_.steer_lag_max_s);
-      const Scalar a = clamp(sxy_a_ / (sxx_a_ + prior), 0, a_max);
-      c_.steer_lag_s = a > static_cast<Scalar>(1e-6) ? -period_s / std::log(a) : Scalar(0);
+      if (std::abs(x) > p_.steer_lag_min_error_rad) addLagSample(sxx_a_, sxy_a_, x, y, period_s);
+      c_.steer_lag_s = lagOf(sxx_a_, sxy_a_, p_.steer_lag_prior_weight, p_.steer_lag_max_s, period_s);
     }
     prev_steer_ = steer_meas_rad;
     have_prev_steer_ = true;
@@ -107,15 +99,8 @@ class ModelAdaptation {
       const Scalar delta = (steer_meas_rad + prev_yaw_steer_) / 2;
       const Scalar r_ss = v * std::tan(delta) / c_.wheelbaseAt(l_, v);
       const Scalar x = prev_yaw_rate_ - r_ss, y = yaw_rate_rps - r_ss;
-      if (v > p_.min_speed_mps && std::abs(x) > p_.yaw_lag_min_error_rps) {
-        const Scalar lambda = std::exp(-period_s / p_.forgetting_time_s);
-        sxx_r_ = lambda * sxx_r_ + x * x;
-        sxy_r_ = lambda * sxy_r_ + x * y;
-      }
-      const Scalar prior = p_.yaw_lag_prior_weight * static_cast<Scalar>(1e-4);
-      const Scalar b_max = std::exp(-period_s / p_.yaw_lag_max_s);
-      const Scalar b = clamp(sxy_r_ / (sxx_r_ + prior), 0, b_max);
-      c_.yaw_lag_s = b > static_cast<Scalar>(1e-6) ? -period_s / std::log(b) : Scalar(0);
+      if (v > p_.min_speed_mps && std::abs(x) > p_.yaw_lag_min_error_rps) addLagSample(sxx_r_, sxy_r_, x, y, period_s);
+      c_.yaw_lag_s = lagOf(sxx_r_, sxy_r_, p_.yaw_lag_prior_weight, p_.yaw_lag_max_s, period_s);
     }
     prev_yaw_speed_ = speed_mps;
     prev_yaw_rate_ = yaw_rate_rps;
@@ -164,6 +149,21 @@ class ModelAdaptation {
   }
 
  private:
+  // A first-order lag from exponentially weighted least squares of y = a x through the origin,
+  // a = exp(-T / tau): one sample, and the estimate with a prior pulling a to 0 (no lag) with
+  // the weight of pseudo-samples at 0.01 (rad or rad/s), a bounded by tau_max.
+  void addLagSample(Scalar& sxx, Scalar& sxy, Scalar x, Scalar y, Scalar period_s) const {
+    const Scalar lambda = std::exp(-period_s / p_.forgetting_time_s);
+    sxx = lambda * sxx + x * x;
+    sxy = lambda * sxy + x * y;
+  }
+  static Scalar lagOf(Scalar sxx, Scalar sxy, Scalar prior_weight, Scalar tau_max_s, Scalar period_s) {
+    const Scalar prior = prior_weight * static_cast<Scalar>(1e-4);
+    const Scalar a_max = std::exp(-period_s / tau_max_s);
+    const Scalar a = clamp(sxy / (sxx + prior), 0, a_max);
+    return a > static_cast<Scalar>(1e-6) ? -period_s / std::log(a) : Scalar(0);
+  }
+
   Scalar l_;
   AdaptationParams p_;
   ModelCorrection c_;
