@@ -25,17 +25,28 @@ enum class ControllerMode : std::uint8_t {
   Mpc,        // the paper's plain MPC: no supervisor, the measurement is used as it is
 };
 
+// Where the GNSS antenna of the SCENARIOS.md car sits: over the CG, this far ahead of the rear
+// axle (m). Installation data of the vehicle, not a tuning; lmpc-ecu --reference-point-m.
+constexpr Scalar kDefaultReferencePoint_m = static_cast<Scalar>(1.585);
+
+inline MpcConfig productMpcConfigAt(Scalar reference_point_m) {
+  MpcConfig c = productMpcConfig();
+  c.reference_point_m = reference_point_m;
+  return c;
+}
+
 // The product's controller: the same configuration as tools/sim's `lmpc` controller.
 struct LoopConfig {
   Scalar v_ref_mps = static_cast<Scalar>(30.0 / 3.6);
   ControllerMode mode = ControllerMode::Lmpc;
-  MpcConfig mpc = productMpcConfig();
+  MpcConfig mpc = productMpcConfigAt(kDefaultReferencePoint_m);
   SupervisorParams supervisor{};  // Robust mode
   AdaptationParams adaptation{};  // online rear-axle slip model, enabled
   SafetyLimits limits = kDefaultSafetyLimits;
 };
 
-// The configuration of each mode, as tools/sim's controllers of the same name use it.
+// The configuration of each mode, as tools/sim's controllers of the same name use it. The
+// paper's methods take the measured point as their model's point (reference_point_m = 0).
 inline LoopConfig loopConfigFor(ControllerMode mode) {
   LoopConfig c;
   c.mode = mode;
@@ -66,6 +77,7 @@ template <class Dims, class PathT, int MaxQpIterations = 100>
 class ControlLoop {
  public:
   static constexpr Scalar kPeriod_s = Dims::kPeriod_s;
+  static constexpr Scalar kMaxReferencePoint_m = 10;  // an antenna further out is a typo
   static constexpr std::uint16_t kPeriodMs = static_cast<std::uint16_t>(Dims::kPeriodUs / 1000);
   static_assert(Dims::kPeriodUs % 1000 == 0 && kPeriodMs >= 1 && kPeriodMs <= 255,
                 "the Heartbeat carries the period in whole ms, 1..255");
@@ -76,6 +88,8 @@ class ControlLoop {
       : cfg_(cfg), path_(path), clock_(clock), lmpc_(cfg.mpc, cfg.supervisor, cfg.adaptation), inputs_(kPeriodMs) {
     lmpc_.setSupervision(cfg.mode != ControllerMode::Mpc);
     config_ok_ = path.loaded() && limitsValid(cfg.limits, cfg.mpc) && std::isfinite(cfg.v_ref_mps) &&
+                 std::isfinite(cfg.mpc.reference_point_m) && cfg.mpc.reference_point_m >= 0 &&
+                 cfg.mpc.reference_point_m <= kMaxReferencePoint_m &&
                  cfg.v_ref_mps >= cfg.mpc.speed_min_mps && cfg.v_ref_mps <= cfg.mpc.speed_max_mps;
     budget_us_ = cfg.limits.step_budget_us != 0 ? cfg.limits.step_budget_us
                                                 : static_cast<std::uint32_t>(Dims::kPeriodUs);

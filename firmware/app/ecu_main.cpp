@@ -36,14 +36,18 @@ struct Options {
   app::ControllerMode controller = app::ControllerMode::Lmpc;
   double speed_kmh = 30;
   int period_ms = 100;
+  double reference_point_m = static_cast<double>(app::kDefaultReferencePoint_m);
 };
 
 void usage() {
   std::fprintf(stderr,
                "usage: lmpc-ecu --can IFNAME --path FILE.csv [--rt] [--lockstep] [--speed-kmh V] "
-               "[--period-ms 100|20] [--controller lmpc|lmpc-paper|mpc]\n"
+               "[--period-ms 100|20] [--controller lmpc|lmpc-paper|mpc] [--reference-point-m M]\n"
                "  --controller: lmpc (default) is the product; lmpc-paper and mpc are the paper's methods,\n"
-               "                for comparison runs (tools/sil --bus)\n");
+               "                for comparison runs (tools/sil --bus)\n"
+               "  --reference-point-m: GNSS antenna (the point kept on the path) ahead of the rear axle,\n"
+               "                in m, 0..10 (default 1.585: over the CG); lmpc only, the paper's methods\n"
+               "                take the measured point as their model's point\n");
 }
 
 bool parseArgs(int argc, char** argv, Options& o) {
@@ -69,6 +73,13 @@ bool parseArgs(int argc, char** argv, Options& o) {
       o.speed_kmh = std::strtod(argv[++i], &end);
       if (*end != '\0' || !(o.speed_kmh >= 0)) {
         std::fprintf(stderr, "lmpc-ecu: --speed-kmh: not a non-negative number: '%s'\n", argv[i]);
+        return false;
+      }
+    } else if (std::strcmp(a, "--reference-point-m") == 0 && has_value) {
+      char* end = nullptr;
+      o.reference_point_m = std::strtod(argv[++i], &end);
+      if (*end != '\0' || !(o.reference_point_m >= 0 && o.reference_point_m <= 10)) {
+        std::fprintf(stderr, "lmpc-ecu: --reference-point-m: not a number in [0, 10] m: '%s'\n", argv[i]);
         return false;
       }
     } else if (std::strcmp(a, "--period-ms") == 0 && has_value) {
@@ -283,6 +294,7 @@ int run(const Options& o, const EcuPath& path, hal::SocketCanBus& bus, const sig
   hal::LinuxClock clock;
   app::LoopConfig cfg = app::loopConfigFor(o.controller);
   cfg.v_ref_mps = static_cast<Scalar>(o.speed_kmh / 3.6);
+  if (o.controller == app::ControllerMode::Lmpc) cfg.mpc.reference_point_m = static_cast<Scalar>(o.reference_point_m);
   // Lockstep: the harness's ticks are the clock and a step may take as long as the machine
   // needs (a TCG guest under load can exceed the period); StepTime is still measured and sent,
   // but a slow step is not an overrun of the simulated car, so the run does not depend on load.
@@ -294,9 +306,11 @@ int run(const Options& o, const EcuPath& path, hal::SocketCanBus& bus, const sig
                  static_cast<double>(cfg.mpc.speed_min_mps) * 3.6, static_cast<double>(cfg.mpc.speed_max_mps) * 3.6);
     return kExitUsage;
   }
-  std::fprintf(stderr, "lmpc-ecu: %s on %s, controller %s, period %d ms, %.1f km/h, path %d points (%.1f m)\n",
+  std::fprintf(stderr, "lmpc-ecu: %s on %s, controller %s, period %d ms, %.1f km/h, path %d points (%.1f m), "
+               "reference point %.3f m ahead of the rear axle\n",
                o.lockstep ? "lockstep" : "periodic", o.ifname, app::toString(o.controller), o.period_ms,
-               o.speed_kmh, path.size(), static_cast<double>(path.length_m()));
+               o.speed_kmh, path.size(), static_cast<double>(path.length_m()),
+               static_cast<double>(cfg.mpc.reference_point_m));
   Runner<app::ControlLoop<Dims, EcuPath>> runner(*loop, bus, clock, sigs);
   const int rc = o.lockstep ? runner.runLockstep(Dims::kPeriodUs) : runner.runPeriodic(Dims::kPeriodUs);
   printCounters("faults", loop->counters());

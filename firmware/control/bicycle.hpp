@@ -94,4 +94,16 @@ struct KinematicBicycle {
   }
 };
 
+// The vehicle's reference point (the GNSS antenna, and the point kept on the path) lies
+// point_m ahead of the rear axle along the body axis; the model's state is the rear axle.
+// point_m = 0: the two coincide (the paper's model point). Non-finite poses stay non-finite.
+inline State rearAxleFromPoint(const State& p, Scalar point_m) {
+  if (point_m == 0) return p;
+  return State(p(kX) - point_m * std::cos(p(kPhi)), p(kY) - point_m * std::sin(p(kPhi)), p(kPhi));
+}
+inline State pointFromRearAxle(const State& r, Scalar point_m) {
+  if (point_m == 0) return r;
+  return State(r(kX) + point_m * std::cos(r(kPhi)), r(kY) + point_m * std::sin(r(kPhi)), r(kPhi));
+}
+
 }  // namespace lmpc

@@ -13,7 +13,8 @@ namespace lmpc {
 struct LmpcStepResult {
   MpcStepResult mpc;          // the command and the QP outcome
   SupervisorVerdict verdict;  // drift flag, reasons, dead-reckoning time and distance
-  State estimate = State::Zero();  // pose given to the MPC
+  State estimate = State::Zero();  // pose given to the MPC, moved to the measured reference point
+  // (verdict.estimate is the same pose at the rear axle, the model's point)
 };
 
 template <class Dims, int MaxQpIterations = 100>
@@ -25,6 +26,7 @@ class Lmpc {
   explicit Lmpc(const MpcConfig& mpc_cfg = MpcConfig{}, const SupervisorParams& sup = SupervisorParams{},
                 AdaptationParams adapt = AdaptationParams{})
       : mpc_(mpc_cfg),
+        point_m_(mpc_cfg.reference_point_m),
         supervisor_(KinematicBicycle{mpc_cfg.wheelbase_m}, sup),
         adaptation_(mpc_cfg.wheelbase_m, adapt) {}
 
@@ -34,7 +36,7 @@ class Lmpc {
     mpc_.reset();
     supervisor_.reset();
     adaptation_.reset();
-    estimate_ = start;
+    estimate_ = rearAxleFromPoint(start, point_m_);
     have_estimate_ = allFinite(start.data(), kNx);
   }
 
@@ -52,9 +54,11 @@ class Lmpc {
   // steer_actual_rad: measured road-wheel angle (NaN when unknown: no understeer or steering-lag
   // identification, and the prediction starts from the commanded angle).
   template <class PathT>
-  const LmpcStepResult& step(const PathT& path, const State& meas, const Odometry& odo, const Input& u_prev,
+  const LmpcStepResult& step(const PathT& path, const State& meas_point, const Odometry& odo, const Input& u_prev,
                              Scalar v_ref_mps, Scalar steer_actual_rad = std::numeric_limits<Scalar>::quiet_NaN()) {
     LmpcStepResult& r = result_;
+    // Supervisor, estimator, adaptation and MPC work at the rear axle, the model's point.
+    const State meas = rearAxleFromPoint(meas_point, point_m_);
     if (!have_estimate_ && allFinite(meas.data(), kNx)) {
       estimate_ = meas;
       have_estimate_ = true;
@@ -63,7 +67,7 @@ class Lmpc {
       r.verdict = SupervisorVerdict{};
       r.verdict.drifted = true;
       r.verdict.reasons = drift_reason::kNonFinite;
-      r.estimate = estimate_;
+      r.estimate = pointFromRearAxle(estimate_, point_m_);
       r.mpc = mpc_.step(path, meas, u_prev, v_ref_mps);  // non-finite input: fallback plan
       return r;
     }
@@ -77,7 +81,7 @@ class Lmpc {
       r.verdict.estimate = finite ? meas : estimate_;
     }
     estimate_ = r.verdict.estimate;  // eq. 21: the prediction replaces a drifted measurement
-    r.estimate = estimate_;
+    r.estimate = pointFromRearAxle(estimate_, point_m_);
     const bool odo_ok = odometryUsable(odo);
     if (odo_ok) {
       adaptation_.update(meas, !r.verdict.drifted, odo.wheel_speed_mps, odo.yaw_rate_rps, steer_actual_rad,
@@ -94,6 +98,7 @@ class Lmpc {
 
  private:
   Mpc mpc_;
+  Scalar point_m_;  // MpcConfig::reference_point_m
   DriftSupervisor supervisor_;
   ModelAdaptation adaptation_;
   State estimate_ = State::Zero();

@@ -34,6 +34,8 @@ class LtvMpc {
   static constexpr int M = Dims::kRows;
   static constexpr int kXi = kNx + kNu;  // xi = [chi_err; u_err(k-1)] (eq. 24)
   static constexpr Scalar kPeriod_s = Dims::kPeriod_s;
+  // |reference_point_m * kappa| is capped here (a turn radius of twice the point's lever arm).
+  static constexpr Scalar kMaxPointTurn = static_cast<Scalar>(0.5);
   using Problem = QpProblem<N, M>;
   using Solver = QpSolver<N, M, MaxQpIterations>;
   using VecN = Eigen::Matrix<Scalar, N, 1>;
@@ -75,8 +77,9 @@ class LtvMpc {
     }
     const bool finite_in = allFinite(chi.data(), kNx) && allFinite(u_prev.data(), kNu) && std::isfinite(v_ref_mps);
     if (finite_in) {
-      r.projection = hint_segment_ < 0 ? path.projectGlobal(chi(kX), chi(kY))
-                                       : path.project(chi(kX), chi(kY), hint_segment_, cfg_.search_window_segments);
+      const State pt = pointFromRearAxle(chi, cfg_.reference_point_m);  // the point the path is for
+      r.projection = hint_segment_ < 0 ? path.projectGlobal(pt(kX), pt(kY))
+                                       : path.project(pt(kX), pt(kY), hint_segment_, cfg_.search_window_segments);
       hint_segment_ = r.projection.segment;
     }
     sampleReference(path, r.projection.s_m, v_ref_mps, corr);
@@ -160,12 +163,26 @@ class LtvMpc {
     const Scalar ds = v_ref_mps * kPeriod_s;  // reference advanced at the reference speed
     const Scalar v = std::isfinite(v_ref_mps) ? v_ref_mps : Scalar(0);
     wheelbase_eff_m_ = corr.wheelbaseAt(cfg_.wheelbase_m, v);
+    const Scalar a = cfg_.reference_point_m;
     for (int i = 0; i <= Np; ++i) {
       ref_[i] = path.sampleAt(s0_m + ds * static_cast<Scalar>(i));
+      // The path is the reference point's. On an arc of radius R the rear axle runs on radius
+      // sqrt(R^2 - a^2), and the body axis points beta = asin(a kappa) inside the point's course.
+      Scalar beta = 0;
+      if (a != 0) {
+        beta = std::asin(clamp(a * ref_[i].curvature_1pm, -kMaxPointTurn, kMaxPointTurn));
+        ref_[i].curvature_1pm /= std::cos(beta);
+      }
       // A slipping car keeps its course, not its heading, on the path; an understeering one
       // needs more steering than atan(L kappa).
       slip_[i] = corr.slipAt(v, ref_[i].curvature_1pm);
       ref_[i].steer_rad = std::atan(wheelbase_eff_m_ * ref_[i].curvature_1pm);
+      if (a != 0) {
+        ref_[i].heading_rad = wrapAngle(ref_[i].heading_rad - beta);  // the rear axle's course
+        const Scalar body = ref_[i].heading_rad - slip_[i];
+        ref_[i].x_m -= a * std::cos(body);
+        ref_[i].y_m -= a * std::sin(body);
+      }
     }
   }
 

@@ -58,6 +58,13 @@ struct MpcConfig {
   // identified online, ModelCorrection::yaw_lag_s) from the odometry yaw rate. false: the yaw
   // rate follows the angle at once (the kinematic model).
   bool model_yaw_lag = false;
+  // Distance of the vehicle's reference point ahead of the rear axle (m, >= 0): the point whose
+  // pose GNSS reports (antenna lever arm, installation data) and that is kept on the path. The
+  // model's state is the rear axle; the measurement is moved there, and each reference sample
+  // of the path is moved to the rear-axle pose that puts the reference point on the path
+  // (docs/deviations.md, "Reference point"). 0: the measured point is the model's point, as in
+  // the paper (its point Q with beta = 0, eq. 2).
+  Scalar reference_point_m = 0;
   // Half-width of the nearest-point search around the previous segment.
   int search_window_segments = 200;
 };

@@ -57,7 +57,9 @@ struct World {
     path = std::make_unique<HostPath>();
     path->load(ctrl_poly.x_m.data(), ctrl_poly.y_m.data(), static_cast<int>(ctrl_poly.x_m.size()),
                MpcConfig{}.wheelbase_m);
-    plant = std::make_unique<sim::DynamicPlant>(sim::VehicleParams{});
+    sim::PlantOptions po;
+    po.reference_point_m = sim::referencePoint_m(spec);
+    plant = std::make_unique<sim::DynamicPlant>(sim::VehicleParams{}, po);
     v_ref = spec.speed_kmh / 3.6;
     const PathSample st = metric->sampleAt(metric->projectGlobal(0, sim::dlcY(0)).s_m);
     start.x_m = st.x_m;
@@ -123,6 +125,7 @@ TEST(AppBusSil, LoopOverLoopbackBusMatchesInProcessController) {
   hal::CanBus& sim_bus = pair->b();
   ASSERT_EQ(ecu_bus.setFilterBlocks(kInputBlock, std::size(kInputBlock)), hal::kOk);
   LoopConfig cfg;
+  cfg.mpc.reference_point_m = static_cast<Scalar>(sim::controllerReferencePoint_m(spec));
   cfg.v_ref_mps = w.v_ref;
   auto loop = std::make_unique<ControlLoop<PaperDims, HostPath>>(cfg, *w.path, clock);
   std::uint8_t c_pos = 0, c_head = 0, c_odo = 0;

@@ -160,7 +160,9 @@ int main(int argc, char** argv) {
   sim::DriftInjector drift(drift_spec, opt.seed ^ 0x5DEECE66DULL);
   if (!drift.ok()) usage(("drift spec: " + drift.error()).c_str());
   sim::SensorModel sensors(sim::SensorNoise{}, opt.seed + 1);
-  auto plant = std::make_unique<sim::DynamicPlant>(sim::VehicleParams{});
+  sim::PlantOptions po;
+  po.reference_point_m = static_cast<double>(cfg.mpc.reference_point_m);  // GNSS where the firmware expects it
+  auto plant = std::make_unique<sim::DynamicPlant>(sim::VehicleParams{}, po);
   sim::TruePose start;
   start.yaw_rad = path->sampleAt(0).heading_rad;
   start.speed_mps = v_ref;

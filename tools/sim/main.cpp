@@ -24,6 +24,7 @@ namespace {
 const char* kUsage =
     "usage: tools/sil [--suite paper|noise|drifts|core|qp|faults] [--path dlc|sine|FILE.csv] [--speed-kmh V]\n"
     "                 [--controller mpc|lmpc|lmpc-paper] [--plant kinematic|dynamic] [--duration S]\n"
+    "                 [--ref-point cg|rear-axle]\n"
     "                 [--drift none|SPEC[,SPEC...]] [--noise] [--seed N] [--window T0:T1]\n"
     "                 [--period-ms 100|20] [--linearization ltv|single] [--json] [--out DIR]\n"
     "                 [--dump-qp FILE] [--tune q_pos=W,q_phi=W,r_dv=W,r_ddelta=W]\n"
@@ -35,7 +36,8 @@ const char* kUsage =
     "--bus: the firmware (lmpc-ecu --lockstep) as a separate process on a SocketCAN interface\n"
     "(vcan0 through tools/vcan-run's VM where this kernel has no CAN), or in-process behind a\n"
     "loopback bus (lmpc-ecu --controller lmpc|lmpc-paper|mpc; no --tune).\n"
-    "--quantize can: in-process with the CAN codec's rounding.\n";
+    "--quantize can: in-process with the CAN codec's rounding.\n"
+    "--ref-point: the point GNSS measures and e_lat is taken at (default cg, the paper's Q).\n";
 
 [[noreturn]] void fail(const std::string& msg) {
   std::cerr << "tools/sil: " << msg << "\n";
@@ -93,6 +95,11 @@ Options parse(int argc, char** argv) {
       else if (v == "dynamic") o.spec.plant = PlantKind::Dynamic;
       else fail("--plant: unknown plant '" + v + "' (kinematic, dynamic)");
       o.single = true;
+    } else if (a == "--ref-point") {
+      const std::string v = value();
+      if (v == "cg") o.spec.ref_point = RefPoint::Cg;
+      else if (v == "rear-axle") o.spec.ref_point = RefPoint::RearAxle;
+      else fail("--ref-point: unknown point '" + v + "' (cg, rear-axle)");
     } else if (a == "--duration") {
       o.spec.duration_s = parseNumber(a, value());
       if (o.spec.duration_s <= 0 || o.spec.duration_s > 7200) fail("--duration: must be in (0, 7200] s");

@@ -72,7 +72,18 @@ Command Plant::clampToActuators(const Command& cmd) const {
 void Plant::reset(const TruePose& start) {
   time_s_ = 0.0;
   setpoint_ = clampToActuators({start.speed_mps, start.steer_rad});
-  doReset(start);
+  TruePose rear = start;
+  rear.x_m -= options_.reference_point_m * std::cos(start.yaw_rad);
+  rear.y_m -= options_.reference_point_m * std::sin(start.yaw_rad);
+  doReset(rear);
+}
+
+TruePose Plant::pose() const {
+  TruePose p = rearAxlePose();
+  // A rigid body: same heading, yaw rate and longitudinal speed at every point of its axis.
+  p.x_m += options_.reference_point_m * std::cos(p.yaw_rad);
+  p.y_m += options_.reference_point_m * std::sin(p.yaw_rad);
+  return p;
 }
 
 bool Plant::step(const Command& cmd, double duration_s) {
@@ -123,7 +134,7 @@ void KinematicPlant::advance(double h_s) {
   s_[kKv] = std::max(0.0, s_[kKv]);  // the lag cannot overshoot, this only guards round-off
 }
 
-TruePose KinematicPlant::pose() const {
+TruePose KinematicPlant::rearAxlePose() const {
   TruePose p;
   p.x_m = s_[kKx];
   p.y_m = s_[kKy];
@@ -237,7 +248,7 @@ double DynamicPlant::rearForce_n() const {
   return dynamicWeight(s_[kDvx]) > 0.0 ? rear_.lateralForce_n(slipAngles(s_, params_).rear_rad) : 0.0;
 }
 
-TruePose DynamicPlant::pose() const {
+TruePose DynamicPlant::rearAxlePose() const {
   const double psi = s_[kDpsi], vx = s_[kDvx], vy = s_[kDvy], r = s_[kDr];
   TruePose p;
   p.x_m = s_[kDx] - params_.lr_m * std::cos(psi);

@@ -35,6 +35,9 @@ struct PlantOptions {
   bool actuator_lags = true;      // false: actuators follow the (clamped) command instantly
   double blend_low_mps = 1.0;     // at or below: pure kinematic model (tire slip is singular at 0)
   double blend_high_mps = 2.0;    // at or above: pure dynamic model
+  // The reported pose's point, this far ahead of the rear axle along the body axis (m): where
+  // the GNSS antenna sits and whose lateral error is measured. 0: the rear-axle centre.
+  double reference_point_m = 0.0;
 };
 
 // Setpoint held by the actuators over one control period.
@@ -73,8 +76,9 @@ class Plant {
  public:
   virtual ~Plant() = default;
 
-  // Places the rear axle at start (x, y, yaw) with speed, steer, yaw rate and CG sideslip from
-  // start (all may be zero); the actuators then hold {start.speed_mps, start.steer_rad}.
+  // Places the reference point (PlantOptions::reference_point_m) at start (x, y, yaw) with speed,
+  // steer, yaw rate and CG sideslip from start (all may be zero); the actuators then hold
+  // {start.speed_mps, start.steer_rad}.
   void reset(const TruePose& start);
 
   // Holds cmd over duration_s. A non-finite command is rejected (the actuators keep the last
@@ -83,7 +87,10 @@ class Plant {
   // (no reverse gear); the clamp is not reported, the runner counts violations on the command.
   bool step(const Command& cmd, double duration_s);
 
-  virtual TruePose pose() const = 0;
+  // The true state at the reference point (PlantOptions::reference_point_m).
+  TruePose pose() const;
+  // The same at the rear-axle centre.
+  virtual TruePose rearAxlePose() const = 0;
 
   double time_s() const { return time_s_; }
   const Command& actuatorSetpoint() const { return setpoint_; }  // after clamping
@@ -110,7 +117,7 @@ class Plant {
 class KinematicPlant final : public Plant {
  public:
   explicit KinematicPlant(const VehicleParams& params = {}, const PlantOptions& options = {});
-  TruePose pose() const override;
+  TruePose rearAxlePose() const override;
 
   using StateVec = std::array<double, 5>;
 
@@ -126,7 +133,7 @@ class KinematicPlant final : public Plant {
 class DynamicPlant final : public Plant {
  public:
   explicit DynamicPlant(const VehicleParams& params = {}, const PlantOptions& options = {});
-  TruePose pose() const override;
+  TruePose rearAxlePose() const override;
 
   // Lateral axle forces (N) at the current state, for diagnostics and tests.
   double frontForce_n() const;

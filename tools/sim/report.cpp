@@ -85,7 +85,7 @@ void writeJson(std::ostream& os, const std::vector<RunResult>& runs, const std::
     const RunSpec& s = runs[i].spec;
     os << (i ? "," : "") << "{\"path\":" << quoted(s.path) << ",\"speed_kmh\":" << num(s.speed_kmh)
        << ",\"controller\":" << quoted(toString(s.controller)) << ",\"plant\":" << quoted(toString(s.plant))
-       << ",\"drift\":" << quoted(s.drift) << ",\"noise\":" << (s.noise ? "true" : "false")
+       << ",\"ref_point\":" << quoted(toString(s.ref_point)) << ",\"drift\":" << quoted(s.drift) << ",\"noise\":" << (s.noise ? "true" : "false")
        << ",\"seed\":" << s.seed << ",\"period_ms\":" << s.period_ms
        << ",\"linearization\":" << quoted(s.linearization == Linearization::SinglePoint ? "single" : "ltv")
        << ",\"metrics\":";

@@ -23,6 +23,12 @@ const char* toString(ControllerKind k) {
 }
 
 const char* toString(PlantKind k) { return k == PlantKind::Kinematic ? "kinematic" : "dynamic"; }
+const char* toString(RefPoint p) { return p == RefPoint::Cg ? "cg" : "rear-axle"; }
+
+double referencePoint_m(const RunSpec& spec) { return spec.ref_point == RefPoint::Cg ? VehicleParams{}.lr_m : 0.0; }
+double controllerReferencePoint_m(const RunSpec& spec) {
+  return spec.controller == ControllerKind::Lmpc ? referencePoint_m(spec) : 0.0;
+}
 
 namespace {
 
@@ -114,8 +120,10 @@ bool runScenario(const RunSpec& spec, RunResult& out, std::string& error, QpDump
 
   VehicleParams vp;
   std::unique_ptr<Plant> plant;
-  if (spec.plant == PlantKind::Kinematic) plant = std::make_unique<KinematicPlant>(vp);
-  else plant = std::make_unique<DynamicPlant>(vp);
+  PlantOptions po;
+  po.reference_point_m = referencePoint_m(spec);
+  if (spec.plant == PlantKind::Kinematic) plant = std::make_unique<KinematicPlant>(vp, po);
+  else plant = std::make_unique<DynamicPlant>(vp, po);
   SensorModel sensors(spec.noise ? SensorNoise{} : SensorNoise::off(), spec.seed);
 
   const double v_ref = spec.speed_kmh / 3.6;

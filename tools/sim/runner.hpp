@@ -17,15 +17,20 @@ class FaultRun;  // sim/faults.hpp
 
 enum class ControllerKind { Mpc, Lmpc, LmpcPaper };
 enum class PlantKind { Kinematic, Dynamic };
+// The vehicle point GNSS measures and the metrics are taken at: the CG (the paper's point Q,
+// SCENARIOS' C-class car: 1.585 m ahead of the rear axle) or the rear-axle centre.
+enum class RefPoint { Cg, RearAxle };
 
 const char* toString(ControllerKind k);
 const char* toString(PlantKind k);
+const char* toString(RefPoint p);
 
 struct RunSpec {
   std::string path = "dlc";
   double speed_kmh = 30;
   ControllerKind controller = ControllerKind::Mpc;
   PlantKind plant = PlantKind::Dynamic;
+  RefPoint ref_point = RefPoint::Cg;
   double duration_s = 10;
   std::string drift = "none";
   bool noise = false;
@@ -94,6 +99,12 @@ struct RunResult {
 using QpDumpStream = std::ostream;
 
 // Runs one scenario. Returns false with a message for a bad spec (unknown path, bad drift).
+// Distance of spec.ref_point ahead of the rear axle (m), for the plant's vehicle.
+double referencePoint_m(const RunSpec& spec);
+// The firmware's MpcConfig::reference_point_m for spec: the product (lmpc) knows where its
+// antenna is; the paper's methods take the measured point as their model's point (0).
+double controllerReferencePoint_m(const RunSpec& spec);
+
 bool runScenario(const RunSpec& spec, RunResult& out, std::string& error, QpDumpStream* dump = nullptr);
 
 }  // namespace lmpc::sim

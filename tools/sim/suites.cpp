@@ -82,6 +82,7 @@ std::vector<RunSpec> suiteSpecs(const std::string& name, const RunSpec& base) {
     out = faultSuiteSpecs(base);
   } else if (name == "core") {  // the MPC alone on its own model, with and without drift
     s.plant = PlantKind::Kinematic;
+    s.ref_point = RefPoint::RearAxle;  // the model's own point
     s.controller = ControllerKind::Mpc;
     for (const char* d : {"none", "step:5:6:10:10"})
       for (const char* p : kPaths)

@@ -54,6 +54,7 @@ class PhasedController {
   PhasedController(const sim::RunSpec& spec, const MpcConfig& cfg, const AdaptationParams& adapt)
       : supervised_(spec.controller != sim::ControllerKind::Mpc),
         mpc_(cfg),
+        point_m_(cfg.reference_point_m),
         supervisor_(KinematicBicycle{cfg.wheelbase_m}, supervisorParams(spec)),
         adaptation_(cfg.wheelbase_m, adapt),
         qp_copy_(std::make_unique<typename Mpc::Solver>()) {}
@@ -62,7 +63,7 @@ class PhasedController {
     mpc_.reset();
     supervisor_.reset();
     adaptation_.reset();
-    estimate_ = start;
+    estimate_ = rearAxleFromPoint(start, point_m_);  // as Lmpc::reset
     first_ = true;
   }
 
@@ -81,13 +82,15 @@ class PhasedController {
 
     // The loop's numbers are the raw measurement (as tools/sim in-process), so the closed loop is
     // the SIL's; the decoded values are checked against it instead (quantization only).
-    const State meas(raw_gnss.x_m, raw_gnss.y_m, raw_gnss.heading_rad);
+    const State meas_point(raw_gnss.x_m, raw_gnss.y_m, raw_gnss.heading_rad);
+    const State meas = rearAxleFromPoint(meas_point, point_m_);  // as Lmpc::step
     Odometry odo;
     odo.wheel_speed_mps = raw_odo.wheel_speed_mps;
     odo.yaw_rate_rps = raw_odo.yaw_rate_rps;
     odo.valid = odo_msg.status == protocol::Status::Ok;
     decode_ok = pos.status == protocol::Status::Ok && head.status == protocol::Status::Ok && odo.valid &&
-                std::abs(pos.value.x_m - meas(kX)) < 0.01 && std::abs(head.value.heading_rad - meas(kPhi)) < 0.01;
+                std::abs(pos.value.x_m - meas_point(kX)) < 0.01 &&
+                std::abs(head.value.heading_rad - meas_point(kPhi)) < 0.01;
     SupervisorVerdict verdict;
     if (supervised_) {
       verdict = supervisor_.update(meas, estimate_, u_prev, odo, Dims::kPeriod_s);
@@ -171,6 +174,7 @@ class PhasedController {
 
   bool supervised_;
   Mpc mpc_;
+  Scalar point_m_;  // MpcConfig::reference_point_m
   DriftSupervisor supervisor_;
   ModelAdaptation adaptation_;
   std::unique_ptr<typename Mpc::Solver> qp_copy_;
@@ -185,6 +189,7 @@ class PhasedController {
 MpcConfig configFor(const sim::RunSpec& spec) {
   MpcConfig cfg = spec.controller == sim::ControllerKind::Lmpc ? productMpcConfig() : MpcConfig{};
   cfg.linearization = spec.linearization;
+  cfg.reference_point_m = static_cast<Scalar>(sim::controllerReferencePoint_m(spec));
   return cfg;
 }
 
@@ -219,8 +224,10 @@ bool runWith(const sim::RunSpec& spec, bool dumps, TimedRun& out, std::string& e
 
   sim::VehicleParams vp;
   std::unique_ptr<sim::Plant> plant;
-  if (spec.plant == sim::PlantKind::Kinematic) plant = std::make_unique<sim::KinematicPlant>(vp);
-  else plant = std::make_unique<sim::DynamicPlant>(vp);
+  sim::PlantOptions po;
+  po.reference_point_m = sim::referencePoint_m(spec);
+  if (spec.plant == sim::PlantKind::Kinematic) plant = std::make_unique<sim::KinematicPlant>(vp, po);
+  else plant = std::make_unique<sim::DynamicPlant>(vp, po);
   sim::SensorModel sensors(spec.noise ? sim::SensorNoise{} : sim::SensorNoise::off(), spec.seed);
 
   // Start as sim/runner.cpp does: on the analytic path at x = 0, aligned, at the reference speed.
