@@ -46,12 +46,13 @@ struct LoopConfig {
 };
 
 // The configuration of each mode, as tools/sim's controllers of the same name use it. The
-// paper's methods take the measured point as their model's point (reference_point_m = 0).
+// antenna's place is installation data, the same for every mode.
 inline LoopConfig loopConfigFor(ControllerMode mode) {
   LoopConfig c;
   c.mode = mode;
   if (mode != ControllerMode::Lmpc) {
     c.mpc = MpcConfig{};  // the paper's weights, no delay compensation
+    c.mpc.reference_point_m = kDefaultReferencePoint_m;
     c.supervisor.mode = SupervisorMode::Paper;
     c.adaptation.enabled = false;
   }

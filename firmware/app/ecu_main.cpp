@@ -46,8 +46,7 @@ void usage() {
                "  --controller: lmpc (default) is the product; lmpc-paper and mpc are the paper's methods,\n"
                "                for comparison runs (tools/sil --bus)\n"
                "  --reference-point-m: GNSS antenna (the point kept on the path) ahead of the rear axle,\n"
-               "                in m, 0..10 (default 1.585: over the CG); lmpc only, the paper's methods\n"
-               "                take the measured point as their model's point\n");
+               "                in m, 0..10 (default 1.585: over the CG); every controller\n");
 }
 
 bool parseArgs(int argc, char** argv, Options& o) {
@@ -294,7 +293,7 @@ int run(const Options& o, const EcuPath& path, hal::SocketCanBus& bus, const sig
   hal::LinuxClock clock;
   app::LoopConfig cfg = app::loopConfigFor(o.controller);
   cfg.v_ref_mps = static_cast<Scalar>(o.speed_kmh / 3.6);
-  if (o.controller == app::ControllerMode::Lmpc) cfg.mpc.reference_point_m = static_cast<Scalar>(o.reference_point_m);
+  cfg.mpc.reference_point_m = static_cast<Scalar>(o.reference_point_m);
   // Lockstep: the harness's ticks are the clock and a step may take as long as the machine
   // needs (a TCG guest under load can exceed the period); StepTime is still measured and sent,
   // but a slow step is not an overrun of the simulated car, so the run does not depend on load.

@@ -314,6 +314,18 @@ TEST(AppControlLoop, InvalidConfigurationIsFaultAndNeverCommands) {
   b2.tick();
   EXPECT_FALSE(b2.loop->configValid());
   EXPECT_FALSE(b2.loop->active());
+  // The antenna lever arm: finite, not behind the rear axle, at most 10 m.
+  for (Scalar point : {Scalar(-0.1), Scalar(10.5), std::numeric_limits<Scalar>::quiet_NaN()}) {
+    LoopConfig lever;
+    lever.mpc.reference_point_m = point;
+    Bench b3(lever);
+    b3.tick();
+    EXPECT_FALSE(b3.loop->configValid()) << point;
+  }
+  LoopConfig ok;
+  EXPECT_EQ(ok.mpc.reference_point_m, kDefaultReferencePoint_m);
+  EXPECT_EQ(loopConfigFor(ControllerMode::Mpc).mpc.reference_point_m, kDefaultReferencePoint_m);
+  EXPECT_EQ(loopConfigFor(ControllerMode::LmpcPaper).mpc.reference_point_m, kDefaultReferencePoint_m);
 }
 
 TEST(AppControlLoop, ExternalStopRequestRampsDown) {

@@ -1,6 +1,8 @@
 // Kinematic bicycle: Jacobians against central finite differences, RK4 against the exact arc.
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include "control/bicycle.hpp"
 
 using namespace lmpc;
@@ -86,4 +88,23 @@ TEST(KinematicBicycle, CombinedLinearizationEqualsTheSeparateFunctions) {
     EXPECT_TRUE(b1.isApprox(b2));
     EXPECT_TRUE(f.isApprox(m.f(c.chi, c.u)));
   }
+}
+
+// The reference point (antenna, CG) lies point_m ahead of the rear axle along the body axis.
+TEST(ReferencePoint, MovesAlongTheBodyAxisAndBack) {
+  for (const Case& c : kCases) {
+    const Scalar a = Scalar(1.585);
+    const State p = pointFromRearAxle(c.chi, a);
+    EXPECT_NEAR(std::hypot(p(kX) - c.chi(kX), p(kY) - c.chi(kY)), a, kTol);
+    EXPECT_NEAR(std::atan2(p(kY) - c.chi(kY), p(kX) - c.chi(kX)), c.chi(kPhi), kTol);
+    EXPECT_EQ(p(kPhi), c.chi(kPhi));
+    const State back = rearAxleFromPoint(p, a);
+    EXPECT_NEAR((back - c.chi).norm(), 0, kTol);
+    // point_m = 0 is the identity, bit for bit (the paper's controllers)
+    EXPECT_TRUE((rearAxleFromPoint(c.chi, 0).array() == c.chi.array()).all());
+    EXPECT_TRUE((pointFromRearAxle(c.chi, 0).array() == c.chi.array()).all());
+  }
+  const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
+  EXPECT_FALSE(std::isfinite(rearAxleFromPoint(State(nan, 0, 0), 1)(kX)));
+  EXPECT_FALSE(std::isfinite(rearAxleFromPoint(State(0, 0, nan), 1)(kY)));
 }

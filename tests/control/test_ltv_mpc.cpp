@@ -392,3 +392,73 @@ TEST(LtvMpc, ModelledLagsTrackALaggingCarCloser) {
   EXPECT_LT(with, 0.5 * without) << "with " << with << " without " << without;
   EXPECT_LT(with, 0.05);
 }
+
+// A reference point a ahead of the rear axle (the CG, the GNSS antenna) kept on a circle of
+// radius R: the rear axle runs on radius sqrt(R^2 - a^2), tangent to it, and the point
+// a ahead along the body axis is on the path. Checked on the reference the MPC samples and in
+// closed loop on the kinematic model, measured at the point.
+TEST(LtvMpc, ReferencePointIsKeptOnTheCircle) {
+  const Scalar radius = 40, a = Scalar(1.585);
+  auto path = circlePath(radius);
+  const Scalar cx = 0, cy = radius;  // circlePath's centre
+  MpcConfig cfg;  // the car is the model, without delay: no delay compensation
+  cfg.discretization = Discretization::Midpoint;
+  const MpcConfig rear_cfg = cfg;
+  cfg.reference_point_m = a;
+  Mpc mpc(cfg);
+  const KinematicBicycle m{2.6};
+  const Scalar v = Scalar(40 / 3.6);
+  const PathSample s0 = path->sampleAt(10);
+  // Start with the point on the path, heading along the rear axle's circle.
+  const Scalar beta = std::asin(a / radius);
+  State x = rearAxleFromPoint(State(s0.x_m, s0.y_m, s0.heading_rad - beta), a);
+  Input u(v, std::atan(Scalar(2.6) / std::sqrt(radius * radius - a * a)));
+  Scalar last = 0;
+  for (int k = 0; k < 150; ++k) {
+    const State meas = pointFromRearAxle(x, a);
+    const MpcStepResult& r = mpc.step(*path, rearAxleFromPoint(meas, a), u, v);
+    ASSERT_EQ(r.status, QpStatus::Solved) << k;
+    // The sampled reference: the rear axle on the inner circle, its heading tangent to it, the
+    // point a ahead of it on the path.
+    const Scalar rr = std::hypot(r.ref.x_m - cx, r.ref.y_m - cy);
+    EXPECT_NEAR(rr, std::sqrt(radius * radius - a * a), 2e-3) << k;
+    const Scalar radial = std::atan2(r.ref.y_m - cy, r.ref.x_m - cx);
+    EXPECT_NEAR(wrapAngle(r.ref.heading_rad - radial - kPi / 2), 0, 2e-3) << k;
+    const State ref_point = pointFromRearAxle(State(r.ref.x_m, r.ref.y_m, r.ref.heading_rad), a);
+    EXPECT_NEAR(std::hypot(ref_point(kX) - cx, ref_point(kY) - cy), radius, 2e-3) << k;
+    EXPECT_NEAR(r.ref.curvature_1pm, 1 / rr, 2e-4) << k;
+    u = r.u;
+    for (int j = 0; j < 10; ++j) x = m.rk4Step(x, u, kT / 10);
+    const State pt = pointFromRearAxle(x, a);
+    last = std::hypot(pt(kX) - cx, pt(kY) - cy) - radius;
+  }
+  EXPECT_LT(std::abs(last), 0.003);
+  // The same car tracked without knowing where the point is: its rear axle on the path, the
+  // point a^2 / 2R = 0.031 m outside it.
+  Mpc rear(rear_cfg);
+  x = State(s0.x_m, s0.y_m, s0.heading_rad);
+  u = Input(v, s0.steer_rad);
+  for (int k = 0; k < 150; ++k) {
+    u = rear.step(*path, x, u, v).u;
+    for (int j = 0; j < 10; ++j) x = m.rk4Step(x, u, kT / 10);
+  }
+  const State pt = pointFromRearAxle(x, a);
+  EXPECT_NEAR(std::hypot(pt(kX) - cx, pt(kY) - cy) - radius, a * a / (2 * radius), 0.005);
+}
+
+// reference_point_m = 0 is the paper's controller, to the bit.
+TEST(LtvMpc, ZeroReferencePointChangesNothing) {
+  auto path = sinePath();
+  MpcConfig with = productMpcConfig();
+  with.reference_point_m = 0;
+  Mpc a(productMpcConfig()), b(with);
+  const Scalar v = Scalar(50 / 3.6);
+  State x(1, Scalar(0.3), Scalar(0.2));
+  const Input u(v, Scalar(0.05));
+  const MpcStepResult ra = a.step(*path, x, u, v);
+  const MpcStepResult& rb = b.step(*path, x, u, v);
+  EXPECT_EQ(ra.u(kV), rb.u(kV));
+  EXPECT_EQ(ra.u(kDelta), rb.u(kDelta));
+  EXPECT_EQ(ra.ref.x_m, rb.ref.x_m);
+  EXPECT_EQ(ra.ref.heading_rad, rb.ref.heading_rad);
+}

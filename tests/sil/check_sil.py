@@ -5,8 +5,9 @@ core   : kinematic plant, MPC. No drift: max |e_lat| <= 0.10 m, every QP solved.
          window mean above 0.5 m (the drift must hurt a plain MPC). No command-limit violation.
 paper  : dynamic plant, paper drift. lmpc at or below the paper's LMPC figure per cell and max
          heading error under 4 deg, except the cells in KNOWN_GAPS (reported as GAP lines, not
-         failures; they must still stay bounded); lmpc below mpc in every cell; lmpc back under
-         0.10 m from 2 s after the drift; no false alarm, no miss, no violation.
+         failures; they must still stay bounded); lmpc below mpc in every cell; mpc above 0.5 m in
+         every cell (the drift must really hurt it); lmpc back under 0.10 m from 2 s after the
+         drift; no false alarm, no miss, no violation. GNSS and e_lat at the CG (tools/sil default).
 noise  : 20 seeds per speed and path, no drift: zero false alarms for lmpc.
 drifts : every drift shape: zero misses and no violation for lmpc, no lock-out after it ends:
          from 2 s after the drift |e_lat| is under 0.10 m.
@@ -22,8 +23,7 @@ PAPER_LMPC = {("dlc", 30): 0.0303, ("dlc", 40): 0.0825, ("dlc", 50): 0.0159,
 # Cells where the product does not (yet) reach the paper's CarSim figure on plant (2).
 KNOWN_GAPS = set()
 # (drift, path, km/h) of drift runs where the product is marginal on plant (2): recovery slower
-# than 2 s or a miss. Reported as GAP lines, bounded, not yet met. None at present (the 50 km/h
-# ramp and walk recover since the supervisor's roll-back on CUSUM alarms, docs/supervisor.md).
+# than 2 s or a miss. Reported as GAP lines, bounded, not yet met. None at present.
 KNOWN_RECOVERY_GAPS = set()
 
 
@@ -50,6 +50,9 @@ def main():
                 check(set(m["qp_status"]) == {"solved"}, f"{name}: QP status {m['qp_status']}")
             else:
                 check(m["mean_abs_lat_window_m"] > 0.5, f"{name}: window mean {m['mean_abs_lat_window_m']:.4f} <= 0.5 m")
+        if a.suite == "paper" and r["controller"] == "mpc":
+            check(m["mean_abs_lat_window_m"] > 0.5,
+                  f"{name}: plain MPC window mean {m['mean_abs_lat_window_m']:.4f} <= 0.5 m (the drift must hurt it)")
         if r["controller"] != "lmpc":
             continue
         if a.suite == "paper":

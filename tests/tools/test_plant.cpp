@@ -48,6 +48,33 @@ TEST(Plant, ResetReportsTheRearAxlePoseForBothModels) {
   }
 }
 
+// PlantOptions::reference_point_m: the pose is reported, and reset, at a point of the body axis.
+TEST(Plant, ReportsAndStartsAtTheReferencePoint) {
+  PlantOptions po;
+  po.reference_point_m = 1.585;
+  KinematicPlant kin({}, po), kin_rear;
+  DynamicPlant dyn({}, po), dyn_rear;
+  const TruePose start = startAt(3.0, -2.0, 0.7, 11.0);
+  const Command turn{11.0, 0.1};
+  for (auto [plant, rear] : std::vector<std::pair<Plant*, Plant*>>{{&kin, &kin_rear}, {&dyn, &dyn_rear}}) {
+    plant->reset(start);
+    EXPECT_NEAR(plant->pose().x_m, 3.0, 1e-12);
+    EXPECT_NEAR(plant->pose().y_m, -2.0, 1e-12);
+    EXPECT_NEAR(plant->rearAxlePose().x_m, 3.0 - 1.585 * std::cos(0.7), 1e-12);
+    TruePose rear_start = start;
+    rear_start.x_m = plant->rearAxlePose().x_m;
+    rear_start.y_m = plant->rearAxlePose().y_m;
+    rear->reset(rear_start);
+    hold(*plant, turn, 2.0);
+    hold(*rear, turn, 2.0);
+    const TruePose p = plant->pose(), r = rear->pose();
+    EXPECT_NEAR(p.x_m, r.x_m + 1.585 * std::cos(r.yaw_rad), 1e-9);
+    EXPECT_NEAR(p.y_m, r.y_m + 1.585 * std::sin(r.yaw_rad), 1e-9);
+    EXPECT_DOUBLE_EQ(p.yaw_rad, r.yaw_rad);
+    EXPECT_DOUBLE_EQ(p.speed_mps, r.speed_mps);
+  }
+}
+
 TEST(KinematicPlant, WithoutLagsTracesTheAnalyticCircle) {
   // Given a kinematic plant without lags at 5 m/s and 0.1 rad of steer
   PlantOptions opt;

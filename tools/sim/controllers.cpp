@@ -70,7 +70,8 @@ class MpcController final : public SimController {
   }
 
   ControlOut step(const GnssMeasurement& gnss, const Odometry& odo, double) override {
-    const State chi(gnss.x_m, gnss.y_m, gnss.heading_rad);
+    const State meas(gnss.x_m, gnss.y_m, gnss.heading_rad);
+    const State chi = rearAxleFromPoint(meas, mpc_.config().reference_point_m);  // as Lmpc::step
     adaptation_.update(chi, true, odo.wheel_speed_mps, odo.yaw_rate_rps, odo.steer_rad, Dims::kPeriod_s);
     adaptation_.updateSteering(odo.steer_rad, u_prev_(kDelta), Dims::kPeriod_s);
     adaptation_.updateYawResponse(odo.wheel_speed_mps, odo.yaw_rate_rps, odo.steer_rad, Dims::kPeriod_s);
@@ -79,7 +80,7 @@ class MpcController final : public SimController {
     u_prev_ = last_.u;
     ControlOut o;
     o.u = last_.u;
-    o.estimate = chi;
+    o.estimate = meas;
     o.ref_x_m = last_.ref.x_m;
     o.ref_y_m = last_.ref.y_m;
     o.qp_status = last_.status;

@@ -101,8 +101,8 @@ using QpDumpStream = std::ostream;
 // Runs one scenario. Returns false with a message for a bad spec (unknown path, bad drift).
 // Distance of spec.ref_point ahead of the rear axle (m), for the plant's vehicle.
 double referencePoint_m(const RunSpec& spec);
-// The firmware's MpcConfig::reference_point_m for spec: the product (lmpc) knows where its
-// antenna is; the paper's methods take the measured point as their model's point (0).
+// The firmware's MpcConfig::reference_point_m for spec: every controller knows where the
+// antenna is (installation data), so the paper's methods too run their model at the rear axle.
 double controllerReferencePoint_m(const RunSpec& spec);
 
 bool runScenario(const RunSpec& spec, RunResult& out, std::string& error, QpDumpStream* dump = nullptr);
