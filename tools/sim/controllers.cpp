@@ -194,8 +194,10 @@ bool makeController(const RunSpec& spec, const Polyline& poly, std::unique_ptr<S
     else if (name == "steer_lag") cfg.model_steer_lag = value != 0;
     else if (name == "yaw_lag") cfg.model_yaw_lag = value != 0;
     else if (name == "midpoint") cfg.discretization = value != 0 ? Discretization::Midpoint : Discretization::Euler;
+    else if (name == "point") cfg.reference_point_m = value;  // the controller's idea of the antenna's place
     else {
-      error = "--tune: unknown parameter '" + name + "' (q_pos, q_phi, r_dv, r_ddelta, delay, understeer, steer_lag, yaw_lag, midpoint)";
+      error = "--tune: unknown parameter '" + name +
+              "' (q_pos, q_phi, r_dv, r_ddelta, delay, understeer, steer_lag, yaw_lag, midpoint, point)";
       return false;
     }
   }
