@@ -426,7 +426,9 @@ TEST(LtvMpc, ReferencePointIsKeptOnTheCircle) {
     EXPECT_NEAR(wrapAngle(r.ref.heading_rad - radial - kPi / 2), 0, 2e-3) << k;
     const State ref_point = pointFromRearAxle(State(r.ref.x_m, r.ref.y_m, r.ref.heading_rad), a);
     EXPECT_NEAR(std::hypot(ref_point(kX) - cx, ref_point(kY) - cy), radius, 2e-3) << k;
-    EXPECT_NEAR(r.ref.curvature_1pm, 1 / rr, 2e-4) << k;
+    // In float the path's own curvature (circle through points 0.25 m apart, 0.8 mm sagitta at
+    // 40 m where float resolves 4 um) is good to about 1 %.
+    EXPECT_NEAR(r.ref.curvature_1pm, 1 / rr, sizeof(Scalar) == 8 ? 2e-4 : 1e-3) << k;
     u = r.u;
     for (int j = 0; j < 10; ++j) x = m.rk4Step(x, u, kT / 10);
     const State pt = pointFromRearAxle(x, a);
