@@ -1,6 +1,7 @@
 // Simulated vehicles for the SIL harness (docs/plant.md): the controller's own kinematic
-// bicycle and a dynamic bicycle with Pacejka lateral tires, both reporting the rear-axle centre,
-// which is the reference point of the controller's model (paper eqs. 2-3).
+// bicycle and a dynamic bicycle with Pacejka lateral tires, both reporting the pose of a point on
+// the body axis (PlantOptions::reference_point_m: the rear-axle centre, the point of the
+// controller's model, paper eqs. 2-3, or the CG, the paper's point Q).
 #pragma once
 
 #include <array>

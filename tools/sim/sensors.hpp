@@ -18,7 +18,7 @@ struct SensorNoise {
   static SensorNoise off() { return {0.0, 0.0, 0.0, 0.0}; }
 };
 
-// Position and heading of the rear-axle reference point, world frame.
+// Position and heading of the plant's reference point (PlantOptions::reference_point_m), world frame.
 struct GnssMeasurement {
   double x_m = 0.0;
   double y_m = 0.0;
