@@ -124,7 +124,9 @@ void printPaperTables(std::ostream& os, const std::vector<RunResult>& runs) {
   const double speeds[] = {30, 40, 50};
   char buf[256];
   for (int p = 0; p < 2; ++p) {
-    os << titles[p] << ": mean |e_lat| over 5-6 s [m], dynamic plant, drift +10 m/+10 m for 5 <= t < 6 s\n";
+    const char* at = !runs.empty() && runs.front().spec.ref_point == RefPoint::RearAxle ? "rear axle" : "CG";
+    os << titles[p] << ": mean |e_lat| over 5-6 s [m] at the " << at
+       << ", dynamic plant, drift +10 m/+10 m for 5 <= t < 6 s\n";
     std::snprintf(buf, sizeof buf, "  %-26s %9s %9s %9s %9s\n", "method", "30 km/h", "40 km/h", "50 km/h", "mean");
     os << buf;
     for (const char* ctrl : {"mpc", "lmpc", "lmpc-paper"}) {
