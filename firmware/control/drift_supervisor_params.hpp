@@ -95,10 +95,11 @@ struct SupervisorParams {
 
   // Roll-back on a CUSUM alarm (Robust): dead reckoning starts from the anchor, the last fix
   // accepted while the CUSUM sums were quiet, carried on by odometry, if it is not too old.
-  // Off by default (rollback_max_age_s = 0): with 2 s the 1-hour run (lmpc_longrun, seed 1) lost
-  // the path after 3000 s (590 m off) while the suites all passed; docs/supervisor.md.
+  // 0 turns it off. (It was off for a while: the 1-hour run lost the path with it on; the cause
+  // was a restart that took the other pass of a route crossing itself, fixed in LtvMpc::reset,
+  // docs/supervisor.md.)
   Scalar rollback_quiet_cusum_ratio = static_cast<Scalar>(0.25);
-  Scalar rollback_max_age_s = 0;
+  Scalar rollback_max_age_s = 2;
 
   int reacquire_count = 3;  // consecutive plausible, step-consistent fixes to end dead reckoning
 

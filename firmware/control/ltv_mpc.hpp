@@ -45,13 +45,17 @@ class LtvMpc {
     reset();
   }
 
-  // Forgets the warm start, the previous plan and the path search hint.
+  // Forgets the warm start and the previous plan. The progress along the path (the search
+  // hint) is kept: a car restarted where it stopped resumes its route there, also where the
+  // route passes the same place twice (a global nearest-point search could pick the other pass;
+  // the 1-hour run did, docs/faults.md). forgetRouteProgress() for a new path or a moved car.
   void reset() {
     solver_.resetWarmStart();
     plan_.setZero();
     have_plan_ = false;
-    hint_segment_ = -1;
   }
+  // The next step searches the whole path (heading-aware) instead of around the last point.
+  void forgetRouteProgress() { hint_segment_ = -1; }
 
   const MpcConfig& config() const { return cfg_; }
   const Problem& problem() const { return qp_; }
@@ -78,7 +82,7 @@ class LtvMpc {
     const bool finite_in = allFinite(chi.data(), kNx) && allFinite(u_prev.data(), kNu) && std::isfinite(v_ref_mps);
     if (finite_in) {
       const State pt = pointFromRearAxle(chi, cfg_.reference_point_m);  // the point the path is for
-      r.projection = hint_segment_ < 0 ? path.projectGlobal(pt(kX), pt(kY))
+      r.projection = hint_segment_ < 0 ? path.projectGlobal(pt(kX), pt(kY), chi(kPhi))
                                        : path.project(pt(kX), pt(kY), hint_segment_, cfg_.search_window_segments);
       hint_segment_ = r.projection.segment;
     }

@@ -117,8 +117,11 @@ class ReferencePath {
     return out;
   }
 
-  // Nearest point, searching `window` segments either side of `hint_segment`.
-  PathProjection project(Scalar x_m, Scalar y_m, int hint_segment, int window) const {
+  // Nearest point, searching `window` segments either side of `hint_segment`. With a direction
+  // (dir_x, dir_y) != 0 only segments running within 90 deg of it are candidates (none: no
+  // projection, segment -1).
+  PathProjection project(Scalar x_m, Scalar y_m, int hint_segment, int window, Scalar dir_x = 0,
+                         Scalar dir_y = 0) const {
     PathProjection best;
     if (n_ < 3) return best;
     int lo = hint_segment - window;
@@ -127,8 +130,11 @@ class ReferencePath {
     if (hi > n_ - 2) hi = n_ - 2;
     if (lo > hi) lo = hi;
     Scalar best_d2 = -1;
+    const bool directed = dir_x != 0 || dir_y != 0;
+    if (directed) best.segment = -1;
     for (int i = lo; i <= hi; ++i) {
       const Scalar ex = x_[i + 1] - x_[i], ey = y_[i + 1] - y_[i];
+      if (directed && !(ex * dir_x + ey * dir_y > 0)) continue;
       const Scalar len2 = ex * ex + ey * ey;
       Scalar t = ((x_m - x_[i]) * ex + (y_m - y_[i]) * ey) / len2;
       // The end segments extend straight, so a car past the ends still projects sensibly.
@@ -148,6 +154,14 @@ class ReferencePath {
   }
 
   PathProjection projectGlobal(Scalar x_m, Scalar y_m) const { return project(x_m, y_m, 0, n_); }
+
+  // Nearest point among the segments that run within 90 deg of the heading: where the path
+  // passes the car twice (a crossing, a road back alongside), the branch the car drives along,
+  // not the one across or against it. Falls back to projectGlobal() when no segment qualifies.
+  PathProjection projectGlobal(Scalar x_m, Scalar y_m, Scalar heading_rad) const {
+    const PathProjection along = project(x_m, y_m, 0, n_, std::cos(heading_rad), std::sin(heading_rad));
+    return along.segment >= 0 ? along : projectGlobal(x_m, y_m);
+  }
 
  private:
   // Segment [i, i+1] that holds s (clamped to the first/last segment), by bisection.

@@ -642,9 +642,8 @@ RampFlag runRampToFirstFlag(const SupervisorParams& p) {
 }
 
 TEST(DriftSupervisorScenarios, CusumAlarmRollsBackToTheLastQuietFix) {
-  // The roll-back is off by default (docs/supervisor.md: it lost the path in the 1-hour run).
-  SupervisorParams with_rollback;
-  with_rollback.rollback_max_age_s = 2;
+  SupervisorParams with_rollback;  // the default: 2 s
+  EXPECT_EQ(with_rollback.rollback_max_age_s, 2);
   const RampFlag f = runRampToFirstFlag(with_rollback);
   ASSERT_GE(f.meas_err_m, 0);
   EXPECT_EQ(f.reasons, dr::kInnovationCusum);

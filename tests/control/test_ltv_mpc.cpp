@@ -464,3 +464,41 @@ TEST(LtvMpc, ZeroReferencePointChangesNothing) {
   EXPECT_EQ(ra.ref.x_m, rb.ref.x_m);
   EXPECT_EQ(ra.ref.heading_rad, rb.ref.heading_rad);
 }
+
+// A route that passes the same place twice (two laps of a circle): a restart (reset()) resumes
+// the lap it was on; a global nearest-point search would take the first lap's point, equally
+// near. forgetRouteProgress() searches the whole path again.
+TEST(LtvMpc, ResetKeepsTheProgressAlongARouteThatPassesTwice) {
+  const Scalar radius = 40;
+  std::vector<Scalar> x, y;
+  for (int lap = 0; lap < 2; ++lap)
+    for (Scalar th = 0; th < 2 * kPi - Scalar(0.3) / radius; th += Scalar(0.5) / radius) {
+      x.push_back(radius * std::sin(th));
+      y.push_back(radius * (1 - std::cos(th)));
+    }
+  auto path = std::make_unique<Path>();
+  ASSERT_EQ(path->load(x.data(), y.data(), static_cast<int>(x.size()), Scalar(2.6)), PathStatus::Ok);
+  const Scalar lap_m = path->length_m() / 2;
+  Mpc mpc;
+  const KinematicBicycle m{2.6};
+  const Scalar v = Scalar(30 / 3.6);
+  // Drive into the second lap from its start: the windowed search follows the route.
+  PathSample s0 = path->sampleAt(lap_m - 5);
+  State chi(s0.x_m, s0.y_m, s0.heading_rad);
+  Input u(v, s0.steer_rad);
+  // Start the search near the car's place on the route (a fresh controller searches globally
+  // and takes the first lap; that is the start-up case, not this one).
+  mpc.step(*path, State(path->sampleAt(lap_m - 6).x_m, path->sampleAt(lap_m - 6).y_m, s0.heading_rad), u, v);
+  for (int k = 0; k < 30; ++k) {
+    u = mpc.step(*path, chi, u, v).u;
+    chi = m.rk4Step(chi, u, kT);
+  }
+  const Scalar before = mpc.step(*path, chi, u, v).projection.s_m;
+  ASSERT_GT(before, lap_m);  // on the second lap
+  mpc.reset();               // the driver restarts the controller where the car stands
+  const Scalar after = mpc.step(*path, chi, Input(0, u(kDelta)), v).projection.s_m;
+  EXPECT_NEAR(after, before, 1.0);
+  mpc.forgetRouteProgress();
+  const Scalar global = mpc.step(*path, chi, Input(0, u(kDelta)), v).projection.s_m;
+  EXPECT_NEAR(global, before - lap_m, 1.0);  // the global search's pick: the first lap
+}

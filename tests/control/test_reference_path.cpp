@@ -86,3 +86,21 @@ TEST(ReferencePath, WindowedSearchStaysLocalAndEndsExtendStraight) {
   EXPECT_NEAR(past.s_m, 55, 1e-4);
   EXPECT_NEAR(past.lateral_m, -2, 1e-4);
 }
+
+// Out along y = 0 and back along y = 1 (a hairpin): between the legs the heading-aware global
+// search takes the leg the car drives along, not the nearer one against it.
+TEST(ReferencePath, GlobalSearchAlongTheHeadingTakesTheLegDrivenAlong) {
+  std::vector<Scalar> x, y;
+  for (int i = 0; i <= 100; ++i) x.push_back(Scalar(i)), y.push_back(0);
+  x.push_back(Scalar(100.5)), y.push_back(Scalar(0.5));
+  for (int i = 100; i >= 0; --i) x.push_back(Scalar(i)), y.push_back(1);
+  ReferencePath<512> path;
+  ASSERT_EQ(path.load(x.data(), y.data(), static_cast<int>(x.size()), Scalar(2.6)), PathStatus::Ok);
+  const PathProjection nearest = path.projectGlobal(50, Scalar(0.4));
+  EXPECT_NEAR(nearest.lateral_m, Scalar(0.4), 1e-4);  // the outbound leg, 0.4 m to its left
+  const PathProjection back = path.projectGlobal(50, Scalar(0.4), kPi);
+  EXPECT_GT(back.s_m, path.length_m() / 2);  // the return leg
+  EXPECT_NEAR(std::abs(back.lateral_m), Scalar(0.6), 1e-4);
+  const PathProjection out = path.projectGlobal(50, Scalar(0.4), 0);
+  EXPECT_EQ(out.segment, nearest.segment);
+}

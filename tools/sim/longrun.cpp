@@ -44,11 +44,12 @@ struct Options {
   // The car must stay near its path through every fault: drifts longer than the budget end in
   // a safe stop, so a few metres at the worst, never the hundreds of a lost estimate.
   double max_lateral_m = 10;
+  double rollback_max_age_s = -1;  // < 0: SupervisorParams' default (docs/supervisor.md)
 };
 
 [[noreturn]] void usage(const char* msg) {
   std::fprintf(stderr, "lmpc_longrun: %s\nusage: lmpc_longrun [--duration S] [--seed N] [--window S] "
-                       "[--max-rss-growth-kb K] [--max-lateral-m M]\n", msg);
+                       "[--max-rss-growth-kb K] [--max-lateral-m M] [--rollback-max-age-s S]\n", msg);
   std::exit(2);
 }
 
@@ -65,6 +66,7 @@ Options parse(int argc, char** argv) {
     else if (a == "--window") o.window_s = v;
     else if (a == "--max-rss-growth-kb") o.max_rss_growth_kb = static_cast<long>(v);
     else if (a == "--max-lateral-m") o.max_lateral_m = v;
+    else if (a == "--rollback-max-age-s") o.rollback_max_age_s = v;
     else usage(("unknown flag " + a).c_str());
   }
   if (o.duration_s < 60) usage("--duration must be at least 60 s");
@@ -151,6 +153,7 @@ int main(int argc, char** argv) {
   std::uniform_real_distribution<double> u(0, 1);
 
   app::LoopConfig cfg;
+  if (opt.rollback_max_age_s >= 0) cfg.supervisor.rollback_max_age_s = static_cast<Scalar>(opt.rollback_max_age_s);
   const double v_ref = cfg.v_ref_mps;
   int points = 0;
   const auto path = randomPath(rng, v_ref * opt.duration_s * 1.1 + 500, points);
