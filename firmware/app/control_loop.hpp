@@ -28,6 +28,7 @@ enum class ControllerMode : std::uint8_t {
 // Where the GNSS antenna of the SCENARIOS.md car sits: over the CG, this far ahead of the rear
 // axle (m). Installation data of the vehicle, not a tuning; lmpc-ecu --reference-point-m.
 constexpr Scalar kDefaultReferencePoint_m = static_cast<Scalar>(1.585);
+constexpr Scalar kMaxReferencePoint_m = 10;  // an antenna further out is a typo
 
 inline MpcConfig productMpcConfigAt(Scalar reference_point_m) {
   MpcConfig c = productMpcConfig();
@@ -78,7 +79,6 @@ template <class Dims, class PathT, int MaxQpIterations = 100>
 class ControlLoop {
  public:
   static constexpr Scalar kPeriod_s = Dims::kPeriod_s;
-  static constexpr Scalar kMaxReferencePoint_m = 10;  // an antenna further out is a typo
   static constexpr std::uint16_t kPeriodMs = static_cast<std::uint16_t>(Dims::kPeriodUs / 1000);
   static_assert(Dims::kPeriodUs % 1000 == 0 && kPeriodMs >= 1 && kPeriodMs <= 255,
                 "the Heartbeat carries the period in whole ms, 1..255");

@@ -77,8 +77,9 @@ bool parseArgs(int argc, char** argv, Options& o) {
     } else if (std::strcmp(a, "--reference-point-m") == 0 && has_value) {
       char* end = nullptr;
       o.reference_point_m = std::strtod(argv[++i], &end);
-      if (*end != '\0' || !(o.reference_point_m >= 0 && o.reference_point_m <= 10)) {
-        std::fprintf(stderr, "lmpc-ecu: --reference-point-m: not a number in [0, 10] m: '%s'\n", argv[i]);
+      if (*end != '\0' || !(o.reference_point_m >= 0 && o.reference_point_m <= app::kMaxReferencePoint_m)) {
+        std::fprintf(stderr, "lmpc-ecu: --reference-point-m: not a number in [0, %.0f] m: '%s'\n",
+                     static_cast<double>(app::kMaxReferencePoint_m), argv[i]);
         return false;
       }
     } else if (std::strcmp(a, "--period-ms") == 0 && has_value) {

@@ -26,7 +26,6 @@ class Lmpc {
   explicit Lmpc(const MpcConfig& mpc_cfg = MpcConfig{}, const SupervisorParams& sup = SupervisorParams{},
                 AdaptationParams adapt = AdaptationParams{})
       : mpc_(mpc_cfg),
-        point_m_(mpc_cfg.reference_point_m),
         supervisor_(KinematicBicycle{mpc_cfg.wheelbase_m}, sup),
         adaptation_(mpc_cfg.wheelbase_m, adapt) {}
 
@@ -36,7 +35,7 @@ class Lmpc {
     mpc_.reset();
     supervisor_.reset();
     adaptation_.reset();
-    estimate_ = rearAxleFromPoint(start, point_m_);
+    estimate_ = rearAxleFromPoint(start, referencePoint_m());
     have_estimate_ = allFinite(start.data(), kNx);
   }
 
@@ -58,7 +57,7 @@ class Lmpc {
                              Scalar v_ref_mps, Scalar steer_actual_rad = std::numeric_limits<Scalar>::quiet_NaN()) {
     LmpcStepResult& r = result_;
     // Supervisor, estimator, adaptation and MPC work at the rear axle, the model's point.
-    const State meas = rearAxleFromPoint(meas_point, point_m_);
+    const State meas = rearAxleFromPoint(meas_point, referencePoint_m());
     if (!have_estimate_ && allFinite(meas.data(), kNx)) {
       estimate_ = meas;
       have_estimate_ = true;
@@ -67,7 +66,7 @@ class Lmpc {
       r.verdict = SupervisorVerdict{};
       r.verdict.drifted = true;
       r.verdict.reasons = drift_reason::kNonFinite;
-      r.estimate = pointFromRearAxle(estimate_, point_m_);
+      r.estimate = pointFromRearAxle(estimate_, referencePoint_m());
       r.mpc = mpc_.step(path, meas, u_prev, v_ref_mps);  // non-finite input: fallback plan
       return r;
     }
@@ -81,7 +80,7 @@ class Lmpc {
       r.verdict.estimate = finite ? meas : estimate_;
     }
     estimate_ = r.verdict.estimate;  // eq. 21: the prediction replaces a drifted measurement
-    r.estimate = pointFromRearAxle(estimate_, point_m_);
+    r.estimate = pointFromRearAxle(estimate_, referencePoint_m());
     const bool odo_ok = odometryUsable(odo);
     if (odo_ok) {
       adaptation_.update(meas, !r.verdict.drifted, odo.wheel_speed_mps, odo.yaw_rate_rps, steer_actual_rad,
@@ -97,8 +96,9 @@ class Lmpc {
   }
 
  private:
+  Scalar referencePoint_m() const { return mpc_.config().reference_point_m; }  // the antenna's place
+
   Mpc mpc_;
-  Scalar point_m_;  // MpcConfig::reference_point_m
   DriftSupervisor supervisor_;
   ModelAdaptation adaptation_;
   State estimate_ = State::Zero();

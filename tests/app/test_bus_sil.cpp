@@ -125,7 +125,7 @@ TEST(AppBusSil, LoopOverLoopbackBusMatchesInProcessController) {
   hal::CanBus& sim_bus = pair->b();
   ASSERT_EQ(ecu_bus.setFilterBlocks(kInputBlock, std::size(kInputBlock)), hal::kOk);
   LoopConfig cfg;
-  cfg.mpc.reference_point_m = static_cast<Scalar>(sim::controllerReferencePoint_m(spec));
+  cfg.mpc.reference_point_m = static_cast<Scalar>(sim::referencePoint_m(spec));
   cfg.v_ref_mps = w.v_ref;
   auto loop = std::make_unique<ControlLoop<PaperDims, HostPath>>(cfg, *w.path, clock);
   std::uint8_t c_pos = 0, c_head = 0, c_odo = 0;

@@ -214,7 +214,7 @@ class SocketLink final : public Link {
     if (!os.flush()) throw BusError("path file: cannot write " + csv_);
     char kmh[32], point[32];
     std::snprintf(kmh, sizeof kmh, "%.17g", spec.speed_kmh);
-    std::snprintf(point, sizeof point, "%.17g", controllerReferencePoint_m(spec));
+    std::snprintf(point, sizeof point, "%.17g", referencePoint_m(spec));
     ecu_ = std::make_unique<EcuProcess>(std::vector<std::string>{
         ecuBinary(), "--can", ifname_, "--path", csv_, "--lockstep", "--speed-kmh", kmh, "--period-ms",
         std::to_string(spec.period_ms), "--controller", app::toString(modeOf(spec.controller)),
@@ -311,7 +311,7 @@ class LoopbackLink final : public Link {
       throw BusError("loopback: path rejected");
     }
     app::LoopConfig cfg = app::loopConfigFor(modeOf(spec.controller));
-    cfg.mpc.reference_point_m = static_cast<Scalar>(controllerReferencePoint_m(spec));
+    cfg.mpc.reference_point_m = static_cast<Scalar>(referencePoint_m(spec));
     cfg.v_ref_mps = static_cast<Scalar>(spec.speed_kmh / 3.6);
     loop_ = std::make_unique<app::ControlLoop<Dims, HostPath, MaxQpIterations>>(cfg, *path_, clock_);
     if (!loop_->configValid()) throw BusError("loopback: the firmware loop rejects this configuration");
@@ -397,7 +397,7 @@ class BusController final : public SimController {
         heartbeat_every_(protocol::kHeartbeatPeriodMs / spec.period_ms) {
     cfg_ = app::loopConfigFor(modeOf(spec.controller)).mpc;
     cfg_.linearization = spec.linearization;
-    cfg_.reference_point_m = static_cast<Scalar>(controllerReferencePoint_m(spec));
+    cfg_.reference_point_m = static_cast<Scalar>(referencePoint_m(spec));
   }
   ~BusController() override {
     try {  // the ECU's last (safe-stop) frames belong to the run's log too

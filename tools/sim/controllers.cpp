@@ -182,7 +182,7 @@ bool makeController(const RunSpec& spec, const Polyline& poly, std::unique_ptr<S
   // The paper's methods run with the paper's weights; the product with its own.
   MpcConfig cfg = spec.controller == ControllerKind::Lmpc ? productMpcConfig() : MpcConfig{};
   cfg.linearization = spec.linearization;
-  cfg.reference_point_m = static_cast<Scalar>(controllerReferencePoint_m(spec));
+  cfg.reference_point_m = static_cast<Scalar>(referencePoint_m(spec));
   bool understeer = AdaptationParams{}.understeer;
   for (const auto& [name, value] : spec.tune) {
     if (name == "q_pos") cfg.q_x = cfg.q_y = value;

@@ -26,7 +26,6 @@ const char* toString(PlantKind k) { return k == PlantKind::Kinematic ? "kinemati
 const char* toString(RefPoint p) { return p == RefPoint::Cg ? "cg" : "rear-axle"; }
 
 double referencePoint_m(const RunSpec& spec) { return spec.ref_point == RefPoint::Cg ? VehicleParams{}.lr_m : 0.0; }
-double controllerReferencePoint_m(const RunSpec& spec) { return referencePoint_m(spec); }
 
 namespace {
 

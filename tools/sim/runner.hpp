@@ -98,13 +98,12 @@ struct RunResult {
 // Receives the QP of every step (--dump-qp), one JSON object per line.
 using QpDumpStream = std::ostream;
 
-// Runs one scenario. Returns false with a message for a bad spec (unknown path, bad drift).
-// Distance of spec.ref_point ahead of the rear axle (m), for the plant's vehicle.
+// Distance of spec.ref_point ahead of the rear axle (m), for the plant's vehicle. Also every
+// controller's MpcConfig::reference_point_m: the antenna's place is installation data, so the
+// paper's methods too run their model at the rear axle.
 double referencePoint_m(const RunSpec& spec);
-// The firmware's MpcConfig::reference_point_m for spec: every controller knows where the
-// antenna is (installation data), so the paper's methods too run their model at the rear axle.
-double controllerReferencePoint_m(const RunSpec& spec);
 
+// Runs one scenario. Returns false with a message for a bad spec (unknown path, bad drift).
 bool runScenario(const RunSpec& spec, RunResult& out, std::string& error, QpDumpStream* dump = nullptr);
 
 }  // namespace lmpc::sim

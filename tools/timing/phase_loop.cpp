@@ -54,7 +54,6 @@ class PhasedController {
   PhasedController(const sim::RunSpec& spec, const MpcConfig& cfg, const AdaptationParams& adapt)
       : supervised_(spec.controller != sim::ControllerKind::Mpc),
         mpc_(cfg),
-        point_m_(cfg.reference_point_m),
         supervisor_(KinematicBicycle{cfg.wheelbase_m}, supervisorParams(spec)),
         adaptation_(cfg.wheelbase_m, adapt),
         qp_copy_(std::make_unique<typename Mpc::Solver>()) {}
@@ -63,7 +62,7 @@ class PhasedController {
     mpc_.reset();
     supervisor_.reset();
     adaptation_.reset();
-    estimate_ = rearAxleFromPoint(start, point_m_);  // as Lmpc::reset
+    estimate_ = rearAxleFromPoint(start, mpc_.config().reference_point_m);  // as Lmpc::reset
     first_ = true;
   }
 
@@ -83,7 +82,7 @@ class PhasedController {
     // The loop's numbers are the raw measurement (as tools/sim in-process), so the closed loop is
     // the SIL's; the decoded values are checked against it instead (quantization only).
     const State meas_point(raw_gnss.x_m, raw_gnss.y_m, raw_gnss.heading_rad);
-    const State meas = rearAxleFromPoint(meas_point, point_m_);  // as Lmpc::step
+    const State meas = rearAxleFromPoint(meas_point, mpc_.config().reference_point_m);  // as Lmpc::step
     Odometry odo;
     odo.wheel_speed_mps = raw_odo.wheel_speed_mps;
     odo.yaw_rate_rps = raw_odo.yaw_rate_rps;
@@ -174,7 +173,6 @@ class PhasedController {
 
   bool supervised_;
   Mpc mpc_;
-  Scalar point_m_;  // MpcConfig::reference_point_m
   DriftSupervisor supervisor_;
   ModelAdaptation adaptation_;
   std::unique_ptr<typename Mpc::Solver> qp_copy_;
@@ -189,7 +187,7 @@ class PhasedController {
 MpcConfig configFor(const sim::RunSpec& spec) {
   MpcConfig cfg = spec.controller == sim::ControllerKind::Lmpc ? productMpcConfig() : MpcConfig{};
   cfg.linearization = spec.linearization;
-  cfg.reference_point_m = static_cast<Scalar>(sim::controllerReferencePoint_m(spec));
+  cfg.reference_point_m = static_cast<Scalar>(sim::referencePoint_m(spec));
   return cfg;
 }
 
