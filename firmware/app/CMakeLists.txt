@@ -6,7 +6,7 @@ target_link_libraries(lmpc_app PUBLIC lmpc_control lmpc_protocol lmpc_hal PRIVAT
 
 if(NOT LMPC_BARE_METAL AND CMAKE_SYSTEM_NAME STREQUAL "Linux")
   # Start-up helpers of the program (CSV path loader, arguments): files and heap allowed here.
-  add_library(lmpc_ecu_support STATIC path_csv.cpp)
+  add_library(lmpc_ecu_support STATIC path_csv.cpp route_summary.cpp)
   target_link_libraries(lmpc_ecu_support PUBLIC lmpc_control PRIVATE lmpc_firmware_flags)
   target_include_directories(lmpc_ecu_support PUBLIC ${PROJECT_SOURCE_DIR}/firmware)
 

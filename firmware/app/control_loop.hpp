@@ -38,6 +38,8 @@ inline MpcConfig productMpcConfigAt(Scalar reference_point_m) {
 
 // The product's controller: the same configuration as tools/sim's `lmpc` controller.
 struct LoopConfig {
+  // The speed cap of the reference: the route's own speed profile (route_conditioning.hpp)
+  // under it. A route conditioned with a constant profile at this speed drives it throughout.
   Scalar v_ref_mps = static_cast<Scalar>(30.0 / 3.6);
   ControllerMode mode = ControllerMode::Lmpc;
   MpcConfig mpc = productMpcConfigAt(kDefaultReferencePoint_m);
@@ -118,6 +120,7 @@ class ControlLoop {
   void reset() {
     active_ = false;
     safe_stop_ = false;
+    route_complete_ = false;
     cause_ = SafeStopCause::None;
     fallback_run_ = 0;
     inputs_.clearValues();
@@ -149,7 +152,8 @@ class ControlLoop {
       runController(in, rep);
       out.command = u_sent_;
       out.send_commands = true;
-      rep.state = safe_stop_ ? protocol::EcuState::SafeStop : protocol::EcuState::Active;
+      rep.state = safe_stop_ ? protocol::EcuState::SafeStop
+                             : (route_complete_ ? protocol::EcuState::RouteComplete : protocol::EcuState::Active);
       rep.verdict = safe_stop_ ? protocol::Verdict::SafeStop
                                : (last_.verdict.drifted ? protocol::Verdict::DeadReckoning : protocol::Verdict::Trusted);
     }
@@ -178,6 +182,7 @@ class ControlLoop {
   const Input& lastCommand() const { return u_sent_; }
   bool active() const { return active_; }
   bool safeStopLatched() const { return safe_stop_; }
+  bool routeComplete() const { return route_complete_; }
   SafeStopCause safeStopCause() const { return cause_; }
   bool configValid() const { return config_ok_; }
   bool inBusOff() const { return in_bus_off_; }
@@ -239,8 +244,11 @@ class ControlLoop {
     const bool finite = allFinite(m.u.data(), kNu);
     if (!finite || fallback_run_ >= cfg_.limits.max_consecutive_fallbacks) latch(SafeStopCause::StepFailed);
     if (last_.verdict.safe_stop_requested) latch(SafeStopCause::DeadReckonBudget);
+    // The end of an open route, reached at a standstill: hold there (speed 0, steering tracks).
+    if (m.route_end) route_complete_ = true;
 
     Input want = m.u;
+    if (route_complete_) want(kV) = 0;
     if (safe_stop_) want(kV) = safeStopSpeed(cfg_.limits, u_sent_(kV), kPeriod_s);
     const LimitResult lim = limitCommand(cfg_.limits, want, u_sent_, kPeriod_s);
     if (lim.non_finite) bump(counters_.non_finite_commands);
@@ -277,6 +285,7 @@ class ControlLoop {
   bool config_ok_ = false;
   bool active_ = false;
   bool safe_stop_ = false;
+  bool route_complete_ = false;
   SafeStopCause cause_ = SafeStopCause::None;
   int fallback_run_ = 0;
   std::uint32_t budget_us_ = 0;

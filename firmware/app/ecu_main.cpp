@@ -16,6 +16,8 @@
 #include "app/bus_io.hpp"
 #include "app/control_loop.hpp"
 #include "app/path_csv.hpp"
+#include "app/route_summary.hpp"
+#include "control/route_conditioning.hpp"
 #include "hal/linux/linux_clock.hpp"
 #include "hal/socketcan/socketcan_bus.hpp"
 
@@ -23,8 +25,9 @@ namespace {
 
 using namespace lmpc;
 
-constexpr int kEcuPathCapacity = 8192;
+constexpr int kEcuPathCapacity = 16384;
 using EcuPath = ReferencePath<kEcuPathCapacity>;
+using EcuConditioner = RouteConditioner<kEcuPathCapacity>;
 
 enum Exit : int { kExitOk = 0, kExitUsage = 2, kExitPath = 3, kExitCan = 4, kExitRuntime = 5 };
 
@@ -37,12 +40,27 @@ struct Options {
   double speed_kmh = 30;
   int period_ms = 100;
   double reference_point_m = static_cast<double>(app::kDefaultReferencePoint_m);
+  bool check = false;  // load and condition the route, print its summary, exit
+  ClosedMode closed = ClosedMode::Auto;
+  SpeedProfile profile = SpeedProfile::Constant;
+  double lat_accel_max_mps2 = 4;
+  double accel_max_mps2 = 0.5, decel_max_mps2 = 0.5;
 };
 
 void usage() {
   std::fprintf(stderr,
                "usage: lmpc-ecu --can IFNAME --path FILE.csv [--rt] [--lockstep] [--speed-kmh V] "
                "[--period-ms 100|20] [--controller lmpc|lmpc-paper|mpc] [--reference-point-m M]\n"
+               "                [--closed auto|yes|no] [--speed-profile const|curvature|file] [--lat-accel-max A]\n"
+               "                [--accel-max A] [--decel-max A]\n"
+               "       lmpc-ecu --path FILE.csv --check [route options]: load and condition the route, print\n"
+               "                a one-line summary, exit 0 (accepted) or 2 (refused); no bus is opened\n"
+               "  --speed-kmh: cruise speed, 0..108 (default 30); the route's speed profile stays under it\n"
+               "  --closed: a lap (auto: the last point within 1.5 spacings of the first)\n"
+               "  --speed-profile: const (default), curvature (v <= sqrt(lat-accel-max / |kappa|), default\n"
+               "                4 m/s^2), file (the route's speed column); open routes end at a standstill\n"
+               "  --accel-max 0.01..0.5, --decel-max 0.01..2 m/s^2 (default 0.5 each; the safety table's\n"
+               "                limits): the profile's and the MPC's speed increment bounds\n"
                "  --controller: lmpc (default) is the product; lmpc-paper and mpc are the paper's methods,\n"
                "                for comparison runs (tools/sil --bus)\n"
                "  --reference-point-m: GNSS antenna (the point kept on the path) ahead of the rear axle,\n"
@@ -56,6 +74,39 @@ bool parseArgs(int argc, char** argv, Options& o) {
     if (std::strcmp(a, "--can") == 0 && has_value) o.ifname = argv[++i];
     else if (std::strcmp(a, "--path") == 0 && has_value) o.path = argv[++i];
     else if (std::strcmp(a, "--rt") == 0) o.rt = true;
+    else if (std::strcmp(a, "--check") == 0) o.check = true;
+    else if (std::strcmp(a, "--closed") == 0 && has_value) {
+      const char* v = argv[++i];
+      if (std::strcmp(v, "auto") == 0) o.closed = ClosedMode::Auto;
+      else if (std::strcmp(v, "yes") == 0) o.closed = ClosedMode::Closed;
+      else if (std::strcmp(v, "no") == 0) o.closed = ClosedMode::Open;
+      else {
+        std::fprintf(stderr, "lmpc-ecu: --closed: expected auto, yes or no, not '%s'\n", v);
+        return false;
+      }
+    } else if (std::strcmp(a, "--speed-profile") == 0 && has_value) {
+      const char* v = argv[++i];
+      if (std::strcmp(v, "const") == 0) o.profile = SpeedProfile::Constant;
+      else if (std::strcmp(v, "curvature") == 0) o.profile = SpeedProfile::Curvature;
+      else if (std::strcmp(v, "file") == 0) o.profile = SpeedProfile::File;
+      else {
+        std::fprintf(stderr, "lmpc-ecu: --speed-profile: expected const, curvature or file, not '%s'\n", v);
+        return false;
+      }
+    } else if ((std::strcmp(a, "--lat-accel-max") == 0 || std::strcmp(a, "--accel-max") == 0 ||
+                std::strcmp(a, "--decel-max") == 0) && has_value) {
+      const bool lat = std::strcmp(a, "--lat-accel-max") == 0, acc = std::strcmp(a, "--accel-max") == 0;
+      const double hi = lat ? 20.0 : static_cast<double>(acc ? app::kDefaultSafetyLimits.accel_max_mps2
+                                                               : app::kDefaultSafetyLimits.decel_max_mps2);
+      const double lo = lat ? 0.1 : 0.01;
+      char* end = nullptr;
+      const double v = std::strtod(argv[++i], &end);
+      if (*end != '\0' || !(v >= lo && v <= hi)) {
+        std::fprintf(stderr, "lmpc-ecu: %s: not a number in [%g, %g] m/s^2: '%s'\n", a, lo, hi, argv[i]);
+        return false;
+      }
+      (lat ? o.lat_accel_max_mps2 : (acc ? o.accel_max_mps2 : o.decel_max_mps2)) = v;
+    }
     else if (std::strcmp(a, "--lockstep") == 0) o.lockstep = true;
     else if (std::strcmp(a, "--controller") == 0 && has_value) {
       const char* v = argv[++i];
@@ -70,8 +121,8 @@ bool parseArgs(int argc, char** argv, Options& o) {
     else if (std::strcmp(a, "--speed-kmh") == 0 && has_value) {
       char* end = nullptr;
       o.speed_kmh = std::strtod(argv[++i], &end);
-      if (*end != '\0' || !(o.speed_kmh >= 0)) {
-        std::fprintf(stderr, "lmpc-ecu: --speed-kmh: not a non-negative number: '%s'\n", argv[i]);
+      if (*end != '\0' || !(o.speed_kmh >= 0 && o.speed_kmh <= 108)) {
+        std::fprintf(stderr, "lmpc-ecu: --speed-kmh: not a number in [0, 108]: '%s'\n", argv[i]);
         return false;
       }
     } else if (std::strcmp(a, "--reference-point-m") == 0 && has_value) {
@@ -95,8 +146,8 @@ bool parseArgs(int argc, char** argv, Options& o) {
       return false;
     }
   }
-  if (o.ifname == nullptr || o.path == nullptr) {
-    std::fprintf(stderr, "lmpc-ecu: --can and --path are required\n");
+  if (o.path == nullptr || (o.ifname == nullptr && !o.check)) {
+    std::fprintf(stderr, "lmpc-ecu: --path and (unless --check) --can are required\n");
     return false;
   }
   return true;
@@ -295,6 +346,8 @@ int run(const Options& o, const EcuPath& path, hal::SocketCanBus& bus, const sig
   app::LoopConfig cfg = app::loopConfigFor(o.controller);
   cfg.v_ref_mps = static_cast<Scalar>(o.speed_kmh / 3.6);
   cfg.mpc.reference_point_m = static_cast<Scalar>(o.reference_point_m);
+  cfg.mpc.accel_max_mps2 = static_cast<Scalar>(o.accel_max_mps2);
+  cfg.mpc.decel_max_mps2 = static_cast<Scalar>(o.decel_max_mps2);
   // Lockstep: the harness's ticks are the clock and a step may take as long as the machine
   // needs (a TCG guest under load can exceed the period); StepTime is still measured and sent,
   // but a slow step is not an overrun of the simulated car, so the run does not depend on load.
@@ -333,14 +386,41 @@ int main(int argc, char** argv) {
   }
   auto path = std::make_unique<EcuPath>();
   std::vector<Scalar> xs(kEcuPathCapacity), ys(kEcuPathCapacity);  // start-up only
-  const app::CsvResult pr = app::loadPathCsv(o.path, *path, MpcConfig{}.wheelbase_m, xs.data(), ys.data());
+  const app::CsvResult pr = app::readPathCsv(o.path, xs.data(), ys.data(), kEcuPathCapacity);
   if (pr.status != app::CsvStatus::Ok) {
     std::fprintf(stderr, "lmpc-ecu: error: --path %s: %s", o.path, app::toString(pr.status));
     if (pr.line > 0) std::fprintf(stderr, " (line %d)", pr.line);
     if (pr.status == app::CsvStatus::PathRejected) std::fprintf(stderr, ": %s", toString(pr.path));
     if (pr.status == app::CsvStatus::CannotOpen) std::fprintf(stderr, ": %s", std::strerror(pr.os_error));
     std::fprintf(stderr, "\n");
-    return kExitPath;
+    return o.check ? kExitUsage : kExitPath;
+  }
+  {
+    const app::LoopConfig lc = app::loopConfigFor(o.controller);
+    RouteOptions ro;
+    ro.closed = o.closed;
+    ro.profile = o.profile;
+    ro.cruise_mps = static_cast<Scalar>(o.speed_kmh / 3.6);
+    ro.lat_accel_max_mps2 = static_cast<Scalar>(o.lat_accel_max_mps2);
+    ro.accel_max_mps2 = static_cast<Scalar>(o.accel_max_mps2);
+    ro.decel_max_mps2 = static_cast<Scalar>(o.decel_max_mps2);
+    ro.wheelbase_m = lc.mpc.wheelbase_m;
+    ro.steer_max_rad = lc.mpc.steer_max_rad;
+    RouteInput in;
+    in.x_m = xs.data();
+    in.y_m = ys.data();
+    in.n = pr.points;
+    auto conditioner = std::make_unique<EcuConditioner>();  // start-up only
+    const RouteReport rr = conditioner->condition(in, ro, *path);
+    char text[400];
+    if (rr.status != PathStatus::Ok) {
+      app::formatRouteRefusal(rr, text, sizeof text);
+      std::fprintf(stderr, "lmpc-ecu: error: --path %s: %s\n", o.path, text);
+      return o.check ? kExitUsage : kExitPath;
+    }
+    app::formatRouteSummary(rr, text, sizeof text);
+    std::fprintf(o.check ? stdout : stderr, "%sroute %s: %s\n", o.check ? "" : "lmpc-ecu: ", o.path, text);
+    if (o.check) return kExitOk;
   }
   if (o.rt) enterRealtime();
 

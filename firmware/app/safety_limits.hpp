@@ -42,7 +42,7 @@ inline bool limitsValid(const SafetyLimits& l, const MpcConfig& mpc) {
                     l.max_consecutive_fallbacks >= 1;
   const bool mpc_inside = mpc.steer_max_rad <= l.steer_max_rad && mpc.speed_min_mps >= l.speed_min_mps &&
                           mpc.speed_max_mps <= l.speed_max_mps && mpc.steer_rate_max_rps <= l.steer_rate_max_rps &&
-                          mpc.accel_max_mps2 <= l.accel_max_mps2 && mpc.accel_max_mps2 <= l.decel_max_mps2;
+                          mpc.accel_max_mps2 <= l.accel_max_mps2 && mpc.decel_max_mps2 <= l.decel_max_mps2;
   return self && mpc_inside;
 }
 

@@ -23,6 +23,12 @@ struct MpcStepResult {
   PathProjection projection;  // of the state the controller was given
   Scalar heading_err_rad = 0;
   PathSample ref;  // reference point of the current instant
+  Scalar v_ref_mps = 0;  // reference speed of the current instant (profile, cap and ramp)
+  // Along the route: arc length driven (laps included; a lap's seam does not reset it), whole
+  // laps, and the end of an open route reached at a standstill (the caller latches it).
+  Scalar progress_m = 0;
+  int laps = 0;
+  bool route_end = false;
 };
 
 template <class Dims, int MaxQpIterations = 100>
@@ -36,6 +42,9 @@ class LtvMpc {
   static constexpr Scalar kPeriod_s = Dims::kPeriod_s;
   // |reference_point_m * kappa| is capped here (a turn radius of twice the point's lever arm).
   static constexpr Scalar kMaxPointTurn = static_cast<Scalar>(0.5);
+  // An open route is done when the car is this close to its last point and commanded to rest.
+  static constexpr Scalar kRouteEndReach_m = 1;
+  static constexpr Scalar kStandstill_mps = static_cast<Scalar>(0.05);
   using Problem = QpProblem<N, M>;
   using Solver = QpSolver<N, M, MaxQpIterations>;
   using VecN = Eigen::Matrix<Scalar, N, 1>;
@@ -56,40 +65,49 @@ class LtvMpc {
   }
   // The next step searches the whole path (heading-aware) instead of around the last point.
   void forgetRouteProgress() { hint_segment_ = -1; }
+  // A new route: progress and laps start again.
+  void newRoute() {
+    hint_segment_ = -1;
+    laps_ = 0;
+    have_s_ = false;
+  }
 
   const MpcConfig& config() const { return cfg_; }
   const Problem& problem() const { return qp_; }
   const Solver& solver() const { return solver_; }
 
   // One control step: chi is the pose the controller believes, u_prev the input applied
-  // over the last period, v_ref the reference speed; corr adapts the model to the car
-  // (zero: the paper's kinematic model).
+  // over the last period, v_cap the speed limit of this step (the reference speed is the route's
+  // profile under it, reached from u_prev within the acceleration bounds); corr adapts the model
+  // to the car (zero: the paper's kinematic model).
   // steer_meas_rad: the measured road-wheel angle (NaN: unknown, taken as u_prev's);
   // yaw_rate_meas_rps: the odometry yaw rate (NaN: unknown, taken as the angle's steady state).
   template <class PathT>
-  const MpcStepResult& step(const PathT& path, const State& chi_meas, const Input& u_prev, Scalar v_ref_mps,
+  const MpcStepResult& step(const PathT& path, const State& chi_meas, const Input& u_prev, Scalar v_cap_mps,
                             const ModelCorrection& corr = ModelCorrection{},
                             Scalar steer_meas_rad = std::numeric_limits<Scalar>::quiet_NaN(),
                             Scalar yaw_rate_meas_rps = std::numeric_limits<Scalar>::quiet_NaN()) {
     MpcStepResult& r = result_;
     r = MpcStepResult{};
-    setLags(corr, u_prev, v_ref_mps, steer_meas_rad, yaw_rate_meas_rps);
+    setLags(corr, u_prev, steer_meas_rad, yaw_rate_meas_rps);
     State chi = chi_meas;
     if (cfg_.delay_compensation_s > 0) {
       if (lag_on_ || yaw_on_) chi = predictThroughLags(chi_meas, u_prev, corr, cfg_.delay_compensation_s);
       else chi = KinematicBicycle{cfg_.wheelbase_m}.rk4Step(chi_meas, u_prev, cfg_.delay_compensation_s);
     }
-    const bool finite_in = allFinite(chi.data(), kNx) && allFinite(u_prev.data(), kNu) && std::isfinite(v_ref_mps);
+    const bool finite_in = allFinite(chi.data(), kNx) && allFinite(u_prev.data(), kNu) && std::isfinite(v_cap_mps);
     if (finite_in) {
       const State pt = pointFromRearAxle(chi, cfg_.reference_point_m);  // the point the path is for
       r.projection = hint_segment_ < 0 ? path.projectGlobal(pt(kX), pt(kY), chi(kPhi))
                                        : path.project(pt(kX), pt(kY), hint_segment_, cfg_.search_window_segments);
       hint_segment_ = r.projection.segment;
+      trackProgress(path, u_prev, r);
     }
-    sampleReference(path, r.projection.s_m, v_ref_mps, corr);
+    sampleReference(path, r.projection.s_m, finite_in ? v_cap_mps : Scalar(0), u_prev, corr);
     r.ref = ref_[0];
+    r.v_ref_mps = vref_[0];
     r.heading_err_rad = wrapAngle(chi(kPhi) - refState(0)(kPhi));
-    condense(chi, u_prev, v_ref_mps);
+    condense(chi, u_prev);
     setBounds(u_prev);
 
     if (have_plan_) solver_.shiftWarmStart(kNu);
@@ -116,8 +134,7 @@ class LtvMpc {
   // command with tau; over one period of a held command u it moves delta -> u + (delta - u) a, and
   // its mean is u + (delta - u) c, a = exp(-T / tau), c = tau (1 - a) / T. Yaw (yaw_on_): the yaw
   // rate relaxes towards r_ss = v tan(delta) / wheelbase_eff with tau_r in the same way (b, c_r).
-  void setLags(const ModelCorrection& corr, const Input& u_prev, Scalar v_ref_mps, Scalar steer_meas_rad,
-               Scalar yaw_rate_meas_rps) {
+  void setLags(const ModelCorrection& corr, const Input& u_prev, Scalar steer_meas_rad, Scalar yaw_rate_meas_rps) {
     const Scalar tau = corr.steer_lag_s, tau_r = corr.yaw_lag_s;
     lag_on_ = cfg_.model_steer_lag && std::isfinite(tau) && tau > 0;
     yaw_on_ = cfg_.model_yaw_lag && std::isfinite(tau_r) && tau_r > 0;
@@ -128,7 +145,7 @@ class LtvMpc {
     yaw_b_ = yaw_on_ ? std::exp(-kPeriod_s / tau_r) : Scalar(0);
     yaw_c_ = yaw_on_ ? tau_r * (1 - yaw_b_) / kPeriod_s : Scalar(0);
     steer_state_rad_ = lag_on_ && std::isfinite(steer_meas_rad) ? steer_meas_rad : u_prev(kDelta);
-    const Scalar v = std::isfinite(v_ref_mps) ? v_ref_mps : Scalar(0);
+    const Scalar v = std::isfinite(u_prev(kV)) ? u_prev(kV) : Scalar(0);  // the speed commanded
     lag_wheelbase_m_ = corr.wheelbaseAt(cfg_.wheelbase_m, v);
     yaw_state_rps_ = std::isfinite(yaw_rate_meas_rps)
                          ? yaw_rate_meas_rps
@@ -162,14 +179,39 @@ class LtvMpc {
     return State(z(0), z(1), wrapAngle(z(2)));
   }
 
+  // Arc length driven and laps: a lap's seam is a jump of about one length in the projection.
   template <class PathT>
-  void sampleReference(const PathT& path, Scalar s0_m, Scalar v_ref_mps, const ModelCorrection& corr) {
-    const Scalar ds = v_ref_mps * kPeriod_s;  // reference advanced at the reference speed
-    const Scalar v = std::isfinite(v_ref_mps) ? v_ref_mps : Scalar(0);
-    wheelbase_eff_m_ = corr.wheelbaseAt(cfg_.wheelbase_m, v);
+  void trackProgress(const PathT& path, const Input& u_prev, MpcStepResult& r) {
+    const Scalar len = path.length_m(), s = r.projection.s_m;
+    if (path.closed() && have_s_) {
+      if (s - last_s_ < -len / 2) ++laps_;
+      else if (s - last_s_ > len / 2) --laps_;
+    }
+    last_s_ = s;
+    have_s_ = true;
+    r.laps = laps_;
+    r.progress_m = static_cast<Scalar>(laps_) * len + s;
+    r.route_end = !path.closed() && len - s <= kRouteEndReach_m && std::abs(u_prev(kV)) <= kStandstill_mps;
+  }
+
+  // The reference of each horizon step: the route's speed profile under v_cap, reached from the
+  // speed commanded last (u_prev) within the speed increment bounds, so the reference is one the
+  // car can follow; each sample lies the reference's own distance further along the route.
+  template <class PathT>
+  void sampleReference(const PathT& path, Scalar s0_m, Scalar v_cap_mps, const Input& u_prev,
+                       const ModelCorrection& corr) {
+    const Scalar up = cfg_.accel_max_mps2 * kPeriod_s, down = cfg_.decel_max_mps2 * kPeriod_s;
+    Scalar v_prev = std::isfinite(u_prev(kV)) ? u_prev(kV) : Scalar(0);
+    Scalar s = s0_m;
     const Scalar a = cfg_.reference_point_m;
     for (int i = 0; i <= Np; ++i) {
-      ref_[i] = path.sampleAt(s0_m + ds * static_cast<Scalar>(i));
+      ref_[i] = path.sampleAt(s);
+      const Scalar want = std::min(ref_[i].speed_mps, v_cap_mps);
+      vref_[i] = clamp(want, v_prev - down, v_prev + up);
+      if (vref_[i] < 0) vref_[i] = 0;
+      v_prev = vref_[i];
+      s += vref_[i] * kPeriod_s;
+      if (i == 0) wheelbase_eff_m_ = corr.wheelbaseAt(cfg_.wheelbase_m, vref_[0]);
       // The path is the reference point's. On an arc of radius R the rear axle runs on radius
       // sqrt(R^2 - a^2), and the body axis points beta = asin(a kappa) inside the point's course.
       Scalar beta = 0;
@@ -179,7 +221,7 @@ class LtvMpc {
       }
       // A slipping car keeps its course, not its heading, on the path; an understeering one
       // needs more steering than atan(L kappa).
-      slip_[i] = corr.slipAt(v, ref_[i].curvature_1pm);
+      slip_[i] = corr.slipAt(vref_[i], ref_[i].curvature_1pm);
       ref_[i].steer_rad = std::atan(wheelbase_eff_m_ * ref_[i].curvature_1pm);
       if (a != 0) {
         ref_[i].heading_rad = wrapAngle(ref_[i].heading_rad - beta);  // the rear axle's course
@@ -191,16 +233,16 @@ class LtvMpc {
   }
 
   State refState(int i) const { return State(ref_[i].x_m, ref_[i].y_m, ref_[i].heading_rad - slip_[i]); }
-  Input refInput(int i, Scalar v_ref_mps) const { return Input(v_ref_mps, ref_[i].steer_rad); }
+  Input refInput(int i) const { return Input(vref_[i], ref_[i].steer_rad); }
   KinematicBicycle modelAt(int i) const { return KinematicBicycle{wheelbase_eff_m_, slip_[i]}; }
 
   // eqs. 25-35 with the affine terms of a time-varying reference:
   //   chi_err(i+1) = A_i chi_err(i) + B_i (zeta_i + du_i) + d_i
   //   zeta(i+1)    = zeta_i + du_i + u_r(i) - u_r(i+1),   zeta_i = u(i-1) - u_r(i)
-  void condense(const State& chi, const Input& u_prev, Scalar v_ref_mps) {
+  void condense(const State& chi, const Input& u_prev) {
     Eigen::Matrix<Scalar, kNx, 1> e_chi = chi - refState(0);
     e_chi(kPhi) = wrapAngle(e_chi(kPhi));
-    Eigen::Matrix<Scalar, kNu, 1> e_zeta = u_prev - refInput(0, v_ref_mps);
+    Eigen::Matrix<Scalar, kNu, 1> e_zeta = u_prev - refInput(0);
     // Sensitivities d(.)/d DeltaU, one row each: positions and heading error (s_x, s_y, s_p),
     // road-wheel angle (s_d) and yaw rate (s_r) states. d zeta / d DeltaU is the cumulative sum
     // itself (1 in every speed column / steering column of the steps so far), so it is not stored,
@@ -215,22 +257,22 @@ class LtvMpc {
     // Steering actuator state (lag_on_): error of the road-wheel angle against the reference angle.
     Scalar e_d = lag_on_ ? steer_state_rad_ - ref_[0].steer_rad : Scalar(0);
     // Yaw state (yaw_on_): error of the yaw rate against the reference's v_ref kappa.
-    Scalar e_r = yaw_on_ ? yaw_state_rps_ - v_ref_mps * ref_[0].curvature_1pm : Scalar(0);
+    Scalar e_r = yaw_on_ ? yaw_state_rps_ - vref_[0] * ref_[0].curvature_1pm : Scalar(0);
     const bool midpoint = cfg_.discretization == Discretization::Midpoint;
     for (int i = 0; i < Np; ++i) {
       const int lin = cfg_.linearization == Linearization::SinglePoint ? 0 : i;
       // Residual of the reference under the model: zero on a straight at constant speed.
       const State xr = refState(i);
-      const Input ur = refInput(i, v_ref_mps);
+      const Input ur = refInput(i);
       State xr_dot;
       // Midpoint: positions advance along the period's mean heading, phi + beta + dphi / 2 (exact
       // on an arc), instead of the heading at its start: Euler's error ((v T)^2 / 2R per step,
       // outwards) would otherwise sit in d and be "corrected" by steering inside the path.
       modelAt(i).linearize(xr, ur, kPeriod_s, a_k, b_k, xr_dot, midpoint ? Scalar(0.5) : Scalar(0));  // eqs. 6-9
-      if (lin != i) modelAt(lin).discretize(refState(lin), refInput(lin, v_ref_mps), kPeriod_s, a_k, b_k);
+      if (lin != i) modelAt(lin).discretize(refState(lin), refInput(lin), kPeriod_s, a_k, b_k);
       State d = xr + kPeriod_s * xr_dot - refState(i + 1);
       d(kPhi) = wrapAngle(d(kPhi));
-      const Input du_ref = ur - refInput(i + 1, v_ref_mps);
+      const Input du_ref = ur - refInput(i + 1);
 
       // Lag states (zero coefficients without them). Mean road-wheel angle of the period:
       // (1 - c) u + c delta; the angle moves delta -> a delta + (1 - a) u. Heading increment:
@@ -248,7 +290,7 @@ class LtvMpc {
       if (lags) {
         e_chi(kPhi) += k_pd * e_d + k_pr * e_r;
         if (yaw_on_) {
-          const Scalar dr_ref = v_ref_mps * (ref_[i].curvature_1pm - ref_[i + 1].curvature_1pm);
+          const Scalar dr_ref = vref_[i] * ref_[i].curvature_1pm - vref_[i + 1] * ref_[i + 1].curvature_1pm;
           e_r = yaw_b_ * e_r + gr * (cu * e_zeta(kDelta) + lag_c_ * e_d) + dr_ref;
         }
         if (lag_on_)
@@ -317,13 +359,16 @@ class LtvMpc {
   Input incrementMax() const {
     return Input(cfg_.accel_max_mps2 * kPeriod_s, cfg_.steer_rate_max_rps * kPeriod_s);
   }
+  Input incrementMin() const {
+    return Input(-cfg_.decel_max_mps2 * kPeriod_s, -cfg_.steer_rate_max_rps * kPeriod_s);
+  }
 
   // eqs. 36-40: increment boxes and absolute input bounds via the cumulative sum.
   void setBounds(const Input& u_prev) {
-    const Input du_max = incrementMax();
+    const Input du_max = incrementMax(), du_min = incrementMin();
     const Input lo = inputMin() - u_prev, hi = inputMax() - u_prev;
     for (int i = 0; i < Nc; ++i) {
-      qp_.lb.template segment<kNu>(kNu * i) = -du_max;
+      qp_.lb.template segment<kNu>(kNu * i) = du_min;
       qp_.ub.template segment<kNu>(kNu * i) = du_max;
       qp_.lbA.template segment<kNu>(kNu * i) = lo;
       qp_.ubA.template segment<kNu>(kNu * i) = hi;
@@ -332,12 +377,12 @@ class LtvMpc {
 
   // eq. 43 with a final projection, so that no status can put a command outside its bounds.
   void applyFirstMove(const Input& u_prev, MpcStepResult& r) const {
-    const Input du_max = incrementMax(), u_min = inputMin(), u_max = inputMax();
+    const Input du_max = incrementMax(), du_min = incrementMin(), u_min = inputMin(), u_max = inputMax();
     Input du = plan_.template head<kNu>();
     Input u;
     for (int k = 0; k < kNu; ++k) {
       const Scalar base = std::isfinite(u_prev(k)) ? u_prev(k) : Scalar(0);
-      const Scalar lo = std::max(-du_max(k), u_min(k) - base);
+      const Scalar lo = std::max(du_min(k), u_min(k) - base);
       const Scalar hi = std::min(du_max(k), u_max(k) - base);
       Scalar d = std::isfinite(du(k)) ? du(k) : Scalar(0);
       if (lo <= hi) {
@@ -365,7 +410,11 @@ class LtvMpc {
   bool have_plan_ = false;
   int hint_segment_ = -1;
   PathSample ref_[Np + 1];
+  Scalar vref_[Np + 1] = {};  // reference speed per horizon step
   Scalar slip_[Np + 1] = {};
+  int laps_ = 0;
+  Scalar last_s_ = 0;
+  bool have_s_ = false;
   Scalar wheelbase_eff_m_;
   // Lag states of this step (setLags).
   bool lag_on_ = false, yaw_on_ = false;

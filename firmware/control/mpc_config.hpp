@@ -44,6 +44,7 @@ struct MpcConfig {
   // Increment bounds as rates, so that T = 0.02 s keeps the paper's physical limits:
   // 0.05 m/s and 6.47 deg per 0.1 s step.
   Scalar accel_max_mps2 = static_cast<Scalar>(0.5);
+  Scalar decel_max_mps2 = static_cast<Scalar>(0.5);  // the lower speed increment bound, as a rate
   Scalar steer_rate_max_rps = degToRad(static_cast<Scalar>(64.7));
   Linearization linearization = Linearization::AlongHorizon;
   Discretization discretization = Discretization::Euler;

@@ -1,5 +1,8 @@
-// Reference path in a fixed-capacity buffer: arc length, heading, curvature, reference
-// steering atan(L kappa), nearest point with a bounded search window.
+// Reference route in a fixed-capacity buffer, sampled at a uniform arc-length spacing by the
+// route conditioner (control/route_conditioning.hpp): position, heading, curvature and the
+// speed profile per sample; interpolation between samples; nearest point with a bounded search
+// window. An open route ends at its end points (nothing is extrapolated); a closed one (a lap)
+// wraps around: arc length, projection and sampling continue across the seam.
 #pragma once
 
 #include <cstdint>
@@ -10,21 +13,27 @@ namespace lmpc {
 
 enum class PathStatus : std::uint8_t {
   Ok = 0,
-  TooFewPoints,    // fewer than 3 points: no curvature
-  OverCapacity,    // more points than the compile-time capacity
-  NonFinite,       // NaN or infinity in a coordinate
-  DuplicatePoint,  // two consecutive points closer than kMinSpacing_m
+  TooFewPoints,       // fewer than 3 distinct points
+  OverCapacity,       // more points than the compile-time capacity
+  NonFinite,          // NaN or infinity in a coordinate or a speed
+  CurvatureTooTight,  // a radius the steering cannot drive: R < wheelbase / tan(max steering)
+  BadSpeed,           // a speed outside [0, 80] m/s, or an invalid profile option
+  BadOptions,         // conditioning options out of range (spacing, limits, wheelbase)
   NotLoaded,
+  Count
 };
 
 constexpr const char* toString(PathStatus s) {
   switch (s) {
     case PathStatus::Ok: return "ok";
-    case PathStatus::TooFewPoints: return "too few points (need >= 3)";
-    case PathStatus::OverCapacity: return "more points than the path capacity";
-    case PathStatus::NonFinite: return "non-finite coordinate";
-    case PathStatus::DuplicatePoint: return "duplicate consecutive point";
-    case PathStatus::NotLoaded: return "path not loaded";
+    case PathStatus::TooFewPoints: return "too few distinct points (need >= 3)";
+    case PathStatus::OverCapacity: return "more points than the route capacity";
+    case PathStatus::NonFinite: return "non-finite coordinate or speed";
+    case PathStatus::CurvatureTooTight: return "a curve tighter than the steering can drive";
+    case PathStatus::BadSpeed: return "speed outside [0, 80] m/s";
+    case PathStatus::BadOptions: return "route options out of range";
+    case PathStatus::NotLoaded: return "route not loaded";
+    case PathStatus::Count: break;
   }
   return "unknown";
 }
@@ -34,14 +43,18 @@ struct PathSample {
   Scalar heading_rad = 0;
   Scalar curvature_1pm = 0;
   Scalar steer_rad = 0;  // atan(L kappa): the steering that keeps a kinematic car on the path
-  Scalar s_m = 0;
+  Scalar s_m = 0;        // arc length (closed routes: in [0, length))
+  Scalar speed_mps = 0;  // the route's speed profile here
 };
 
 struct PathProjection {
-  Scalar s_m = 0;          // arc length of the nearest point
+  Scalar s_m = 0;          // arc length of the nearest point (closed routes: in [0, length))
   Scalar lateral_m = 0;    // signed distance, positive to the left of the path direction
-  int segment = 0;         // index of the segment's first point
+  int segment = 0;         // index of the segment's first sample (-1: no candidate)
 };
+
+template <int KnotCapacity>
+class RouteConditioner;
 
 template <int Capacity>
 class ReferencePath {
@@ -49,103 +62,93 @@ class ReferencePath {
 
  public:
   static constexpr int kCapacity = Capacity;
-  static constexpr Scalar kMinSpacing_m = static_cast<Scalar>(1e-3);
-
-  // Loads a polyline; on any error the previous path is discarded and size() is 0.
-  PathStatus load(const Scalar* x_m, const Scalar* y_m, int n, Scalar wheelbase_m) {
-    n_ = 0;
-    if (n > Capacity) return PathStatus::OverCapacity;
-    if (n < 3) return PathStatus::TooFewPoints;
-    for (int i = 0; i < n; ++i) {
-      if (!std::isfinite(x_m[i]) || !std::isfinite(y_m[i])) return PathStatus::NonFinite;
-    }
-    for (int i = 0; i < n; ++i) {
-      x_[i] = x_m[i];
-      y_[i] = y_m[i];
-      if (i == 0) {
-        s_[0] = 0;
-        continue;
-      }
-      const Scalar ds = std::hypot(x_[i] - x_[i - 1], y_[i] - y_[i - 1]);
-      if (!(ds >= kMinSpacing_m)) return PathStatus::DuplicatePoint;
-      s_[i] = s_[i - 1] + ds;
-      // A segment short against the arc length before it can vanish in the sum (1 mm at 16 km
-      // in float), or the sum overflow; sampleAt() would then divide by a zero-length segment.
-      if (!std::isfinite(s_[i])) return PathStatus::NonFinite;
-      if (!(s_[i] > s_[i - 1])) return PathStatus::DuplicatePoint;
-    }
-    // Heading from central differences; curvature from the circle through three points.
-    for (int i = 0; i < n; ++i) {
-      const int a = i == 0 ? 0 : i - 1;
-      const int b = i == n - 1 ? n - 1 : i + 1;
-      heading_[i] = std::atan2(y_[b] - y_[a], x_[b] - x_[a]);
-      const int c0 = i == 0 ? 0 : (i == n - 1 ? n - 3 : i - 1);
-      kappa_[i] = circleCurvature(c0);
-      if (!std::isfinite(kappa_[i])) return PathStatus::NonFinite;  // products overflow near 1e150 m
-    }
-    wheelbase_m_ = wheelbase_m;
-    n_ = n;
-    return PathStatus::Ok;
-  }
 
   int size() const { return n_; }
   bool loaded() const { return n_ >= 3; }
-  Scalar length_m() const { return n_ > 0 ? s_[n_ - 1] : 0; }
+  bool closed() const { return closed_; }
+  Scalar spacing_m() const { return ds_; }
+  // Open: from the first to the last sample. Closed: once around, back to the first sample.
+  Scalar length_m() const { return n_ < 3 ? Scalar(0) : ds_ * static_cast<Scalar>(closed_ ? n_ : n_ - 1); }
+  void clear() { n_ = 0; }
 
-  // Interpolated sample at arc length s; beyond the ends the path is extended straight.
+  // The samples themselves (tools, tests, the route summary).
+  Scalar x(int i) const { return x_[i]; }
+  Scalar y(int i) const { return y_[i]; }
+  Scalar heading(int i) const { return heading_[i]; }
+  Scalar curvature(int i) const { return kappa_[i]; }
+  Scalar speed(int i) const { return v_[i]; }
+
+  // Arc length on the route: wrapped into [0, length) on a lap, clamped to [0, length] on an
+  // open route (beyond its ends the route holds its end sample).
+  Scalar normalize(Scalar s_m) const {
+    const Scalar len = length_m();
+    if (closed_) {
+      Scalar w = std::fmod(s_m, len);
+      if (w < 0) w += len;
+      return w < len ? w : Scalar(0);
+    }
+    return clamp(s_m, Scalar(0), len);
+  }
+
+  // Interpolated sample at arc length s: position by cubic Hermite through the end samples'
+  // positions and headings (exact to O(ds^4) on a smooth road), heading, curvature and speed
+  // linearly.
   PathSample sampleAt(Scalar s_m) const {
     PathSample out;
-    if (n_ < 3) return out;
-    const int i = segmentAt(s_m);
-    const Scalar ds = s_[i + 1] - s_[i];
-    const Scalar t = (s_m - s_[i]) / ds;
-    if (t < 0 || t > 1) {  // straight extension along the end heading
-      const int e = t < 0 ? 0 : n_ - 1;
-      const Scalar d = s_m - s_[e];
-      out.heading_rad = heading_[e];
-      out.x_m = x_[e] + d * std::cos(heading_[e]);
-      out.y_m = y_[e] + d * std::sin(heading_[e]);
-      out.curvature_1pm = 0;
-    } else {
-      out.x_m = x_[i] + t * (x_[i + 1] - x_[i]);
-      out.y_m = y_[i] + t * (y_[i + 1] - y_[i]);
-      out.heading_rad = wrapAngle(heading_[i] + t * wrapAngle(heading_[i + 1] - heading_[i]));
-      out.curvature_1pm = kappa_[i] + t * (kappa_[i + 1] - kappa_[i]);
-    }
-    out.s_m = s_m;
+    if (n_ < 3 || !std::isfinite(s_m)) return out;
+    const Scalar s = normalize(s_m);
+    int i = static_cast<int>(s / ds_);
+    const int last_seg = closed_ ? n_ - 1 : n_ - 2;
+    if (i > last_seg) i = last_seg;
+    if (i < 0) i = 0;
+    const int j = next(i);
+    const Scalar t = clamp((s - ds_ * static_cast<Scalar>(i)) / ds_, Scalar(0), Scalar(1));
+    const Scalar t2 = t * t, t3 = t2 * t;
+    const Scalar h00 = 2 * t3 - 3 * t2 + 1, h10 = t3 - 2 * t2 + t, h01 = -2 * t3 + 3 * t2, h11 = t3 - t2;
+    out.x_m = h00 * x_[i] + h01 * x_[j] + ds_ * (h10 * std::cos(heading_[i]) + h11 * std::cos(heading_[j]));
+    out.y_m = h00 * y_[i] + h01 * y_[j] + ds_ * (h10 * std::sin(heading_[i]) + h11 * std::sin(heading_[j]));
+    out.heading_rad = wrapAngle(heading_[i] + t * wrapAngle(heading_[j] - heading_[i]));
+    out.curvature_1pm = kappa_[i] + t * (kappa_[j] - kappa_[i]);
+    out.speed_mps = v_[i] + t * (v_[j] - v_[i]);
+    out.s_m = s;
     out.steer_rad = std::atan(wheelbase_m_ * out.curvature_1pm);
     return out;
   }
 
-  // Nearest point, searching `window` segments either side of `hint_segment`. With a direction
-  // (dir_x, dir_y) != 0 only segments running within 90 deg of it are candidates (none: no
-  // projection, segment -1).
+  // Nearest point on the chords between samples, searching `window` segments either side of
+  // `hint_segment` (wrapping on a lap). With a direction (dir_x, dir_y) != 0 only segments running
+  // within 90 deg of it are candidates (none: segment -1). Open routes: the nearest point of the
+  // first or last segment is at most its end point.
   PathProjection project(Scalar x_m, Scalar y_m, int hint_segment, int window, Scalar dir_x = 0,
                          Scalar dir_y = 0) const {
     PathProjection best;
     if (n_ < 3) return best;
-    int lo = hint_segment - window;
-    int hi = hint_segment + window;
-    if (lo < 0) lo = 0;
-    if (hi > n_ - 2) hi = n_ - 2;
-    if (lo > hi) lo = hi;
+    const int segs = closed_ ? n_ : n_ - 1;
+    int lo = hint_segment - window, hi = hint_segment + window;
+    if (hi - lo + 1 >= segs) {
+      lo = 0;
+      hi = segs - 1;
+    } else if (!closed_) {
+      if (lo < 0) lo = 0;
+      if (hi > segs - 1) hi = segs - 1;
+      if (lo > hi) lo = hi;
+    }
     Scalar best_d2 = -1;
     const bool directed = dir_x != 0 || dir_y != 0;
     if (directed) best.segment = -1;
-    for (int i = lo; i <= hi; ++i) {
-      const Scalar ex = x_[i + 1] - x_[i], ey = y_[i + 1] - y_[i];
+    for (int k = lo; k <= hi; ++k) {
+      const int i = closed_ ? wrapIndex(k) : k;
+      const int j = next(i);
+      const Scalar ex = x_[j] - x_[i], ey = y_[j] - y_[i];
       if (directed && !(ex * dir_x + ey * dir_y > 0)) continue;
       const Scalar len2 = ex * ex + ey * ey;
-      Scalar t = ((x_m - x_[i]) * ex + (y_m - y_[i]) * ey) / len2;
-      // The end segments extend straight, so a car past the ends still projects sensibly.
-      const Scalar t_lo = i == 0 ? -1e9 : 0, t_hi = i == n_ - 2 ? 1e9 : 1;
-      t = clamp(t, t_lo, t_hi);
+      const Scalar t = clamp(((x_m - x_[i]) * ex + (y_m - y_[i]) * ey) / len2, Scalar(0), Scalar(1));
       const Scalar px = x_[i] + t * ex, py = y_[i] + t * ey;
       const Scalar d2 = (x_m - px) * (x_m - px) + (y_m - py) * (y_m - py);
       if (best_d2 < 0 || d2 < best_d2) {
         best_d2 = d2;
         best.segment = i;
-        best.s_m = s_[i] + t * std::sqrt(len2);
+        best.s_m = normalize(ds_ * (static_cast<Scalar>(i) + t));
         const Scalar cross = ex * (y_m - py) - ey * (x_m - px);
         best.lateral_m = (cross >= 0 ? 1 : -1) * std::sqrt(d2);
       }
@@ -164,27 +167,20 @@ class ReferencePath {
   }
 
  private:
-  // Segment [i, i+1] that holds s (clamped to the first/last segment), by bisection.
-  int segmentAt(Scalar s_m) const {
-    int lo = 0, hi = n_ - 2;
-    while (lo < hi) {  // at most log2(Capacity) iterations
-      const int mid = (lo + hi + 1) / 2;
-      if (s_[mid] <= s_m) lo = mid; else hi = mid - 1;
-    }
-    return lo;
+  template <int>
+  friend class RouteConditioner;
+
+  int next(int i) const { return i + 1 < n_ ? i + 1 : (closed_ ? 0 : n_ - 1); }
+  int wrapIndex(int k) const {
+    const int m = k % n_;
+    return m < 0 ? m + n_ : m;
   }
 
-  Scalar circleCurvature(int i) const {
-    const Scalar ax = x_[i + 1] - x_[i], ay = y_[i + 1] - y_[i];
-    const Scalar bx = x_[i + 2] - x_[i + 1], by = y_[i + 2] - y_[i + 1];
-    const Scalar cx = x_[i + 2] - x_[i], cy = y_[i + 2] - y_[i];
-    const Scalar denom = std::hypot(ax, ay) * std::hypot(bx, by) * std::hypot(cx, cy);
-    return denom > 0 ? 2 * (ax * by - ay * bx) / denom : 0;
-  }
-
-  Scalar x_[Capacity] = {}, y_[Capacity] = {}, s_[Capacity] = {};
-  Scalar heading_[Capacity] = {}, kappa_[Capacity] = {};
+  Scalar x_[Capacity] = {}, y_[Capacity] = {};
+  Scalar heading_[Capacity] = {}, kappa_[Capacity] = {}, v_[Capacity] = {};
+  Scalar ds_ = 1;
   Scalar wheelbase_m_ = 0;
+  bool closed_ = false;
   int n_ = 0;
 };
 

@@ -40,7 +40,8 @@ ReplaySummary runReplay(ReplayWorkspace& ws, Console& out) {
   printField(out, "steps", sc::kSteps);
   out.print("\n");
 
-  sum.path_status = static_cast<int>(ws.path.load(sc::kPathX_m, sc::kPathY_m, sc::kPathPoints, sc::kWheelbase_m));
+  sum.path_status = static_cast<int>(
+      loadRoute(ws.path, ws.conditioner, sc::kPathX_m, sc::kPathY_m, sc::kPathPoints, sc::kWheelbase_m).status);
   if (sum.path_status != static_cast<int>(PathStatus::Ok)) {
     out.print("# path load failed\n");
     return sum;

@@ -5,6 +5,7 @@
 
 #include "control/lmpc.hpp"
 #include "control/reference_path.hpp"
+#include "control/route_conditioning.hpp"
 #include "m7/console.hpp"
 #include "m7/scenario.hpp"
 
@@ -17,6 +18,7 @@ constexpr int kReplayPathCapacity = scenario::kPathPoints;
 struct ReplayWorkspace {
   Lmpc<PaperDims> controller;
   ReferencePath<kReplayPathCapacity> path;
+  RouteConditioner<kReplayPathCapacity> conditioner;  // start-up only
 };
 
 struct ReplaySummary {

@@ -15,7 +15,8 @@ enum class Verdict : std::uint8_t { Init = 0, Trusted = 1, DeadReckoning = 2, Sa
 enum class QpStatusCode : std::uint8_t {  // lmpc::QpStatus values, plus NotRun
   Solved = 0, MaxIterations = 1, Infeasible = 2, NumericalFailure = 3, InvalidProblem = 4, NotRun = 5
 };
-enum class EcuState : std::uint8_t { Init = 0, Standby = 1, Active = 2, SafeStop = 3, Fault = 4 };
+// RouteComplete: active at the end of an open route, stopped there and holding (speed 0).
+enum class EcuState : std::uint8_t { Init = 0, Standby = 1, Active = 2, SafeStop = 3, Fault = 4, RouteComplete = 5 };
 
 // ControllerStatus.FaultFlags bits (6). QP failures are in QpStatus, the dead-reckoning limit in
 // DriftReasons.
@@ -63,7 +64,7 @@ inline constexpr ValueName kQpStatusNames[] = {
 inline constexpr ValueName kEcuStateNames[] = {
     {enumValue(EcuState::Init), "Init"},         {enumValue(EcuState::Standby), "Standby"},
     {enumValue(EcuState::Active), "Active"},     {enumValue(EcuState::SafeStop), "SafeStop"},
-    {enumValue(EcuState::Fault), "Fault"}};
+    {enumValue(EcuState::Fault), "Fault"},       {enumValue(EcuState::RouteComplete), "RouteComplete"}};
 inline constexpr ValueName kNoYesNames[] = {{0, "No"}, {1, "Yes"}};
 
 #define LMPC_E2E_SIGNALS                                  \
@@ -116,7 +117,7 @@ inline constexpr SignalSpec kSilTickSignals[] = {
 };
 inline constexpr SignalSpec kHeartbeatSignals[] = {
     LMPC_E2E_SIGNALS,
-    {"EcuState", 12, 4, false, 1, 0, 0, 4, "", LMPC_ENUM(kEcuStateNames)},
+    {"EcuState", 12, 4, false, 1, 0, 0, 5, "", LMPC_ENUM(kEcuStateNames)},
     {"Uptime", 16, 32, false, 1, 0, 0, 4294967295.0, "ms"},
     {"ControlPeriod", 48, 8, false, 1, 0, 1, 255, "ms"},
     {"BusOffCount", 56, 8, false, 1, 0, 0, 255, ""},

@@ -7,6 +7,7 @@
 #include <memory>
 
 #include "app/control_loop.hpp"
+#include "control/route_conditioning.hpp"
 #include "hal/manual_clock.hpp"
 #include "protocol/messages.hpp"
 
@@ -100,7 +101,8 @@ inline std::unique_ptr<BenchPath> straightPath() {
     xs[i] = static_cast<Scalar>(-10 + 0.5 * i);
     ys[i] = 0;
   }
-  p->load(xs.get(), ys.get(), kN, static_cast<Scalar>(2.6));
+  auto cond = std::make_unique<RouteConditioner<kN>>();
+  loadRoute(*p, *cond, xs.get(), ys.get(), kN, static_cast<Scalar>(2.6));
   return p;
 }
 

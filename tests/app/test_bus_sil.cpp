@@ -52,11 +52,10 @@ struct World {
     EXPECT_TRUE(sim::makePath(spec.path, 0.5, ctrl_poly, err)) << err;
     EXPECT_TRUE(sim::makePath(spec.path, 0.05, metric_poly, err)) << err;
     metric = std::make_unique<sim::MetricPath>();
-    metric->load(metric_poly.x_m.data(), metric_poly.y_m.data(), static_cast<int>(metric_poly.x_m.size()), 2.6);
+    EXPECT_TRUE(sim::loadPolyline(metric_poly, *metric));
     EXPECT_TRUE(sim::makeController(spec, ctrl_poly, ctrl, err)) << err;
     path = std::make_unique<HostPath>();
-    path->load(ctrl_poly.x_m.data(), ctrl_poly.y_m.data(), static_cast<int>(ctrl_poly.x_m.size()),
-               MpcConfig{}.wheelbase_m);
+    EXPECT_TRUE(sim::loadPolyline(ctrl_poly, *path));
     sim::PlantOptions po;
     po.reference_point_m = sim::referencePoint_m(spec);
     plant = std::make_unique<sim::DynamicPlant>(sim::VehicleParams{}, po);

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "control/ltv_mpc.hpp"
+#include "path_util.hpp"
 
 using namespace lmpc;
 
@@ -25,7 +26,7 @@ std::unique_ptr<Path> circlePath(Scalar radius) {
     y.push_back(radius * (1 - std::cos(th)));
   }
   auto p = std::make_unique<Path>();
-  EXPECT_EQ(p->load(x.data(), y.data(), static_cast<int>(x.size()), Scalar(2.6)), PathStatus::Ok);
+  EXPECT_EQ(test::loadPath(*p, x.data(), y.data(), static_cast<int>(x.size()), Scalar(2.6)), PathStatus::Ok);
   return p;
 }
 
@@ -36,7 +37,7 @@ std::unique_ptr<Path> sinePath() {
     y.push_back(4 * std::sin(2 * kPi * px / 80));
   }
   auto p = std::make_unique<Path>();
-  EXPECT_EQ(p->load(x.data(), y.data(), static_cast<int>(x.size()), Scalar(2.6)), PathStatus::Ok);
+  EXPECT_EQ(test::loadPath(*p, x.data(), y.data(), static_cast<int>(x.size()), Scalar(2.6)), PathStatus::Ok);
   return p;
 }
 
@@ -477,7 +478,7 @@ TEST(LtvMpc, ResetKeepsTheProgressAlongARouteThatPassesTwice) {
       y.push_back(radius * (1 - std::cos(th)));
     }
   auto path = std::make_unique<Path>();
-  ASSERT_EQ(path->load(x.data(), y.data(), static_cast<int>(x.size()), Scalar(2.6)), PathStatus::Ok);
+  ASSERT_EQ(test::loadPath(*path, x.data(), y.data(), static_cast<int>(x.size()), Scalar(2.6)), PathStatus::Ok);
   const Scalar lap_m = path->length_m() / 2;
   Mpc mpc;
   const KinematicBicycle m{2.6};

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "control/ltv_mpc.hpp"
+#include "path_util.hpp"
 
 namespace {
 std::atomic<long> g_allocations{0};
@@ -40,7 +41,7 @@ TEST(MpcHeap, ThousandStepsAllocateNothing) {
     y.push_back(4 * std::sin(2 * kPi * px / 80));
   }
   static Path path;  // test fixture storage, not firmware
-  ASSERT_EQ(path.load(x.data(), y.data(), static_cast<int>(x.size()), 2.6), PathStatus::Ok);
+  ASSERT_EQ(test::loadPath(path, x.data(), y.data(), static_cast<int>(x.size()), 2.6), PathStatus::Ok);
   static LtvMpc<PaperDims> mpc;
   const KinematicBicycle m{2.6};
   const Scalar v = 40 / Scalar(3.6);

@@ -14,6 +14,7 @@
 
 #include "control/lmpc.hpp"
 #include "control/ltv_mpc.hpp"
+#include "path_util.hpp"
 
 namespace lmpc {
 namespace {
@@ -33,7 +34,7 @@ std::unique_ptr<Path> randomPath(std::mt19937_64& rng) {
     x[i] = static_cast<Scalar>(i * 0.5);
     y[i] = static_cast<Scalar>(a1 * std::sin(i * 0.5 / w1) + a2 * std::sin(i * 0.5 / w2));
   }
-  EXPECT_EQ(path->load(x, y, 800, MpcConfig{}.wheelbase_m), PathStatus::Ok);
+  EXPECT_EQ(test::loadPath(*path, x, y, 800, MpcConfig{}.wheelbase_m), PathStatus::Ok);
   return path;
 }
 

@@ -6,6 +6,7 @@
 
 #include "control/mpc_config.hpp"
 #include "control/reference_path.hpp"
+#include "control/route_conditioning.hpp"
 
 namespace lmpc::fuzz {
 
@@ -22,7 +23,8 @@ inline const FuzzPath& fuzzPath() {
       x[i] = static_cast<Scalar>(i);
       y[i] = static_cast<Scalar>(fuzzPathY(i));
     }
-    path.load(x, y, kFuzzPathPoints, MpcConfig{}.wheelbase_m);
+    static RouteConditioner<kFuzzPathPoints> conditioner;
+    loadRoute(path, conditioner, x, y, kFuzzPathPoints, MpcConfig{}.wheelbase_m);
   }
   return path;
 }

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "control/ltv_mpc.hpp"
+#include "control/route_conditioning.hpp"
 
 namespace {
 
@@ -65,7 +66,8 @@ std::unique_ptr<Path> sine() {
     y.push_back(4 * std::sin(2 * lmpc::kPi * px / 80));
   }
   auto p = std::make_unique<Path>();
-  p->load(x.data(), y.data(), static_cast<int>(x.size()), 2.6);
+  auto cond = std::make_unique<lmpc::RouteConditioner<4096>>();
+  lmpc::loadRoute(*p, *cond, x.data(), y.data(), static_cast<int>(x.size()), 2.6);
   return p;
 }
 

@@ -9,6 +9,7 @@
 
 #include "control/lmpc.hpp"
 #include "control/reference_path.hpp"
+#include "control/route_conditioning.hpp"
 
 namespace {
 
@@ -96,7 +97,8 @@ int main(int argc, char** argv) {
   const MpcConfig cfg;
   const int n = static_cast<int>(px.size());
   static ReferencePath<4096> path;  // host tool: size is no concern here
-  if (path.load(px.data(), py.data(), n, cfg.wheelbase_m) != PathStatus::Ok) {
+  static RouteConditioner<4096> conditioner;
+  if (loadRoute(path, conditioner, px.data(), py.data(), n, cfg.wheelbase_m).status != PathStatus::Ok) {
     std::fprintf(stderr, "path load failed\n");
     return 1;
   }

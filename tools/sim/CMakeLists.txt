@@ -1,6 +1,6 @@
 include(${CMAKE_CURRENT_SOURCE_DIR}/plant.cmake)
 
-add_library(lmpc_silcore STATIC paths.cpp runner.cpp controllers.cpp report.cpp suites.cpp)
+add_library(lmpc_silcore STATIC paths.cpp runner.cpp controllers.cpp report.cpp suites.cpp road_metric.cpp)
 target_include_directories(lmpc_silcore PUBLIC ${PROJECT_SOURCE_DIR}/tools)
 target_link_libraries(lmpc_silcore PUBLIC lmpc_control lmpc_simlib PRIVATE lmpc_host_flags)
 
@@ -8,7 +8,7 @@ target_link_libraries(lmpc_silcore PUBLIC lmpc_control lmpc_simlib PRIVATE lmpc_
 # bus, SocketCAN and lmpc-ecu as the child process for a real interface.
 target_sources(lmpc_silcore PRIVATE bus_link.cpp quantize.cpp)
 target_sources(lmpc_silcore PRIVATE faults.cpp)  # --suite faults: injection on the loopback send path
-target_link_libraries(lmpc_silcore PUBLIC lmpc_app lmpc_hal_socketcan)
+target_link_libraries(lmpc_silcore PUBLIC lmpc_app lmpc_hal_socketcan lmpc_ecu_support)
 target_compile_definitions(lmpc_silcore PRIVATE LMPC_ECU_PATH="$<TARGET_FILE:lmpc-ecu>"
   LMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 

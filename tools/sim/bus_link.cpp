@@ -205,20 +205,26 @@ class SocketLink final : public Link {
     close(fd);
     csv_ = tmpl;
     std::ofstream os(csv_);
-    os << "x_m,y_m\n";
-    char line[80];
+    const bool speeds = path.v_mps.size() == path.x_m.size();
+    os << (speeds ? "x_m,y_m,v_mps\n" : "x_m,y_m\n");
+    char line[120];
     for (size_t i = 0; i < path.x_m.size(); ++i) {
-      std::snprintf(line, sizeof line, "%.17g,%.17g\n", path.x_m[i], path.y_m[i]);
+      if (speeds) std::snprintf(line, sizeof line, "%.17g,%.17g,%.17g\n", path.x_m[i], path.y_m[i], path.v_mps[i]);
+      else std::snprintf(line, sizeof line, "%.17g,%.17g\n", path.x_m[i], path.y_m[i]);
       os << line;
     }
     if (!os.flush()) throw BusError("path file: cannot write " + csv_);
-    char kmh[32], point[32];
-    std::snprintf(kmh, sizeof kmh, "%.17g", spec.speed_kmh);
-    std::snprintf(point, sizeof point, "%.17g", referencePoint_m(spec));
+    auto num = [](double v) {
+      char b[32];
+      std::snprintf(b, sizeof b, "%.17g", v);
+      return std::string(b);
+    };
     ecu_ = std::make_unique<EcuProcess>(std::vector<std::string>{
-        ecuBinary(), "--can", ifname_, "--path", csv_, "--lockstep", "--speed-kmh", kmh, "--period-ms",
+        ecuBinary(), "--can", ifname_, "--path", csv_, "--lockstep", "--speed-kmh", num(spec.speed_kmh), "--period-ms",
         std::to_string(spec.period_ms), "--controller", app::toString(modeOf(spec.controller)),
-        "--reference-point-m", point});
+        "--reference-point-m", num(referencePoint_m(spec)), "--closed", toString(spec.closed), "--speed-profile",
+        toString(spec.speed_profile), "--lat-accel-max", num(spec.lat_accel_max_mps2), "--accel-max",
+        num(spec.accel_max_mps2), "--decel-max", num(spec.decel_max_mps2)});
     ecu_->waitReady("lockstep on");
   }
   ~SocketLink() override { std::remove(csv_.c_str()); }
@@ -306,12 +312,11 @@ class LoopbackLink final : public Link {
  public:
   LoopbackLink(const RunSpec& spec, const Polyline& path) : pair_(clock_), fault_(spec.fault) {
     path_ = std::make_unique<HostPath>();
-    if (path_->load(path.x_m.data(), path.y_m.data(), static_cast<int>(path.x_m.size()), MpcConfig{}.wheelbase_m) !=
-        PathStatus::Ok) {
-      throw BusError("loopback: path rejected");
-    }
     app::LoopConfig cfg = app::loopConfigFor(modeOf(spec.controller));
     cfg.mpc.reference_point_m = static_cast<Scalar>(referencePoint_m(spec));
+    applyRouteLimits(spec, cfg.mpc);
+    std::string error;
+    if (!conditionRoute(spec, cfg.mpc, path, *path_, nullptr, error)) throw BusError("loopback: " + error);
     cfg.v_ref_mps = static_cast<Scalar>(spec.speed_kmh / 3.6);
     loop_ = std::make_unique<app::ControlLoop<Dims, HostPath, MaxQpIterations>>(cfg, *path_, clock_);
     if (!loop_->configValid()) throw BusError("loopback: the firmware loop rejects this configuration");
@@ -398,6 +403,7 @@ class BusController final : public SimController {
     cfg_ = app::loopConfigFor(modeOf(spec.controller)).mpc;
     cfg_.linearization = spec.linearization;
     cfg_.reference_point_m = static_cast<Scalar>(referencePoint_m(spec));
+    applyRouteLimits(spec, cfg_);
   }
   ~BusController() override {
     try {  // the ECU's last (safe-stop) frames belong to the run's log too
@@ -451,7 +457,8 @@ class BusController final : public SimController {
         if (fault_) fault_->observeStatus(t_s, st);
         status = true;
       } else if (f.id == protocol::kHeartbeat.id) {
-        decodeOrThrow<protocol::Heartbeat>(f, rx_heartbeat_);
+        const protocol::Heartbeat hb = decodeOrThrow<protocol::Heartbeat>(f, rx_heartbeat_);
+        route_end_ = route_end_ || hb.state == protocol::EcuState::RouteComplete;
         heartbeat = true;
       }
     }
@@ -460,6 +467,7 @@ class BusController final : public SimController {
                      " s): it is not active (Standby or Fault)");
     }
     ++k_;
+    c.route_end = route_end_;
     return c;
   }
 
@@ -523,6 +531,7 @@ class BusController final : public SimController {
   std::shared_ptr<FaultRun> fault_;
   MpcConfig cfg_;
   std::uint64_t heartbeat_every_;
+  bool route_end_ = false;  // a Heartbeat said RouteComplete
   std::uint64_t k_ = 0;
   std::uint8_t c_pos_ = 0, c_head_ = 0, c_odo_ = 0, c_tick_ = 0;
   protocol::E2eReceiver rx_steer_, rx_speed_, rx_status_, rx_heartbeat_;

@@ -4,6 +4,7 @@
 
 #include "control/lmpc.hpp"
 #include "control/ltv_mpc.hpp"
+#include "app/route_summary.hpp"
 #include "sim/bus_link.hpp"
 #include "sim/quantize.hpp"
 
@@ -83,6 +84,8 @@ class MpcController final : public SimController {
     o.estimate = meas;
     o.ref_x_m = last_.ref.x_m;
     o.ref_y_m = last_.ref.y_m;
+    o.v_ref_mps = last_.v_ref_mps;
+    o.route_end = last_.route_end;
     o.qp_status = last_.status;
     o.qp_iterations = last_.iterations;
     o.qp_fallback = last_.fallback;
@@ -127,6 +130,8 @@ class LmpcController final : public SimController {
     o.estimate = r.estimate;
     o.ref_x_m = r.mpc.ref.x_m;
     o.ref_y_m = r.mpc.ref.y_m;
+    o.v_ref_mps = r.mpc.v_ref_mps;
+    o.route_end = r.mpc.route_end;
     o.drift_flag = r.verdict.drifted;
     o.reason = r.verdict.reasons;
     o.dead_reckoning_s = r.verdict.dead_reckon_time_s;
@@ -175,6 +180,56 @@ std::unique_ptr<SimController> makeFor(const RunSpec& spec, const MpcConfig& cfg
 
 }  // namespace
 
+bool loadPolyline(const Polyline& poly, HostPath& out) {
+  std::vector<Scalar> x(poly.x_m.begin(), poly.x_m.end()), y(poly.y_m.begin(), poly.y_m.end());
+  auto cond = std::make_unique<HostConditioner>();
+  return loadRoute(out, *cond, x.data(), y.data(), static_cast<int>(x.size()), MpcConfig{}.wheelbase_m).status ==
+         PathStatus::Ok;
+}
+
+RouteOptions routeOptionsFor(const RunSpec& spec, const MpcConfig& cfg) {
+  RouteOptions o;
+  o.closed = spec.closed;
+  o.profile = spec.speed_profile;
+  o.cruise_mps = static_cast<Scalar>(spec.speed_kmh / 3.6);
+  o.lat_accel_max_mps2 = static_cast<Scalar>(spec.lat_accel_max_mps2);
+  o.accel_max_mps2 = static_cast<Scalar>(spec.accel_max_mps2);
+  o.decel_max_mps2 = static_cast<Scalar>(spec.decel_max_mps2);
+  o.wheelbase_m = cfg.wheelbase_m;
+  o.steer_max_rad = cfg.steer_max_rad;
+  return o;
+}
+
+void applyRouteLimits(const RunSpec& spec, MpcConfig& cfg) {
+  cfg.accel_max_mps2 = static_cast<Scalar>(spec.accel_max_mps2);
+  cfg.decel_max_mps2 = static_cast<Scalar>(spec.decel_max_mps2);
+}
+
+bool conditionRoute(const RunSpec& spec, const MpcConfig& cfg, const Polyline& poly, HostPath& out,
+                    RouteReport* report, std::string& error) {
+  std::vector<Scalar> x(poly.x_m.begin(), poly.x_m.end()), y(poly.y_m.begin(), poly.y_m.end());
+  std::vector<Scalar> v(poly.v_mps.begin(), poly.v_mps.end());
+  if (spec.speed_profile == SpeedProfile::File && v.size() != x.size()) {
+    error = "--speed-profile file: " + poly.name + " has no speed column";
+    return false;
+  }
+  RouteInput in;
+  in.x_m = x.data();
+  in.y_m = y.data();
+  in.v_mps = v.size() == x.size() ? v.data() : nullptr;
+  in.n = static_cast<int>(x.size());
+  auto cond = std::make_unique<HostConditioner>();
+  const RouteReport r = cond->condition(in, routeOptionsFor(spec, cfg), out);
+  if (report) *report = r;
+  if (r.status != PathStatus::Ok) {
+    char buf[320];
+    app::formatRouteRefusal(r, buf, sizeof buf);
+    error = "--path: " + poly.name + ": " + buf;
+    return false;
+  }
+  return true;
+}
+
 bool makeController(const RunSpec& spec, const Polyline& poly, std::unique_ptr<SimController>& out,
                     std::string& error) {
   if (!spec.bus.empty()) return makeBusController(spec, poly, out, error);  // the firmware over CAN
@@ -182,6 +237,7 @@ bool makeController(const RunSpec& spec, const Polyline& poly, std::unique_ptr<S
   // The paper's methods run with the paper's weights; the product with its own.
   MpcConfig cfg = spec.controller == ControllerKind::Lmpc ? productMpcConfig() : MpcConfig{};
   cfg.linearization = spec.linearization;
+  applyRouteLimits(spec, cfg);
   cfg.reference_point_m = static_cast<Scalar>(referencePoint_m(spec));
   bool understeer = AdaptationParams{}.understeer;
   for (const auto& [name, value] : spec.tune) {
@@ -201,11 +257,7 @@ bool makeController(const RunSpec& spec, const Polyline& poly, std::unique_ptr<S
       return false;
     }
   }
-  const PathStatus ps = path->load(poly.x_m.data(), poly.y_m.data(), static_cast<int>(poly.x_m.size()), cfg.wheelbase_m);
-  if (ps != PathStatus::Ok) {
-    error = std::string("--path: ") + toString(ps);
-    return false;
-  }
+  if (!conditionRoute(spec, cfg, poly, *path, nullptr, error)) return false;
   if (spec.period_ms == 100) out = makeFor<PaperDims>(spec, cfg, understeer, std::move(path));
   else if (spec.period_ms == 20) out = makeFor<FastDims>(spec, cfg, understeer, std::move(path));
   else {

@@ -8,20 +8,28 @@
 #include "control/mpc_config.hpp"
 #include "control/qp_types.hpp"
 #include "control/reference_path.hpp"
+#include "control/route_conditioning.hpp"
 #include "sim/paths.hpp"
 #include "sim/runner.hpp"
 #include "sim/sensors.hpp"
 
 namespace lmpc::sim {
 
-constexpr int kHostPathCapacity = 4096;  // controller path, 0.5 m spacing
+constexpr int kHostPathCapacity = 16384;  // the Linux targets' route capacity (docs/routes.md)
 using HostPath = ReferencePath<kHostPathCapacity>;
-using MetricPath = ReferencePath<16384>;  // fine path for the metrics only
+using HostConditioner = RouteConditioner<kHostPathCapacity>;
+using MetricPath = HostPath;  // tools' own copies of a route (start poses, timing runs)
+
+// Conditions poly with the default route options (host tools and tests: start poses and the
+// like); false if the route is refused.
+bool loadPolyline(const Polyline& poly, HostPath& out);
 
 struct ControlOut {
   Input u = Input::Zero();
   State estimate = State::Zero();  // pose the MPC was given
   double ref_x_m = 0, ref_y_m = 0;
+  double v_ref_mps = 0;
+  bool route_end = false;  // the end of an open route reached at a standstill
   bool drift_flag = false;
   unsigned reason = 0;
   double dead_reckoning_s = 0;
@@ -40,6 +48,18 @@ class SimController {
   virtual void dumpQp(std::ostream& os, int step) const = 0;
   virtual const MpcConfig& config() const = 0;
 };
+
+// The route options of a run: its lap mode, speed profile and limits, the cruise speed, and the
+// vehicle's steering limits for the curvature check.
+RouteOptions routeOptionsFor(const RunSpec& spec, const MpcConfig& cfg);
+
+// The run's speed increment bounds into cfg (every controller gets the same ones).
+void applyRouteLimits(const RunSpec& spec, MpcConfig& cfg);
+
+// Conditions poly into out as the firmware would (the same code); false with a message that
+// names the problem and where.
+bool conditionRoute(const RunSpec& spec, const MpcConfig& cfg, const Polyline& poly, HostPath& out,
+                    RouteReport* report, std::string& error);
 
 bool makeController(const RunSpec& spec, const Polyline& path, std::unique_ptr<SimController>& out,
                     std::string& error);

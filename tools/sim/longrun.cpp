@@ -20,6 +20,7 @@
 
 #include "app/bus_io.hpp"
 #include "app/control_loop.hpp"
+#include "control/route_conditioning.hpp"
 #include "hal/loopback/loopback_pair.hpp"
 #include "hal/manual_clock.hpp"
 #include "sim/drift.hpp"
@@ -108,7 +109,8 @@ std::unique_ptr<LongPath> randomPath(std::mt19937_64& rng, double length_m, int&
     phi += kappa * kSpacing_m;
   }
   auto path = std::make_unique<LongPath>();
-  if (path->load(xs.data(), ys.data(), n, MpcConfig{}.wheelbase_m) != PathStatus::Ok) return nullptr;
+  auto cond = std::make_unique<RouteConditioner<LongPath::kCapacity>>();
+  if (loadRoute(*path, *cond, xs.data(), ys.data(), n, MpcConfig{}.wheelbase_m).status != PathStatus::Ok) return nullptr;
   points = n;
   return path;
 }

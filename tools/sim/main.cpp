@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "app/safety_limits.hpp"
 #include "sim/bus_link.hpp"
 #include "sim/faults.hpp"
 #include "sim/report.hpp"
@@ -24,7 +25,9 @@ namespace {
 const char* kUsage =
     "usage: tools/sil [--suite paper|noise|drifts|core|qp|faults] [--path dlc|sine|FILE.csv] [--speed-kmh V]\n"
     "                 [--controller mpc|lmpc|lmpc-paper] [--plant kinematic|dynamic] [--duration S]\n"
-    "                 [--ref-point cg|rear-axle]\n"
+    "                 [--ref-point cg|rear-axle] [--closed auto|yes|no] [--laps N]\n"
+    "                 [--speed-profile const|curvature|file] [--lat-accel-max A] [--accel-max A]\n"
+    "                 [--decel-max A] [--seeds N]\n"
     "                 [--drift none|SPEC[,SPEC...]] [--noise] [--seed N] [--window T0:T1]\n"
     "                 [--period-ms 100|20] [--linearization ltv|single] [--json] [--out DIR]\n"
     "                 [--dump-qp FILE] [--tune q_pos=W,q_phi=W,r_dv=W,r_ddelta=W]\n"
@@ -37,7 +40,13 @@ const char* kUsage =
     "(vcan0 through tools/vcan-run's VM where this kernel has no CAN), or in-process behind a\n"
     "loopback bus (lmpc-ecu --controller lmpc|lmpc-paper|mpc; no --tune).\n"
     "--quantize can: in-process with the CAN codec's rounding.\n"
-    "--ref-point: the point GNSS measures and e_lat is taken at (default cg, the paper's Q).\n";
+    "--ref-point: the point GNSS measures and e_lat is taken at (default cg, the paper's Q).\n"
+    "Routes (docs/routes.md): --closed: lap detection (auto: the last point within 1.5 spacings of\n"
+    "the first); --laps N ends the run after N laps; --speed-profile: const (--speed-kmh), curvature\n"
+    "(v <= sqrt(A_lat / |kappa|) under --speed-kmh) or file (the route's third column), with\n"
+    "--accel-max (m/s^2, default 0.5, at most 0.5) and --decel-max (default 0.5, at most 2); an open\n"
+    "route ends at a standstill at its last point. e_lat and road_err are taken against the file's\n"
+    "own polyline by the harness.\n";
 
 [[noreturn]] void fail(const std::string& msg) {
   std::cerr << "tools/sil: " << msg << "\n";
@@ -74,7 +83,7 @@ Options parse(int argc, char** argv) {
       std::exit(0);
     } else if (a == "--suite") {
       o.suite = value();
-      if (!isSuite(o.suite)) fail("--suite: unknown suite '" + o.suite + "' (paper, noise, drifts, core, qp, faults)");
+      if (!isSuite(o.suite)) fail("--suite: unknown suite '" + o.suite + "' (paper, noise, drifts, core, qp, faults, routes)");
     } else if (a == "--path") {
       o.spec.path = value();
       o.single = true;
@@ -100,6 +109,38 @@ Options parse(int argc, char** argv) {
       if (v == "cg") o.spec.ref_point = RefPoint::Cg;
       else if (v == "rear-axle") o.spec.ref_point = RefPoint::RearAxle;
       else fail("--ref-point: unknown point '" + v + "' (cg, rear-axle)");
+    } else if (a == "--closed") {
+      const std::string v = value();
+      if (v == "auto") o.spec.closed = ClosedMode::Auto;
+      else if (v == "yes") o.spec.closed = ClosedMode::Closed;
+      else if (v == "no") o.spec.closed = ClosedMode::Open;
+      else fail("--closed: expected auto, yes or no, got '" + v + "'");
+    } else if (a == "--speed-profile") {
+      const std::string v = value();
+      if (v == "const") o.spec.speed_profile = SpeedProfile::Constant;
+      else if (v == "curvature") o.spec.speed_profile = SpeedProfile::Curvature;
+      else if (v == "file") o.spec.speed_profile = SpeedProfile::File;
+      else fail("--speed-profile: expected const, curvature or file, got '" + v + "'");
+    } else if (a == "--lat-accel-max") {
+      o.spec.lat_accel_max_mps2 = parseNumber(a, value());
+      if (!(o.spec.lat_accel_max_mps2 >= 0.1 && o.spec.lat_accel_max_mps2 <= 20))
+        fail("--lat-accel-max: must be in [0.1, 20] m/s^2");
+    } else if (a == "--accel-max") {
+      o.spec.accel_max_mps2 = parseNumber(a, value());
+      const double lim = app::kDefaultSafetyLimits.accel_max_mps2;
+      if (!(o.spec.accel_max_mps2 >= 0.01 && o.spec.accel_max_mps2 <= lim))
+        fail("--accel-max: must be in [0.01, " + jsonNumber(lim) + "] m/s^2 (the safety table's acceleration limit)");
+    } else if (a == "--decel-max") {
+      o.spec.decel_max_mps2 = parseNumber(a, value());
+      const double lim = app::kDefaultSafetyLimits.decel_max_mps2;
+      if (!(o.spec.decel_max_mps2 >= 0.01 && o.spec.decel_max_mps2 <= lim))
+        fail("--decel-max: must be in [0.01, " + jsonNumber(lim) + "] m/s^2 (the safety table's deceleration limit)");
+    } else if (a == "--seeds") {
+      o.spec.seeds = static_cast<int>(parseNumber(a, value()));
+      if (o.spec.seeds < 1 || o.spec.seeds > 100) fail("--seeds: must be in [1, 100]");
+    } else if (a == "--laps") {
+      o.spec.laps = parseNumber(a, value());
+      if (!(o.spec.laps >= 0 && o.spec.laps <= 100)) fail("--laps: must be in [0, 100]");
     } else if (a == "--duration") {
       o.spec.duration_s = parseNumber(a, value());
       if (o.spec.duration_s <= 0 || o.spec.duration_s > 7200) fail("--duration: must be in (0, 7200] s");

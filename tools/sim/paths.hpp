@@ -9,6 +9,7 @@ namespace lmpc::sim {
 struct Polyline {
   std::string name;
   std::vector<double> x_m, y_m;
+  std::vector<double> v_mps;  // the file's speed column (empty: none)
 };
 
 // `dlc` (double-shifting curve), `sine`, or a CSV file with columns x,y in metres (a header

@@ -49,7 +49,14 @@ void writeMetrics(std::ostream& os, const RunMetrics& m) {
      << ",\"safe_stop_requested\":" << (m.safe_stop_requested ? "true" : "false")
      << ",\"max_abs_lat_after_drift_m\":"
      << (m.max_abs_lat_after_drift_m ? num(*m.max_abs_lat_after_drift_m) : "null")
-     << ",\"step_time_max_us\":" << num(m.step_time_max_us) << "}";
+     << ",\"step_time_max_us\":" << num(m.step_time_max_us)
+     << ",\"max_abs_road_err_m\":" << num(m.max_abs_road_err_m) << ",\"progress_m\":" << num(m.progress_m)
+     << ",\"laps\":" << m.laps << ",\"closed_route\":" << (m.closed_route ? "true" : "false")
+     << ",\"route_length_m\":" << num(m.route_length_m)
+     << ",\"route_completed\":" << (m.route_completed ? "true" : "false") << ",\"end_gap_m\":" << num(m.end_gap_m)
+     << ",\"route_end_reported\":" << (m.route_end_reported ? "true" : "false")
+     << ",\"left_road\":" << (m.left_road ? "true" : "false") << ",\"final_speed_mps\":" << num(m.final_speed_mps)
+     << "}";
 }
 
 double paperFigure(const std::string& path, const std::string& ctrl, double kmh) {
@@ -88,6 +95,10 @@ void writeJson(std::ostream& os, const std::vector<RunResult>& runs, const std::
        << ",\"ref_point\":" << quoted(toString(s.ref_point)) << ",\"drift\":" << quoted(s.drift) << ",\"noise\":" << (s.noise ? "true" : "false")
        << ",\"seed\":" << s.seed << ",\"period_ms\":" << s.period_ms
        << ",\"linearization\":" << quoted(s.linearization == Linearization::SinglePoint ? "single" : "ltv")
+       << ",\"closed\":" << quoted(toString(s.closed)) << ",\"speed_profile\":" << quoted(toString(s.speed_profile))
+       << ",\"lat_accel_max_mps2\":" << num(s.lat_accel_max_mps2) << ",\"accel_max_mps2\":" << num(s.accel_max_mps2)
+       << ",\"decel_max_mps2\":" << num(s.decel_max_mps2) << ",\"laps_target\":" << num(s.laps)
+       << ",\"group\":" << quoted(s.group)
        << ",\"metrics\":";
     writeMetrics(os, runs[i].metrics);
     os << "}";
@@ -104,7 +115,7 @@ bool writeCsv(const std::string& file, const RunResult& run, std::string& error)
   os << "t_s,x_true_m,y_true_m,yaw_true_rad,speed_true_mps,steer_true_rad,x_meas_m,y_meas_m,"
         "heading_meas_rad,x_est_m,y_est_m,phi_est_rad,x_ref_m,y_ref_m,cmd_speed_mps,cmd_steer_rad,"
         "e_lat_m,e_heading_rad,drift_active,drift_flag,reason,dead_reckoning_s,safe_stop,qp_status,"
-        "qp_iterations,qp_fallback,step_time_us\n";
+        "qp_iterations,qp_fallback,step_time_us,v_ref_mps,road_err_m,progress_m,route_end\n";
   os << std::setprecision(10);
   for (const StepLog& s : run.log) {
     os << s.t_s << ',' << s.x_true_m << ',' << s.y_true_m << ',' << s.yaw_true_rad << ',' << s.speed_true_mps
@@ -113,7 +124,8 @@ bool writeCsv(const std::string& file, const RunResult& run, std::string& error)
        << s.cmd_speed_mps << ',' << s.cmd_steer_rad << ',' << s.e_lat_m << ',' << s.e_heading_rad << ','
        << s.drift_active << ',' << s.drift_flag << ',' << s.reason << ',' << s.dead_reckoning_s << ','
        << s.safe_stop << ',' << s.qp_status << ',' << s.qp_iterations << ',' << s.qp_fallback << ','
-       << s.step_time_us << '\n';
+       << s.step_time_us << ',' << s.v_ref_mps << ',' << s.road_err_m << ',' << s.progress_m << ',' << s.route_end
+       << '\n';
   }
   return true;
 }

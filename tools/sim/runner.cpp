@@ -9,6 +9,7 @@
 #include "sim/drift.hpp"
 #include "sim/paths.hpp"
 #include "sim/plant.hpp"
+#include "sim/road_metric.hpp"
 #include "sim/sensors.hpp"
 
 namespace lmpc::sim {
@@ -32,13 +33,20 @@ namespace {
 constexpr double kControllerPathSpacing_m = 0.5;
 constexpr double kMetricPathSpacing_m = 0.05;  // the metric path: chord error < 0.1 mm
 constexpr double kLimitTolerance = 1e-9;
+// An open route is done when the car has rested this long; laps end at their count.
+constexpr double kRestAtEnd_s = 3;
+constexpr double kAtRest_mps = 0.05;
 
-// Signed lateral and heading error of the true pose against the fine metric path.
-struct TrackError { double lat_m, heading_rad; };
-TrackError trackError(const MetricPath& path, const TruePose& p) {
-  const PathProjection pr = path.projectGlobal(p.x_m, p.y_m);
-  const PathSample s = path.sampleAt(pr.s_m);
-  return {pr.lateral_m, wrapAngle(p.yaw_rad - s.heading_rad)};
+bool analytic(const std::string& path) { return path == "dlc" || path == "sine"; }
+
+// The scenario's start on an analytic path: x = 0 on the curve, along it, with the steering of
+// its curvature (SCENARIOS.md), from the formula itself.
+struct StartPose { double x_m, y_m, heading_rad, curvature_1pm; };
+StartPose analyticStart(const std::string& path) {
+  auto f = [&](double x) { return path == "dlc" ? dlcY(x) : sineY(x); };
+  const double h = 1e-3;
+  const double d1 = (f(h) - f(-h)) / (2 * h), d2 = (f(h) - 2 * f(0) + f(-h)) / (h * h);
+  return {0, f(0), std::atan(d1), d2 / std::pow(1 + d1 * d1, 1.5)};
 }
 
 // Counts, per step, every way the command can leave the actuator envelope (eq. 36).
@@ -48,7 +56,8 @@ int limitViolations(const MpcConfig& c, double period_s, const Input& u, const I
   if (std::abs(u(kDelta)) > c.steer_max_rad + kLimitTolerance) ++n;
   if (u(kV) < c.speed_min_mps - kLimitTolerance || u(kV) > c.speed_max_mps + kLimitTolerance) ++n;
   if (std::abs(u(kDelta) - u_prev(kDelta)) > c.steer_rate_max_rps * period_s + kLimitTolerance) ++n;
-  if (std::abs(u(kV) - u_prev(kV)) > c.accel_max_mps2 * period_s + kLimitTolerance) ++n;
+  const double dv = u(kV) - u_prev(kV);
+  if (dv > c.accel_max_mps2 * period_s + kLimitTolerance || dv < -c.decel_max_mps2 * period_s - kLimitTolerance) ++n;
   return n;
 }
 
@@ -64,6 +73,8 @@ void finishMetrics(const RunSpec& spec, const std::vector<DriftSegment>& drift, 
   for (size_t k = 0; k < r.log.size(); ++k) {
     const StepLog& s = r.log[k];
     const double lat = std::abs(s.e_lat_m);
+    m.max_abs_road_err_m = std::max(m.max_abs_road_err_m, s.road_err_m);
+    m.route_end_reported = m.route_end_reported || s.route_end;
     if (s.t_s >= spec.window_t0_s - eps && s.t_s <= spec.window_t1_s + eps) {
       sum += lat;
       ++count;
@@ -88,6 +99,11 @@ void finishMetrics(const RunSpec& spec, const std::vector<DriftSegment>& drift, 
   m.final_abs_lat_m = r.log.empty() ? 0 : std::abs(r.log.back().e_lat_m);
   m.steps = static_cast<int>(r.log.size());
   if (after_max >= 0) m.max_abs_lat_after_drift_m = after_max;
+  m.left_road = m.max_abs_road_err_m > kRoadLeftLimit_m;
+  if (!r.log.empty()) {
+    m.progress_m = r.log.back().progress_m;
+    m.final_speed_mps = r.log.back().speed_true_mps;
+  }
 }
 
 }  // namespace
@@ -97,16 +113,17 @@ bool runScenario(const RunSpec& spec, RunResult& out, std::string& error, QpDump
   out.spec = spec;
   Polyline ctrl_poly, metric_poly;
   if (!makePath(spec.path, kControllerPathSpacing_m, ctrl_poly, error)) return false;
-  if (!makePath(spec.path, kMetricPathSpacing_m, metric_poly, error)) return false;
-  if (spec.path != "dlc" && spec.path != "sine") metric_poly = ctrl_poly;  // a user path is what it is
-
-  auto metric = std::make_unique<MetricPath>();
-  PathStatus ps = metric->load(metric_poly.x_m.data(), metric_poly.y_m.data(),
-                               static_cast<int>(metric_poly.x_m.size()), 2.6);
-  if (ps != PathStatus::Ok) {
-    error = std::string("--path: ") + toString(ps);
-    return false;
+  if (analytic(spec.path)) {
+    if (!makePath(spec.path, kMetricPathSpacing_m, metric_poly, error)) return false;
+  } else {
+    metric_poly = ctrl_poly;  // a route file is what it is: the road is its own polyline
   }
+  // The road for the metrics: the harness's own reading of the file, nothing of the controller.
+  const bool road_closed = spec.closed == ClosedMode::Closed ||
+                           (spec.closed == ClosedMode::Auto && !analytic(spec.path) &&
+                            RoadMetric::looksClosed(metric_poly.x_m, metric_poly.y_m));
+  RoadMetric road(metric_poly.x_m, metric_poly.y_m, road_closed);
+  RoadProgress progress(road);
   DriftInjector drift(spec.drift, spec.seed ^ 0x9e3779b97f4a7c15ULL);
   if (!drift.ok()) {
     error = "--drift: " + drift.error();
@@ -123,24 +140,35 @@ bool runScenario(const RunSpec& spec, RunResult& out, std::string& error, QpDump
   else plant = std::make_unique<DynamicPlant>(vp, po);
   SensorModel sensors(spec.noise ? SensorNoise{} : SensorNoise::off(), spec.seed);
 
-  const double v_ref = spec.speed_kmh / 3.6;
   const double period_s = spec.period_ms / 1000.0;
-  // Start on the path at x = 0, aligned with it, at the reference speed.
-  const PathProjection p0 = metric->projectGlobal(0, spec.path == "dlc" || spec.path == "sine"
-                                                         ? (spec.path == "dlc" ? dlcY(0) : sineY(0))
-                                                         : metric_poly.y_m[0]);
-  const double s0 = (spec.path == "dlc" || spec.path == "sine") ? p0.s_m : 0.0;
-  const PathSample start = metric->sampleAt(s0);
+  // Start on the path (analytic: at x = 0; a route file: at its first point), aligned with it, at
+  // the reference speed there. The route's start is the initial condition, not a metric: for a
+  // file it comes from the route as conditioned for the scenario (its own copy).
+  StartPose st{};
+  double v_start = spec.speed_kmh / 3.6;
+  if (analytic(spec.path)) {
+    st = analyticStart(spec.path);
+  } else {
+    auto start_path = std::make_unique<HostPath>();
+    if (!conditionRoute(spec, ctrl->config(), ctrl_poly, *start_path, nullptr, error)) return false;
+    const PathSample p = start_path->sampleAt(0);
+    st = {p.x_m, p.y_m, p.heading_rad, p.curvature_1pm};
+    v_start = std::min(v_start, static_cast<double>(p.speed_mps));
+  }
+  const double steer0 = std::atan(vp.wheelbase_m() * st.curvature_1pm);
   TruePose start_pose;
-  start_pose.x_m = start.x_m;
-  start_pose.y_m = start.y_m;
-  start_pose.yaw_rad = start.heading_rad;
-  start_pose.speed_mps = v_ref;
-  start_pose.steer_rad = start.steer_rad;
-  start_pose.yaw_rate_rps = v_ref * std::tan(start.steer_rad) / vp.wheelbase_m();
+  start_pose.x_m = st.x_m;
+  start_pose.y_m = st.y_m;
+  start_pose.yaw_rad = st.heading_rad;
+  start_pose.speed_mps = v_start;
+  start_pose.steer_rad = steer0;
+  start_pose.yaw_rate_rps = v_start * std::tan(steer0) / vp.wheelbase_m();
   plant->reset(start_pose);
-  Input u_prev(v_ref, start.steer_rad);
-  ctrl->reset(State(start.x_m, start.y_m, start.heading_rad), u_prev, v_ref);
+  Input u_prev(v_start, steer0);
+  ctrl->reset(State(st.x_m, st.y_m, st.heading_rad), u_prev, spec.speed_kmh / 3.6);
+  out.metrics.closed_route = road.closed();
+  out.metrics.route_length_m = road.length_m();
+  double rest_s = 0;
 
   const int steps = static_cast<int>(std::llround(spec.duration_s / period_s));
   out.log.reserve(steps + 1);
@@ -170,11 +198,16 @@ bool runScenario(const RunSpec& spec, RunResult& out, std::string& error, QpDump
     s.phi_est_rad = c.estimate(kPhi);
     s.x_ref_m = c.ref_x_m;
     s.y_ref_m = c.ref_y_m;
+    s.v_ref_mps = c.v_ref_mps;
+    s.route_end = c.route_end;
     s.cmd_speed_mps = c.u(kV);
     s.cmd_steer_rad = c.u(kDelta);
-    const TrackError te = trackError(*metric, truth);
-    s.e_lat_m = te.lat_m;
-    s.e_heading_rad = te.heading_rad;
+    const RoadMetric::Nearest near = road.nearest(truth.x_m, truth.y_m);
+    progress.update(near.s_m);
+    s.e_lat_m = near.lat_m;
+    s.road_err_m = near.dist_m;
+    s.e_heading_rad = wrapAngle(truth.yaw_rad - near.heading_rad);
+    s.progress_m = progress.progress_m();
     // Distance of the measurement from the truth, as SCENARIOS.md classifies it.
     s.drift_offset_m = std::hypot(meas.gnss.x_m - truth.x_m, meas.gnss.y_m - truth.y_m);
     s.drift_heading_offset_rad = std::abs(wrapAngle(meas.gnss.heading_rad - truth.yaw_rad));
@@ -194,8 +227,20 @@ bool runScenario(const RunSpec& spec, RunResult& out, std::string& error, QpDump
 
     u_prev = c.u;
     plant->step(Command{c.u(kV), c.u(kDelta)}, period_s);
+    // Laps driven, or an open route's end reached and rested at: the run is over.
+    if (spec.laps > 0 && road.closed() && progress.progress_m() >= spec.laps * road.length_m()) break;
+    rest_s = !road.closed() && std::abs(truth.speed_mps) < kAtRest_mps && road.length_m() - near.s_m < 2 * kRoadLeftLimit_m
+                 ? rest_s + period_s
+                 : 0;
+    if (rest_s >= kRestAtEnd_s) break;
   }
   finishMetrics(spec, drift.segments(), out);
+  out.metrics.laps = progress.laps();
+  if (!road.closed() && !out.log.empty()) {
+    const StepLog& last = out.log.back();
+    out.metrics.end_gap_m = std::hypot(last.x_true_m - road.x(road.points() - 1), last.y_true_m - road.y(road.points() - 1));
+    out.metrics.route_completed = out.metrics.end_gap_m <= kRoadLeftLimit_m && std::abs(last.speed_true_mps) < kAtRest_mps;
+  }
   return true;
 }
 

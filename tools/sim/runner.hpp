@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "control/mpc_config.hpp"
+#include "control/route_conditioning.hpp"
 
 namespace lmpc::sim {
 
@@ -39,7 +40,18 @@ struct RunSpec {
   int period_ms = 100;  // 100 or 20: the compiled controller variants
   Linearization linearization = Linearization::AlongHorizon;
   std::vector<std::pair<std::string, double>> tune;
-  std::optional<bool> adapt;  // online model correction; default: on for lmpc only  // MPC weights overriding the defaults
+  std::optional<bool> adapt;  // online model correction; default: on for lmpc only
+  // The route (docs/routes.md): lap detection, speed profile and its limits; speed_kmh is the
+  // cruise speed. Every controller gets the same conditioned route and speed increment bounds.
+  ClosedMode closed = ClosedMode::Auto;
+  SpeedProfile speed_profile = SpeedProfile::Constant;
+  double lat_accel_max_mps2 = 4, accel_max_mps2 = 0.5, decel_max_mps2 = 0.5;
+  double laps = 0;  // > 0: the run ends when the car has driven this many laps (road progress)
+  // Suites: the group a run belongs to (checks compare within it), the noise seeds per case
+  // (0: the suite's default) and where generated route files go (empty: a new temp directory).
+  std::string group;
+  int seeds = 0;
+  std::string route_dir;
   // SIL over CAN (sim/bus_link.hpp): bus = SocketCAN interface or "loopback" (empty: in-process);
   // candump = can-utils log appended per run; quantize_can = in-process with the codec's rounding.
   std::string bus, candump;
@@ -57,6 +69,10 @@ struct StepLog {
   double x_meas_m = 0, y_meas_m = 0, heading_meas_rad = 0;
   double x_est_m = 0, y_est_m = 0, phi_est_rad = 0;
   double x_ref_m = 0, y_ref_m = 0;
+  double v_ref_mps = 0;        // the controller's reference speed of this step
+  double road_err_m = 0;       // distance from the file's polyline (e_lat_m signed)
+  double progress_m = 0;       // along the road, measured by the harness
+  bool route_end = false;      // the controller reported the end of an open route
   double cmd_speed_mps = 0, cmd_steer_rad = 0;
   double e_lat_m = 0, e_heading_rad = 0;
   bool drift_active = false;  // the injector offset the measurement this step
@@ -87,7 +103,21 @@ struct RunMetrics {
   bool safe_stop_requested = false;
   std::optional<double> max_abs_lat_after_drift_m;
   double step_time_max_us = 0;
+  // Against the road (sim/road_metric.hpp), never the controller's projection.
+  double max_abs_road_err_m = 0;
+  double progress_m = 0;
+  int laps = 0;
+  bool closed_route = false;
+  double route_length_m = 0;
+  bool route_completed = false;     // open route: at rest within 1 m of its last point at the end
+  double end_gap_m = 0;             // open route: distance from the last point at the end of the run
+  bool route_end_reported = false;  // the controller reported the route's end
+  bool left_road = false;           // more than kRoadLeftLimit_m from the road at some step: a failure
+  double final_speed_mps = 0;
 };
+
+// A run that leaves the road by more than this has failed, whatever else it shows.
+constexpr double kRoadLeftLimit_m = 1.0;
 
 struct RunResult {
   RunSpec spec;

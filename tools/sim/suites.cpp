@@ -1,6 +1,11 @@
 #include "sim/suites.hpp"
 
+#include <unistd.h>
+
+#include <cstdlib>
+
 #include "sim/faults.hpp"
+#include "sim/routes_gen.hpp"
 
 namespace lmpc::sim {
 
@@ -17,11 +22,105 @@ const char* kDriftShapes[] = {
     "outlier:4:7:0.2:5",
     "heading:5:6:20",
 };
+constexpr int kRouteSeeds = 20;
+
+// A generated route as a map tool would export it, into dir; "" on failure (reported).
+std::string exportRoute(const std::string& dir, const std::string& name, const std::string& variant,
+                        const RouteExport& e) {
+  RouteGeometry g;
+  std::string error;
+  const std::string file = dir + "/" + name + "-" + variant + ".csv";
+  if (!makeGeneratedRoute(name, g, error) || !writeRouteCsv(g, e, file, error)) {
+    std::fprintf(stderr, "tools/sil: --suite routes: %s\n", error.c_str());
+    return "";
+  }
+  return file;
+}
+
+std::string routeDir(const RunSpec& base) {
+  if (!base.route_dir.empty()) {
+    const std::string cmd = "mkdir -p '" + base.route_dir + "'";
+    return std::system(cmd.c_str()) == 0 ? base.route_dir : "";
+  }
+  const char* tmp = std::getenv("TMPDIR");
+  std::string t = std::string(tmp != nullptr && *tmp != '\0' ? tmp : "/tmp") + "/lmpc-routes-XXXXXX";
+  return mkdtemp(t.data()) != nullptr ? t : "";
+}
+
+// docs/routes.md: closed circuits for two laps, an open section that must end at a standstill,
+// and one road at every spacing and file shape map tools produce.
+std::vector<RunSpec> routeSuite(const RunSpec& base) {
+  std::vector<RunSpec> out;
+  const std::string dir = routeDir(base);
+  if (dir.empty()) return out;
+  RunSpec s = base;
+  s.controller = ControllerKind::Lmpc;
+  s.plant = PlantKind::Dynamic;
+  s.drift = "none";
+  s.noise = true;
+  s.speed_kmh = 60;
+  s.speed_profile = SpeedProfile::Curvature;
+  s.lat_accel_max_mps2 = 4;
+  const int seeds = base.seeds > 0 ? base.seeds : kRouteSeeds;
+  RouteExport e;
+  e.spacing_m = 5;
+  for (const char* lap : {"circuit-a", "circuit-b", "circuit-c"}) {
+    const std::string f = exportRoute(dir, lap, "5m", e);
+    if (f.empty()) return {};
+    for (int seed = 1; seed <= seeds; ++seed) {
+      s.group = std::string("lap ") + lap;
+      s.path = f;
+      s.laps = 2;
+      s.duration_s = 3000;
+      s.seed = static_cast<std::uint64_t>(seed);
+      out.push_back(s);
+    }
+  }
+  s.laps = 0;
+  s.duration_s = 400;
+  for (const char* section : {"section-a", "section-b"}) {
+    const std::string f = exportRoute(dir, section, "5m", e);
+    if (f.empty()) return {};
+    for (int seed = 1; seed <= std::min(seeds, 5); ++seed) {
+      s.group = std::string("end ") + section;
+      s.path = f;
+      s.seed = static_cast<std::uint64_t>(seed);
+      out.push_back(s);
+    }
+  }
+  // One road, many files: dense and rounded to cm, 1 m, 5 m, 10 m, BOM + CRLF, 4 columns.
+  struct Variant { const char* name; RouteExport e; };
+  std::vector<Variant> variants;
+  RouteExport v;
+  v.spacing_m = 0.1, v.decimals = 2;
+  variants.push_back({"0.1m-cm", v});
+  v = RouteExport{}, v.spacing_m = 1;
+  variants.push_back({"1m", v});
+  v = RouteExport{}, v.spacing_m = 5;
+  variants.push_back({"5m", v});
+  v = RouteExport{}, v.spacing_m = 10;
+  variants.push_back({"10m", v});
+  v = RouteExport{}, v.spacing_m = 5, v.bom = true, v.crlf = true;
+  variants.push_back({"5m-bom-crlf", v});
+  v = RouteExport{}, v.spacing_m = 5, v.header = "# x_m,y_m,v_mps,z_m", v.speed_column = true, v.speed_mps = 15,
+  v.extra_column = true;
+  variants.push_back({"5m-4col", v});
+  s.seed = 1;
+  for (const Variant& var : variants) {
+    const std::string f = exportRoute(dir, "section-a", var.name, var.e);
+    if (f.empty()) return {};
+    s.group = "spacing section-a";
+    s.path = f;
+    out.push_back(s);
+  }
+  return out;
+}
+
 }  // namespace
 
 bool isSuite(const std::string& name) {
   return name == "paper" || name == "noise" || name == "drifts" || name == "core" || name == "qp" ||
-         name == "faults";
+         name == "faults" || name == "routes";
 }
 
 std::vector<RunSpec> suiteSpecs(const std::string& name, const RunSpec& base) {
@@ -78,6 +177,8 @@ std::vector<RunSpec> suiteSpecs(const std::string& name, const RunSpec& base) {
               s.speed_kmh = v;
               out.push_back(s);
             }
+  } else if (name == "routes") {
+    out = routeSuite(base);
   } else if (name == "faults") {  // sim/faults.hpp: every injected fault over the loopback bus
     out = faultSuiteSpecs(base);
   } else if (name == "core") {  // the MPC alone on its own model, with and without drift

@@ -205,10 +205,7 @@ bool runWith(const sim::RunSpec& spec, bool dumps, TimedRun& out, std::string& e
   const MpcConfig cfg = configFor(spec);
   auto path = std::make_unique<sim::HostPath>();
   auto metric = std::make_unique<sim::MetricPath>();
-  if (path->load(ctrl_poly.x_m.data(), ctrl_poly.y_m.data(), static_cast<int>(ctrl_poly.x_m.size()),
-                 cfg.wheelbase_m) != PathStatus::Ok ||
-      metric->load(metric_poly.x_m.data(), metric_poly.y_m.data(), static_cast<int>(metric_poly.x_m.size()), 2.6) !=
-          PathStatus::Ok) {
+  if (!sim::conditionRoute(spec, cfg, ctrl_poly, *path, nullptr, error) || !sim::loadPolyline(metric_poly, *metric)) {
     error = "path '" + spec.path + "' does not load";
     return false;
   }
