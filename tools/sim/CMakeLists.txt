@@ -16,3 +16,7 @@ add_executable(lmpc_sim main.cpp)
 target_link_libraries(lmpc_sim PRIVATE lmpc_silcore lmpc_host_flags)
 add_dependencies(lmpc_sim lmpc-ecu)  # --bus starts it
 include(${CMAKE_CURRENT_SOURCE_DIR}/longrun.cmake)
+
+# lmpc_route_gen (tools/make-route): the generated routes as map-tool CSVs.
+add_executable(lmpc_route_gen route_gen_main.cpp)
+target_link_libraries(lmpc_route_gen PRIVATE lmpc_simlib lmpc_host_flags)
