@@ -5,6 +5,7 @@
 #include <signal.h>
 #include <sys/mman.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdint>
 #include <cstdio>
@@ -347,7 +348,7 @@ int run(const Options& o, const EcuPath& path, hal::SocketCanBus& bus, const sig
   cfg.v_ref_mps = static_cast<Scalar>(o.speed_kmh / 3.6);
   cfg.mpc.reference_point_m = static_cast<Scalar>(o.reference_point_m);
   cfg.mpc.accel_max_mps2 = static_cast<Scalar>(o.accel_max_mps2);
-  cfg.mpc.decel_max_mps2 = static_cast<Scalar>(o.decel_max_mps2);
+  cfg.mpc.decel_max_mps2 = std::max(cfg.mpc.decel_max_mps2, static_cast<Scalar>(o.decel_max_mps2));
   // Lockstep: the harness's ticks are the clock and a step may take as long as the machine
   // needs (a TCG guest under load can exceed the period); StepTime is still measured and sent,
   // but a slow step is not an overrun of the simulated car, so the run does not depend on load.

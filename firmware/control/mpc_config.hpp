@@ -82,6 +82,10 @@ inline MpcConfig productMpcConfig() {
   c.model_steer_lag = true;
   c.model_yaw_lag = true;
   c.discretization = Discretization::Midpoint;
+  // Braking as the safety table allows (app::SafetyLimits::decel_max_mps2), above any route's
+  // comfortable profile: a car that lags its speed command can still meet the profile, and stop
+  // at a route's end, instead of overrunning it (docs/routes.md).
+  c.decel_max_mps2 = 2;
   return c;
 }
 

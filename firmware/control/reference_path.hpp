@@ -1,8 +1,8 @@
 // Reference route in a fixed-capacity buffer, sampled at a uniform arc-length spacing by the
 // route conditioner (control/route_conditioning.hpp): position, heading, curvature and the
 // speed profile per sample; interpolation between samples; nearest point with a bounded search
-// window. An open route ends at its end points (nothing is extrapolated); a closed one (a lap)
-// wraps around: arc length, projection and sampling continue across the seam.
+// window. An open route ends at its end points (the projection never extends it); a closed one
+// (a lap) wraps around: arc length, projection and sampling continue across the seam.
 #pragma once
 
 #include <cstdint>
@@ -92,10 +92,22 @@ class ReferencePath {
 
   // Interpolated sample at arc length s: position by cubic Hermite through the end samples'
   // positions and headings (exact to O(ds^4) on a smooth road), heading, curvature and speed
-  // linearly.
+  // linearly. An open route's horizon may reach past its ends only where the profile does not
+  // stop there: it continues straight along the end heading at the end speed, curvature 0.
   PathSample sampleAt(Scalar s_m) const {
     PathSample out;
     if (n_ < 3 || !std::isfinite(s_m)) return out;
+    if (!closed_ && (s_m < 0 || s_m > length_m())) {
+      const int e = s_m < 0 ? 0 : n_ - 1;
+      const Scalar d = s_m < 0 ? s_m : s_m - length_m();
+      out.x_m = x_[e] + d * std::cos(heading_[e]);
+      out.y_m = y_[e] + d * std::sin(heading_[e]);
+      out.heading_rad = heading_[e];
+      out.speed_mps = v_[e];
+      out.s_m = s_m < 0 ? Scalar(0) : length_m();
+      out.steer_rad = 0;
+      return out;
+    }
     const Scalar s = normalize(s_m);
     int i = static_cast<int>(s / ds_);
     const int last_seg = closed_ ? n_ - 1 : n_ - 2;

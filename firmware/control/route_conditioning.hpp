@@ -7,8 +7,8 @@
 //  2. knots: the points themselves when they are at least `smoothing_m` apart; denser input is
 //     averaged over windows of `smoothing_m` of its own arc length (rounding noise averages
 //     out, a circle of radius R moves inward by smoothing^2 / 24R: 1.5 cm at 11 m);
-//  3. an interpolating cubic spline through the knots (natural at the ends of an open route,
-//     periodic on a lap), parameterised by chord length;
+//  3. an interpolating cubic spline through the knots (parabolic run-out at the ends of an open
+//     route, periodic on a lap), parameterised by chord length;
 //  4. samples every ~spacing_m of the spline's own arc length; heading and curvature from its
 //     derivatives, never from three raw points;
 //  5. the speed profile (constant, curvature-limited or from the file), then forward and
@@ -315,12 +315,13 @@ class RouteConditioner {
   void solveSpline() {
     const int n = nk_;
     if (!closed_) {
-      mx_[0] = my_[0] = mx_[n - 1] = my_[n - 1] = 0;  // natural ends
-      // Unknowns 1..n-2: h[i-1] M[i-1] + 2 (h[i-1] + h[i]) M[i] + h[i] M[i+1] = rhs[i].
+      // Unknowns 1..n-2: h[i-1] M[i-1] + 2 (h[i-1] + h[i]) M[i] + h[i] M[i+1] = rhs[i], with
+      // parabolic run-out ends (M[0] = M[1], M[n-1] = M[n-2]): a route that ends in a curve
+      // keeps its curvature to the end (natural ends would force it to zero there).
       Scalar prev_c = 0, prev_x = 0, prev_y = 0;
       for (int i = 1; i <= n - 2; ++i) {
         const Scalar a = i > 1 ? h_[i - 1] : Scalar(0);
-        const Scalar b = 2 * (h_[i - 1] + h_[i]);
+        const Scalar b = 2 * (h_[i - 1] + h_[i]) + (i == 1 ? h_[0] : Scalar(0)) + (i == n - 2 ? h_[n - 2] : Scalar(0));
         const Scalar c = i < n - 2 ? h_[i] : Scalar(0);
         const Scalar den = b - a * prev_c;
         cp_[i] = c / den;
@@ -334,6 +335,10 @@ class RouteConditioner {
         mx_[i] -= cp_[i] * mx_[i + 1];
         my_[i] -= cp_[i] * my_[i + 1];
       }
+      mx_[0] = mx_[1];
+      my_[0] = my_[1];
+      mx_[n - 1] = mx_[n - 2];
+      my_[n - 1] = my_[n - 2];
       return;
     }
     // Lap: row i has h[i-1] M[i-1] + 2 (h[i-1] + h[i]) M[i] + h[i] M[i+1], indices mod n.

@@ -26,7 +26,8 @@ std::unique_ptr<Path> circlePath(Scalar radius) {
     y.push_back(radius * (1 - std::cos(th)));
   }
   auto p = std::make_unique<Path>();
-  EXPECT_EQ(test::loadPath(*p, x.data(), y.data(), static_cast<int>(x.size()), Scalar(2.6)), PathStatus::Ok);
+  EXPECT_EQ(test::loadPath(*p, x.data(), y.data(), static_cast<int>(x.size()), Scalar(2.6), test::noEndStop()),
+            PathStatus::Ok);
   return p;
 }
 
@@ -37,7 +38,8 @@ std::unique_ptr<Path> sinePath() {
     y.push_back(4 * std::sin(2 * kPi * px / 80));
   }
   auto p = std::make_unique<Path>();
-  EXPECT_EQ(test::loadPath(*p, x.data(), y.data(), static_cast<int>(x.size()), Scalar(2.6)), PathStatus::Ok);
+  EXPECT_EQ(test::loadPath(*p, x.data(), y.data(), static_cast<int>(x.size()), Scalar(2.6), test::noEndStop()),
+            PathStatus::Ok);
   return p;
 }
 
@@ -51,9 +53,11 @@ Rollout rolloutLinear(const Path& path, const MpcConfig& cfg, const State& chi, 
                       const Eigen::Matrix<Scalar, kN, 1>& du) {
   const KinematicBicycle m{cfg.wheelbase_m};
   const PathProjection pr = path.projectGlobal(chi(kX), chi(kY));
-  auto ref = [&](int i) { return path.sampleAt(pr.s_m + v_ref * kT * i); };
+  const test::RefSequence rs = test::referenceSequence(path, cfg.accel_max_mps2, cfg.decel_max_mps2, kT, pr.s_m,
+                                                       u_prev(kV), v_ref, PaperDims::Np);
+  auto ref = [&](int i) { return path.sampleAt(rs.s_m[i]); };
   auto xr = [&](int i) { const PathSample s = ref(i); return State(s.x_m, s.y_m, s.heading_rad); };
-  auto ur = [&](int i) { return Input(v_ref, ref(i).steer_rad); };
+  auto ur = [&](int i) { return Input(rs.v_mps[i], ref(i).steer_rad); };
   Rollout out{0, {}};
   State e = chi - xr(0);
   e(kPhi) = wrapAngle(e(kPhi));
@@ -234,22 +238,25 @@ namespace {
 // The product's error model (midpoint positions, steering-actuator and yaw-rate lag states)
 // written out step by step with absolute inputs, independently of the condensing recursion.
 Rollout rolloutLagged(const Path& path, const MpcConfig& cfg, const ModelCorrection& corr, const State& chi,
-                      const Input& u_prev, Scalar steer_meas, Scalar yaw_meas, Scalar v_ref,
+                      const Input& u_prev, Scalar steer_meas, Scalar yaw_meas, Scalar v_cap,
                       const Eigen::Matrix<Scalar, kN, 1>& du) {
   const Scalar l = cfg.wheelbase_m;
   const Scalar a = std::exp(-kT / corr.steer_lag_s), c = corr.steer_lag_s * (1 - a) / kT;
   const Scalar b = std::exp(-kT / corr.yaw_lag_s), cr = corr.yaw_lag_s * (1 - b) / kT;
   const PathProjection pr = path.projectGlobal(chi(kX), chi(kY));
-  auto ref = [&](int i) { return path.sampleAt(pr.s_m + v_ref * kT * i); };
+  const test::RefSequence rs = test::referenceSequence(path, cfg.accel_max_mps2, cfg.decel_max_mps2, kT, pr.s_m,
+                                                       u_prev(kV), v_cap, PaperDims::Np);
+  auto ref = [&](int i) { return path.sampleAt(rs.s_m[i]); };
   Rollout out{0, {}};
   const PathSample r0 = ref(0);
   State e = chi - State(r0.x_m, r0.y_m, r0.heading_rad);
   e(kPhi) = wrapAngle(e(kPhi));
-  Scalar e_d = steer_meas - r0.steer_rad, e_r = yaw_meas - v_ref * r0.curvature_1pm;
+  Scalar e_d = steer_meas - r0.steer_rad, e_r = yaw_meas - rs.v_mps[0] * r0.curvature_1pm;
   Input u = u_prev;
   for (int i = 0; i < PaperDims::Np; ++i) {
     if (i < PaperDims::Nc) u += du.segment<kNu>(kNu * i);
     const PathSample ri = ref(i), rn = ref(i + 1);
+    const Scalar v_ref = rs.v_mps[i], v_next = rs.v_mps[i + 1];
     const Scalar cd = std::cos(ri.steer_rad), g = kT * v_ref / (l * cd * cd);
     const Scalar yaw_r = v_ref * std::tan(ri.steer_rad) / l;
     const Scalar th = ri.heading_rad + kT * yaw_r / 2;  // mean heading of the period
@@ -262,7 +269,7 @@ Rollout rolloutLagged(const Path& path, const MpcConfig& cfg, const ModelCorrect
     e(kX) += -kT * v_ref * std::sin(th) * phi_mid + kT * std::cos(th) * ev + ri.x_m + kT * v_ref * std::cos(th) - rn.x_m;
     e(kY) += kT * v_ref * std::cos(th) * phi_mid + kT * std::sin(th) * ev + ri.y_m + kT * v_ref * std::sin(th) - rn.y_m;
     e(kPhi) = e_phi;
-    e_r = b * e_r + (1 - b) * g / kT * mean_angle + v_ref * (ri.curvature_1pm - rn.curvature_1pm);
+    e_r = b * e_r + (1 - b) * g / kT * mean_angle + v_ref * ri.curvature_1pm - v_next * rn.curvature_1pm;
     e_d = a * e_d + (1 - a) * eu + ri.steer_rad - rn.steer_rad;
     out.err.push_back(e);
     out.cost += Scalar(0.5) * (cfg.q_x * e(0) * e(0) + cfg.q_y * e(1) * e(1) + cfg.q_phi * e(2) * e(2));
@@ -466,40 +473,41 @@ TEST(LtvMpc, ZeroReferencePointChangesNothing) {
   EXPECT_EQ(ra.ref.heading_rad, rb.ref.heading_rad);
 }
 
-// A route that passes the same place twice (two laps of a circle): a restart (reset()) resumes
-// the lap it was on; a global nearest-point search would take the first lap's point, equally
-// near. forgetRouteProgress() searches the whole path again.
+// A route that passes the same place three times (laps of a circle as one open route): a restart
+// (reset()) resumes the pass it was on; a global nearest-point search could take any of them,
+// equally near. forgetRouteProgress() searches the whole path again.
 TEST(LtvMpc, ResetKeepsTheProgressAlongARouteThatPassesTwice) {
   const Scalar radius = 40;
   std::vector<Scalar> x, y;
-  for (int lap = 0; lap < 2; ++lap)
+  for (int lap = 0; lap < 3; ++lap)
     for (Scalar th = 0; th < 2 * kPi - Scalar(0.3) / radius; th += Scalar(0.5) / radius) {
       x.push_back(radius * std::sin(th));
       y.push_back(radius * (1 - std::cos(th)));
     }
   auto path = std::make_unique<Path>();
-  ASSERT_EQ(test::loadPath(*path, x.data(), y.data(), static_cast<int>(x.size()), Scalar(2.6)), PathStatus::Ok);
-  const Scalar lap_m = path->length_m() / 2;
+  // An open route (three laps' worth of points, not a lap): each place is on it three times.
+  ASSERT_EQ(test::loadPath(*path, x.data(), y.data(), static_cast<int>(x.size()), Scalar(2.6), ClosedMode::Open),
+            PathStatus::Ok);
+  const Scalar lap_m = path->length_m() / 3;
   Mpc mpc;
   const KinematicBicycle m{2.6};
   const Scalar v = Scalar(30 / 3.6);
-  // Drive into the second lap from its start: the windowed search follows the route.
-  PathSample s0 = path->sampleAt(lap_m - 5);
+  PathSample s0 = path->sampleAt(100);
   State chi(s0.x_m, s0.y_m, s0.heading_rad);
   Input u(v, s0.steer_rad);
-  // Start the search near the car's place on the route (a fresh controller searches globally
-  // and takes the first lap; that is the start-up case, not this one).
-  mpc.step(*path, State(path->sampleAt(lap_m - 6).x_m, path->sampleAt(lap_m - 6).y_m, s0.heading_rad), u, v);
+  // A fresh controller searches globally and takes one of the three passes, equally near.
+  const Scalar first = mpc.step(*path, chi, u, v).projection.s_m;
+  EXPECT_NEAR(std::remainder(first - 100, lap_m), 0, 0.5);
   for (int k = 0; k < 30; ++k) {
     u = mpc.step(*path, chi, u, v).u;
     chi = m.rk4Step(chi, u, kT);
   }
   const Scalar before = mpc.step(*path, chi, u, v).projection.s_m;
-  ASSERT_GT(before, lap_m);  // on the second lap
-  mpc.reset();               // the driver restarts the controller where the car stands
+  EXPECT_NEAR(before - first, 25, 3);  // the windowed search followed the pass it was on
+  mpc.reset();                         // the driver restarts the controller where the car stands
   const Scalar after = mpc.step(*path, chi, Input(0, u(kDelta)), v).projection.s_m;
   EXPECT_NEAR(after, before, 1.0);
-  mpc.forgetRouteProgress();
+  mpc.forgetRouteProgress();  // a global search: any of the passes
   const Scalar global = mpc.step(*path, chi, Input(0, u(kDelta)), v).projection.s_m;
-  EXPECT_NEAR(global, before - lap_m, 1.0);  // the global search's pick: the first lap
+  EXPECT_NEAR(std::remainder(global - before, lap_m), 0, 1.0);
 }

@@ -43,6 +43,7 @@ MpcConfig randomConfig(std::mt19937_64& rng) {
   c.steer_max_rad = degToRad(static_cast<Scalar>(uni(rng, 5, 35)));
   c.speed_max_mps = static_cast<Scalar>(uni(rng, 3, 30));
   c.accel_max_mps2 = static_cast<Scalar>(uni(rng, 0.1, 3));
+  c.decel_max_mps2 = static_cast<Scalar>(uni(rng, 0.1, 3));
   c.steer_rate_max_rps = degToRad(static_cast<Scalar>(uni(rng, 5, 120)));
   if (rng() % 3 == 0) c.linearization = Linearization::SinglePoint;
   return c;
@@ -100,7 +101,8 @@ TEST(MpcProperties, GivenRandomLimitsPreviousInputsAndStatesThenAppliedInputIsIn
       SCOPED_TRACE(::testing::Message() << "trial " << trial << " step " << k << " status " << toString(r.status));
       ASSERT_TRUE(insideRange(cfg, r.u)) << r.u.transpose();
       if (kind == Prev::Inside) {
-        EXPECT_LE(std::abs(r.u(kV) - u_prev(kV)), cfg.accel_max_mps2 * kT + kTol);
+        EXPECT_LE(r.u(kV) - u_prev(kV), cfg.accel_max_mps2 * kT + kTol);
+        EXPECT_GE(r.u(kV) - u_prev(kV), -cfg.decel_max_mps2 * kT - kTol);
         EXPECT_LE(std::abs(r.u(kDelta) - u_prev(kDelta)), cfg.steer_rate_max_rps * kT + kTol);
       }
       if (kind == Prev::Outside) {

@@ -37,7 +37,8 @@ TEST(ReferencePath, CircleHasItsRadiusHeadingAndSteering) {
   // The natural spline ends bend towards zero curvature over the first and last few metres.
   for (Scalar s = 5; s < path.length_m() - 5; s += 3.7) {
     const PathSample q = path.sampleAt(s);
-    EXPECT_NEAR(q.curvature_1pm, 1 / radius, (sizeof(Scalar) == 8 ? 1e-3 : 2e-2) / radius);
+    // A cubic spline's curvature through knots h apart is good to about (h / R)^2.
+    EXPECT_NEAR(q.curvature_1pm, 1 / radius, (sizeof(Scalar) == 8 ? 3e-3 : 2e-2) / radius);
     EXPECT_NEAR(q.heading_rad, s / radius, kTol);
     EXPECT_NEAR(q.steer_rad, std::atan(2.6 / radius), kTol);
     EXPECT_NEAR(std::hypot(q.x_m, q.y_m - radius), radius, 1e-3);
@@ -60,9 +61,9 @@ TEST(ReferencePath, ProjectionGivesSignedLateralDistance) {
   EXPECT_NEAR(pr.lateral_m, -0.7, 2e-3);
 }
 
-// An open route ends at its end points: nothing beyond them is extrapolated, neither by the
-// projection nor by the sampling.
-TEST(ReferencePath, OpenRouteEndsAreNotExtended) {
+// An open route ends at its end points: the projection never extends it (a car past the end is
+// that far from the end point). The horizon's samples continue straight beyond it.
+TEST(ReferencePath, OpenRouteEndsAreNotExtendedByTheProjection) {
   Scalar x[50], y[50];
   for (int i = 0; i < 50; ++i) { x[i] = static_cast<Scalar>(i); y[i] = 0; }
   ReferencePath<128> path;
@@ -71,13 +72,14 @@ TEST(ReferencePath, OpenRouteEndsAreNotExtended) {
   const PathProjection far = path.project(30.2, 1, 5, 3);  // a window around segment 5 cannot reach x = 30
   EXPECT_LE(far.segment, 8);
   const PathSample beyond = path.sampleAt(60);
-  EXPECT_NEAR(beyond.x_m, 49, 1e-4);
+  EXPECT_NEAR(beyond.x_m, 60, 1e-4);
   EXPECT_NEAR(beyond.y_m, 0, 1e-4);
+  EXPECT_EQ(beyond.curvature_1pm, 0);
   const PathProjection past = path.projectGlobal(55, -2);
   EXPECT_NEAR(past.s_m, 49, 1e-4);
   EXPECT_NEAR(std::abs(past.lateral_m), std::hypot(Scalar(6), Scalar(2)), 1e-4);  // to the end point
   const PathSample before = path.sampleAt(-5);
-  EXPECT_NEAR(before.x_m, 0, 1e-4);
+  EXPECT_NEAR(before.x_m, -5, 1e-4);
 }
 
 // Out along y = 0, a semicircle of radius 15 m, back along y = 30: between the legs the
@@ -124,8 +126,8 @@ TEST(ReferencePath, LapWrapsArcLengthSamplingAndProjection) {
   // 1 m before and after the seam, each found from a hint on the other side of it.
   const int last = path.size() - 1;
   const PathProjection after = path.project(1, Scalar(0.2), last, 3);
-  EXPECT_NEAR(after.s_m, 1, 0.01);
-  EXPECT_NEAR(after.lateral_m, Scalar(0.2), 0.01);
+  EXPECT_NEAR(after.s_m, radius * std::atan2(Scalar(1), radius - Scalar(0.2)), 0.01);
+  EXPECT_NEAR(after.lateral_m, radius - std::hypot(Scalar(1), radius - Scalar(0.2)), 2e-3);
   const PathSample pre = path.sampleAt(len - 1);
   const PathProjection before = path.project(pre.x_m, pre.y_m, 0, 3);
   EXPECT_NEAR(before.s_m, len - 1, 0.01);

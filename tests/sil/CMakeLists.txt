@@ -21,6 +21,12 @@ foreach(suite core paper noise drifts)
   set_tests_properties(sil_${suite} PROPERTIES LABELS sil TIMEOUT 900)
 endforeach()
 
+# Real-shaped routes against the road (docs/routes.md): 3 noise seeds per circuit here; the
+# full 20 seeds are the documented run (tools/make-results, docs/results.md).
+add_test(NAME sil_routes COMMAND ${LMPC_SIL_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/check_routes.py
+         --sim $<TARGET_FILE:lmpc_sim> --ecu $<TARGET_FILE:lmpc-ecu> --seeds 3)
+set_tests_properties(sil_routes PROPERTIES LABELS sil TIMEOUT 1200)
+
 # SIL over CAN: loopback equality (sil) and the vcan0 checks (vcan suite).
 include(${CMAKE_CURRENT_SOURCE_DIR}/bus/bus.cmake)
 

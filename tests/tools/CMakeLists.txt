@@ -6,7 +6,7 @@ endif()
 # tests/ is configured before tools/, so define lmpc_simlib here if nobody has yet.
 include(${PROJECT_SOURCE_DIR}/tools/sim/plant.cmake)
 
-foreach(name plant sensors drift routes_gen)
+foreach(name plant sensors drift routes_gen road_metric)
   lmpc_add_test(NAME tools_test_${name} SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_${name}.cpp
     LIBS lmpc_simlib LABELS unit)
 endforeach()

@@ -1,5 +1,6 @@
 #include "sim/controllers.hpp"
 
+#include <algorithm>
 #include <iomanip>
 
 #include "control/lmpc.hpp"
@@ -202,7 +203,7 @@ RouteOptions routeOptionsFor(const RunSpec& spec, const MpcConfig& cfg) {
 
 void applyRouteLimits(const RunSpec& spec, MpcConfig& cfg) {
   cfg.accel_max_mps2 = static_cast<Scalar>(spec.accel_max_mps2);
-  cfg.decel_max_mps2 = static_cast<Scalar>(spec.decel_max_mps2);
+  cfg.decel_max_mps2 = std::max(cfg.decel_max_mps2, static_cast<Scalar>(spec.decel_max_mps2));
 }
 
 bool conditionRoute(const RunSpec& spec, const MpcConfig& cfg, const Polyline& poly, HostPath& out,

@@ -53,7 +53,8 @@ class SimController {
 // vehicle's steering limits for the curvature check.
 RouteOptions routeOptionsFor(const RunSpec& spec, const MpcConfig& cfg);
 
-// The run's speed increment bounds into cfg (every controller gets the same ones).
+// The run's speed increment bounds into cfg: the route's acceleration; braking at least the
+// route's deceleration (the product may brake harder, productMpcConfig()).
 void applyRouteLimits(const RunSpec& spec, MpcConfig& cfg);
 
 // Conditions poly into out as the firmware would (the same code); false with a message that

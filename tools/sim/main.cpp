@@ -27,7 +27,7 @@ const char* kUsage =
     "                 [--controller mpc|lmpc|lmpc-paper] [--plant kinematic|dynamic] [--duration S]\n"
     "                 [--ref-point cg|rear-axle] [--closed auto|yes|no] [--laps N]\n"
     "                 [--speed-profile const|curvature|file] [--lat-accel-max A] [--accel-max A]\n"
-    "                 [--decel-max A] [--seeds N]\n"
+    "                 [--decel-max A] [--seeds N] [--route-dir DIR] [--road FILE.csv]\n"
     "                 [--drift none|SPEC[,SPEC...]] [--noise] [--seed N] [--window T0:T1]\n"
     "                 [--period-ms 100|20] [--linearization ltv|single] [--json] [--out DIR]\n"
     "                 [--dump-qp FILE] [--tune q_pos=W,q_phi=W,r_dv=W,r_ddelta=W]\n"
@@ -46,7 +46,7 @@ const char* kUsage =
     "(v <= sqrt(A_lat / |kappa|) under --speed-kmh) or file (the route's third column), with\n"
     "--accel-max (m/s^2, default 0.5, at most 0.5) and --decel-max (default 0.5, at most 2); an open\n"
     "route ends at a standstill at its last point. e_lat and road_err are taken against the file's\n"
-    "own polyline by the harness.\n";
+    "own polyline by the harness (--road: against another file, e.g. the true road densely).\n";
 
 [[noreturn]] void fail(const std::string& msg) {
   std::cerr << "tools/sil: " << msg << "\n";
@@ -135,6 +135,10 @@ Options parse(int argc, char** argv) {
       const double lim = app::kDefaultSafetyLimits.decel_max_mps2;
       if (!(o.spec.decel_max_mps2 >= 0.01 && o.spec.decel_max_mps2 <= lim))
         fail("--decel-max: must be in [0.01, " + jsonNumber(lim) + "] m/s^2 (the safety table's deceleration limit)");
+    } else if (a == "--road") {
+      o.spec.road_path = value();
+    } else if (a == "--route-dir") {
+      o.spec.route_dir = value();
     } else if (a == "--seeds") {
       o.spec.seeds = static_cast<int>(parseNumber(a, value()));
       if (o.spec.seeds < 1 || o.spec.seeds > 100) fail("--seeds: must be in [1, 100]");

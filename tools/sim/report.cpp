@@ -98,7 +98,7 @@ void writeJson(std::ostream& os, const std::vector<RunResult>& runs, const std::
        << ",\"closed\":" << quoted(toString(s.closed)) << ",\"speed_profile\":" << quoted(toString(s.speed_profile))
        << ",\"lat_accel_max_mps2\":" << num(s.lat_accel_max_mps2) << ",\"accel_max_mps2\":" << num(s.accel_max_mps2)
        << ",\"decel_max_mps2\":" << num(s.decel_max_mps2) << ",\"laps_target\":" << num(s.laps)
-       << ",\"group\":" << quoted(s.group)
+       << ",\"group\":" << quoted(s.group) << ",\"road\":" << quoted(s.road_path)
        << ",\"metrics\":";
     writeMetrics(os, runs[i].metrics);
     os << "}";

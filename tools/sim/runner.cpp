@@ -113,7 +113,9 @@ bool runScenario(const RunSpec& spec, RunResult& out, std::string& error, QpDump
   out.spec = spec;
   Polyline ctrl_poly, metric_poly;
   if (!makePath(spec.path, kControllerPathSpacing_m, ctrl_poly, error)) return false;
-  if (analytic(spec.path)) {
+  if (!spec.road_path.empty()) {
+    if (!makePath(spec.road_path, kMetricPathSpacing_m, metric_poly, error)) return false;
+  } else if (analytic(spec.path)) {
     if (!makePath(spec.path, kMetricPathSpacing_m, metric_poly, error)) return false;
   } else {
     metric_poly = ctrl_poly;  // a route file is what it is: the road is its own polyline

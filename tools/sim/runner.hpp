@@ -51,6 +51,10 @@ struct RunSpec {
   // (0: the suite's default) and where generated route files go (empty: a new temp directory).
   std::string group;
   int seeds = 0;
+  // The road the metrics measure against (empty: the route file's own polyline). A sparse file's
+  // chords cut inside its curves (5 m at R 12 m: 0.26 m); the true road given densely is the
+  // ground truth then.
+  std::string road_path;
   std::string route_dir;
   // SIL over CAN (sim/bus_link.hpp): bus = SocketCAN interface or "loopback" (empty: in-process);
   // candump = can-utils log appended per run; quantize_can = in-process with the codec's rounding.

@@ -64,12 +64,17 @@ std::vector<RunSpec> routeSuite(const RunSpec& base) {
   const int seeds = base.seeds > 0 ? base.seeds : kRouteSeeds;
   RouteExport e;
   e.spacing_m = 5;
+  // The ground truth of each road: the generated geometry every 0.1 m, unrounded.
+  RouteExport truth;
+  truth.spacing_m = 0.1;
+  truth.decimals = 6;
   for (const char* lap : {"circuit-a", "circuit-b", "circuit-c"}) {
-    const std::string f = exportRoute(dir, lap, "5m", e);
-    if (f.empty()) return {};
+    const std::string f = exportRoute(dir, lap, "5m", e), road = exportRoute(dir, lap, "truth", truth);
+    if (f.empty() || road.empty()) return {};
     for (int seed = 1; seed <= seeds; ++seed) {
       s.group = std::string("lap ") + lap;
       s.path = f;
+      s.road_path = road;
       s.laps = 2;
       s.duration_s = 3000;
       s.seed = static_cast<std::uint64_t>(seed);
@@ -79,11 +84,12 @@ std::vector<RunSpec> routeSuite(const RunSpec& base) {
   s.laps = 0;
   s.duration_s = 400;
   for (const char* section : {"section-a", "section-b"}) {
-    const std::string f = exportRoute(dir, section, "5m", e);
-    if (f.empty()) return {};
+    const std::string f = exportRoute(dir, section, "5m", e), road = exportRoute(dir, section, "truth", truth);
+    if (f.empty() || road.empty()) return {};
     for (int seed = 1; seed <= std::min(seeds, 5); ++seed) {
       s.group = std::string("end ") + section;
       s.path = f;
+      s.road_path = road;
       s.seed = static_cast<std::uint64_t>(seed);
       out.push_back(s);
     }
@@ -106,9 +112,10 @@ std::vector<RunSpec> routeSuite(const RunSpec& base) {
   v.extra_column = true;
   variants.push_back({"5m-4col", v});
   s.seed = 1;
+  s.road_path = exportRoute(dir, "section-a", "truth", truth);
   for (const Variant& var : variants) {
     const std::string f = exportRoute(dir, "section-a", var.name, var.e);
-    if (f.empty()) return {};
+    if (f.empty() || s.road_path.empty()) return {};
     s.group = "spacing section-a";
     s.path = f;
     out.push_back(s);
