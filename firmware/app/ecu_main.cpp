@@ -15,7 +15,7 @@
 
 #include "app/bus_io.hpp"
 #include "app/control_loop.hpp"
-#include "app/path_csv.hpp"
+#include "app/route_file.hpp"
 #include "hal/linux/linux_clock.hpp"
 #include "hal/socketcan/socketcan_bus.hpp"
 
@@ -23,8 +23,7 @@ namespace {
 
 using namespace lmpc;
 
-constexpr int kEcuPathCapacity = 8192;
-using EcuPath = ReferencePath<kEcuPathCapacity>;
+using EcuPath = ReferencePath<app::kRouteCapacity>;
 
 enum Exit : int { kExitOk = 0, kExitUsage = 2, kExitPath = 3, kExitCan = 4, kExitRuntime = 5 };
 
@@ -332,14 +331,17 @@ int main(int argc, char** argv) {
     return kExitRuntime;
   }
   auto path = std::make_unique<EcuPath>();
-  std::vector<Scalar> xs(kEcuPathCapacity), ys(kEcuPathCapacity);  // start-up only
-  const app::CsvResult pr = app::loadPathCsv(o.path, *path, MpcConfig{}.wheelbase_m, xs.data(), ys.data());
-  if (pr.status != app::CsvStatus::Ok) {
-    std::fprintf(stderr, "lmpc-ecu: error: --path %s: %s", o.path, app::toString(pr.status));
-    if (pr.line > 0) std::fprintf(stderr, " (line %d)", pr.line);
-    if (pr.status == app::CsvStatus::PathRejected) std::fprintf(stderr, ": %s", toString(pr.path));
-    if (pr.status == app::CsvStatus::CannotOpen) std::fprintf(stderr, ": %s", std::strerror(pr.os_error));
-    std::fprintf(stderr, "\n");
+  std::vector<Scalar> xs(app::kRouteCapacity), ys(app::kRouteCapacity);  // start-up only
+  const app::RouteFileResult rr = app::readRouteFile(o.path, {xs.data(), ys.data(), nullptr, app::kRouteCapacity});
+  if (rr.status != app::RouteFileStatus::Ok) {
+    char msg[512];
+    app::formatRouteError(rr, o.path, msg, sizeof msg);
+    std::fprintf(stderr, "lmpc-ecu: error: --path %s\n", msg);
+    return kExitPath;
+  }
+  const PathStatus ps = path->load(xs.data(), ys.data(), rr.points, MpcConfig{}.wheelbase_m);
+  if (ps != PathStatus::Ok) {
+    std::fprintf(stderr, "lmpc-ecu: error: --path %s: path rejected: %s\n", o.path, toString(ps));
     return kExitPath;
   }
   if (o.rt) enterRealtime();

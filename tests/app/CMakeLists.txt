@@ -1,10 +1,10 @@
 # One test executable per test_*.cpp file in this directory.
-# test_path_csv links the ECU program's start-up library; test_bus_sil* link the SIL plant and
-# in-process runner of tools/sim and carry the `sil` label.
+# test_route_file links the ECU program's start-up library (the file reader); test_bus_sil* link
+# the SIL plant and in-process runner of tools/sim and carry the `sil` label.
 file(GLOB lmpc_app_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 foreach(src ${lmpc_app_tests})
   get_filename_component(name ${src} NAME_WE)
-  if(name MATCHES "^test_path_csv")
+  if(name MATCHES "^test_route_file")
     if(TARGET lmpc_ecu_support)
       lmpc_add_test(NAME app_${name} SOURCES ${src} LIBS lmpc_app lmpc_ecu_support)
     endif()

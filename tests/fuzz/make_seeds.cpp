@@ -172,15 +172,25 @@ int main(int argc, char** argv) {
     write(dir / "fuzz_control_loop", "seed-raw", b);
   }
 
-  {  // the recorded trajectory as a path file, and the fuzz path itself
+  {  // the recorded trajectory as a route file, the fuzz path itself, and one seed per rule
     std::string csv = "# recorded SIL trajectory\nx_m,y_m\n";
     for (const Record& r : clean) csv += std::to_string(r.truth.x_m) + "," + std::to_string(r.truth.y_m) + "\n";
     write(dir / "fuzz_path_csv", "seed-trajectory", Bytes(csv.begin(), csv.end()));
-    std::string sine;
-    for (int i = 0; i < 50; ++i) sine += std::to_string(i * 2.0) + "; " + std::to_string(fuzz::fuzzPathY(i * 2.0)) + ",1\r\n";
+    std::string sine = "\xEF\xBB\xBFx_m;y_m;v_mps\r\n";
+    for (int i = 0; i < 50; ++i)
+      sine += std::to_string(i * 2.0) + "; " + std::to_string(fuzz::fuzzPathY(i * 2.0)) + ";8.5\r\n";
     write(dir / "fuzz_path_csv", "seed-sine", Bytes(sine.begin(), sine.end()));
-    const std::string small = "x,y\n0,0\n\n1,0.1\n  # c\n2,0.4";
-    write(dir / "fuzz_path_csv", "seed-small", Bytes(small.begin(), small.end()));
+    const std::string seeds[][2] = {
+        {"seed-small", "x,y\n0,0\n\n1,0.1\n  # c\n2,0.4"},
+        {"seed-hash-header", "# x_m,y_m,v_mps,z_m\n0,0,5,100\n1,0.5,6,100\n2,1.5,7,100\n3,3,7.5,100\n"},
+        {"seed-swapped", "\"Y\"\t\"X\"\tspeed\n0\t0\t1\n0.5\t1\t2\n1.5\t2\t3e0\n"},
+        {"seed-spaces", "  0   0\n 1.25e1  -3\n 30  -6.5E-1 \n# end\n"},
+        {"seed-decimal-comma", "x;y\n76,152;832,192\n"},
+        {"seed-degrees", "lat,lon\n48.13700,11.57500\n48.13705,11.57502\n48.13710,11.57504\n48.13715,11.57506\n"},
+        {"seed-speed", "0,0,0\n1,0,80\n2,0,80.5\n"},
+        {"seed-words", "0,0\n1,nan\n2,inf\n1e400,0\n"},
+    };
+    for (const auto& sd : seeds) write(dir / "fuzz_path_csv", sd[0], Bytes(sd[1].begin(), sd[1].end()));
   }
 
   for (std::uint8_t mode : {0, 1, 4, 9, 17}) {

@@ -3,6 +3,7 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/plant.cmake)
 add_library(lmpc_silcore STATIC paths.cpp runner.cpp controllers.cpp report.cpp suites.cpp)
 target_include_directories(lmpc_silcore PUBLIC ${PROJECT_SOURCE_DIR}/tools)
 target_link_libraries(lmpc_silcore PUBLIC lmpc_control lmpc_simlib PRIVATE lmpc_host_flags)
+target_link_libraries(lmpc_silcore PRIVATE lmpc_ecu_support)  # --path FILE: the firmware's route loader
 
 # SIL over CAN (--bus, --quantize can): the protocol codec, the firmware loop for the loopback
 # bus, SocketCAN and lmpc-ecu as the child process for a real interface.

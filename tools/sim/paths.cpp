@@ -1,8 +1,8 @@
 #include "paths.hpp"
 
 #include <cmath>
-#include <fstream>
-#include <sstream>
+
+#include "app/route_file.hpp"
 
 namespace lmpc::sim {
 
@@ -20,37 +20,21 @@ namespace {
 constexpr double kStartX_m = -10.0;
 constexpr double kEndX_m = 450.0;
 
+// The firmware's route file loader (docs/routes.md), so that the SIL reads a file as lmpc-ecu does.
 bool loadCsv(const std::string& file, Polyline& out, std::string& error) {
-  std::ifstream in(file);
-  if (!in) {
-    error = "--path: cannot open '" + file + "'";
+  std::vector<Scalar> x(app::kRouteCapacity), y(app::kRouteCapacity), v(app::kRouteCapacity);
+  const app::RouteFileResult r =
+      app::readRouteFile(file.c_str(), {x.data(), y.data(), v.data(), app::kRouteCapacity});
+  if (r.status != app::RouteFileStatus::Ok) {
+    char msg[512];
+    app::formatRouteError(r, file.c_str(), msg, sizeof msg);
+    error = msg;
     return false;
   }
-  std::string line;
-  int line_no = 0;
-  while (std::getline(in, line)) {
-    ++line_no;
-    if (line.empty() || line[0] == '#') continue;
-    for (char& c : line)
-      if (c == ',' || c == ';' || c == '\t') c = ' ';
-    std::istringstream ss(line);
-    double x = 0, y = 0;
-    if (!(ss >> x >> y)) {
-      if (out.x_m.empty() && line_no == 1) continue;  // header
-      error = "--path: " + file + ":" + std::to_string(line_no) + ": expected two numbers x,y";
-      return false;
-    }
-    if (!std::isfinite(x) || !std::isfinite(y)) {
-      error = "--path: " + file + ":" + std::to_string(line_no) + ": non-finite coordinate";
-      return false;
-    }
-    out.x_m.push_back(x);
-    out.y_m.push_back(y);
-  }
-  if (out.x_m.size() < 3) {
-    error = "--path: " + file + " has fewer than 3 points";
-    return false;
-  }
+  out.x_m.assign(x.begin(), x.begin() + r.points);
+  out.y_m.assign(y.begin(), y.begin() + r.points);
+  out.has_speed = r.has_speed;
+  if (r.has_speed) out.v_mps.assign(v.begin(), v.begin() + r.points);
   out.name = file;
   return true;
 }

@@ -9,11 +9,13 @@ namespace lmpc::sim {
 struct Polyline {
   std::string name;
   std::vector<double> x_m, y_m;
+  std::vector<double> v_mps;  // the file's speed column, when has_speed
+  bool has_speed = false;
 };
 
-// `dlc` (double-shifting curve), `sine`, or a CSV file with columns x,y in metres (a header
-// line is optional). spacing_m is the x step of the analytic paths. Returns false with a
-// message naming the problem.
+// `dlc` (double-shifting curve), `sine`, or a route file (docs/routes.md: x, y in metres,
+// optional v in m/s). spacing_m is the x step of the analytic paths. Returns false with a
+// message naming the problem (for a file, the route loader's one-line message).
 bool makePath(const std::string& spec, double spacing_m, Polyline& out, std::string& error);
 
 double dlcY(double x_m);
