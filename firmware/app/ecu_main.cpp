@@ -16,7 +16,7 @@
 
 #include "app/bus_io.hpp"
 #include "app/control_loop.hpp"
-#include "app/path_csv.hpp"
+#include "app/route_file.hpp"
 #include "app/route_summary.hpp"
 #include "control/route_conditioning.hpp"
 #include "hal/linux/linux_clock.hpp"
@@ -26,9 +26,8 @@ namespace {
 
 using namespace lmpc;
 
-constexpr int kEcuPathCapacity = 16384;
-using EcuPath = ReferencePath<kEcuPathCapacity>;
-using EcuConditioner = RouteConditioner<kEcuPathCapacity>;
+using EcuPath = ReferencePath<app::kRouteCapacity>;
+using EcuConditioner = RouteConditioner<app::kRouteCapacity>;
 
 enum Exit : int { kExitOk = 0, kExitUsage = 2, kExitPath = 3, kExitCan = 4, kExitRuntime = 5 };
 
@@ -386,14 +385,16 @@ int main(int argc, char** argv) {
     return kExitRuntime;
   }
   auto path = std::make_unique<EcuPath>();
-  std::vector<Scalar> xs(kEcuPathCapacity), ys(kEcuPathCapacity);  // start-up only
-  const app::CsvResult pr = app::readPathCsv(o.path, xs.data(), ys.data(), kEcuPathCapacity);
-  if (pr.status != app::CsvStatus::Ok) {
-    std::fprintf(stderr, "lmpc-ecu: error: --path %s: %s", o.path, app::toString(pr.status));
-    if (pr.line > 0) std::fprintf(stderr, " (line %d)", pr.line);
-    if (pr.status == app::CsvStatus::PathRejected) std::fprintf(stderr, ": %s", toString(pr.path));
-    if (pr.status == app::CsvStatus::CannotOpen) std::fprintf(stderr, ": %s", std::strerror(pr.os_error));
-    std::fprintf(stderr, "\n");
+  std::vector<Scalar> xs(app::kRouteCapacity), ys(app::kRouteCapacity), vs(app::kRouteCapacity);  // start-up only
+  const app::RouteFileResult fr = app::readRouteFile(o.path, {xs.data(), ys.data(), vs.data(), app::kRouteCapacity});
+  if (fr.status != app::RouteFileStatus::Ok) {
+    char msg[512];
+    app::formatRouteError(fr, o.path, msg, sizeof msg);
+    std::fprintf(stderr, "lmpc-ecu: error: --path %s\n", msg);
+    return o.check ? kExitUsage : kExitPath;
+  }
+  if (o.profile == SpeedProfile::File && !fr.has_speed) {
+    std::fprintf(stderr, "lmpc-ecu: error: --speed-profile file: %s has no speed column (docs/routes.md)\n", o.path);
     return o.check ? kExitUsage : kExitPath;
   }
   {
@@ -410,7 +411,8 @@ int main(int argc, char** argv) {
     RouteInput in;
     in.x_m = xs.data();
     in.y_m = ys.data();
-    in.n = pr.points;
+    in.v_mps = fr.has_speed ? vs.data() : nullptr;
+    in.n = fr.points;
     auto conditioner = std::make_unique<EcuConditioner>();  // start-up only
     const RouteReport rr = conditioner->condition(in, ro, *path);
     char text[400];
