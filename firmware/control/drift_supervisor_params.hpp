@@ -79,7 +79,10 @@ struct SupervisorParams {
   Scalar slip_max_rad = static_cast<Scalar>(0.35);     // bound on the modelled slip (20 deg)
   Scalar slip_adapt_max_cusum_ratio = static_cast<Scalar>(0.25);  // learn only while CUSUMs are quiet
   // Bound on the slip model's residual (Robust, with odometry): grows with |v r| and |r_dot|.
-  Scalar slip_err_per_lat_accel_rad_per_mps2 = static_cast<Scalar>(0.002);
+  // 0.004: at 0.002 the lateral CUSUM false-alarmed at 3-4 m/s^2 turn-ins on the generated
+  // circuits (tires past their linear range, 9 of 15 two-lap runs; docs/routes.md); the paper,
+  // noise and drift suites keep every bar at 0.004.
+  Scalar slip_err_per_lat_accel_rad_per_mps2 = static_cast<Scalar>(0.004);
   Scalar slip_err_per_yaw_accel_s = static_cast<Scalar>(0.004);
 
   // Slow-drift CUSUM on the step-to-step innovation (Robust, needs odometry).

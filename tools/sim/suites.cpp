@@ -64,9 +64,10 @@ std::vector<RunSpec> routeSuite(const RunSpec& base) {
   const int seeds = base.seeds > 0 ? base.seeds : kRouteSeeds;
   RouteExport e;
   e.spacing_m = 5;
-  // The ground truth of each road: the generated geometry every 0.1 m, unrounded.
+  // The ground truth of each road: the generated geometry, unrounded, every 0.1 m (a lap: 0.5 m
+  // to stay inside the loader's capacity; its chords lie 2.6 mm inside a 12 m hairpin).
   RouteExport truth;
-  truth.spacing_m = 0.1;
+  truth.spacing_m = 0.5;
   truth.decimals = 6;
   for (const char* lap : {"circuit-a", "circuit-b", "circuit-c"}) {
     const std::string f = exportRoute(dir, lap, "5m", e), road = exportRoute(dir, lap, "truth", truth);
@@ -83,6 +84,7 @@ std::vector<RunSpec> routeSuite(const RunSpec& base) {
   }
   s.laps = 0;
   s.duration_s = 400;
+  truth.spacing_m = 0.1;
   for (const char* section : {"section-a", "section-b"}) {
     const std::string f = exportRoute(dir, section, "5m", e), road = exportRoute(dir, section, "truth", truth);
     if (f.empty() || road.empty()) return {};
