@@ -6,7 +6,7 @@ import sys
 
 d = sys.argv[1]
 load = lambda s: json.load(open(os.path.join(d, s + ".json")))["runs"]
-paper, drifts, noise, core = load("paper"), load("drifts"), load("noise"), load("core")
+paper, drifts, noise, core, routes = load("paper"), load("drifts"), load("noise"), load("core"), load("routes")
 P = print
 
 P("# Results\n")
@@ -64,3 +64,30 @@ table(core, [("drift", lambda r: "`%s`" % r["drift"])] + base +
       [("mean 5-6 s [m]", m("mean_abs_lat_window_m")), ("max |e_lat| [m]", m("max_abs_lat_m")),
        ("max |heading err| [deg]", m("max_abs_heading_err_deg", "%.2f")),
        ("QP iterations max", m("qp_iterations_max", "%d")), ("violations", m("command_limit_violations", "%d"))])
+
+P("\n## Routes: generated circuits and sections against the road (docs/routes.md)\n")
+P("`tools/sil --suite routes`: the product (`lmpc`) on plant (2) with GNSS and odometry noise, curvature")
+P("speed profile (4 m/s^2, cruise 60 km/h, 0.5 m/s^2 either way), route files at 5 m spacing as map")
+P("tools export them. Road error: the true CG against the generated road itself (0.5 m / 0.1 m")
+P("samples, `--road`), computed by the harness alone; a run more than 1 m off it has failed.\n")
+P("| group | runs | laps (min) | max road error [m] (worst run) | median of the runs' max [m] | end gap [m] (worst) | at rest at the end | false alarms | safe stops | limit violations |")
+P("|---|---|---|---|---|---|---|---|---|---|")
+groups = {}
+for r in routes:
+    groups.setdefault(r["group"], []).append(r)
+for g, rs in groups.items():
+    ms = [r["metrics"] for r in rs]
+    errs = sorted(x["max_abs_road_err_m"] for x in ms)
+    closed = ms[0]["closed_route"]
+    P("| %s | %d | %s | %.3f | %.3f | %s | %s | %d | %d | %d |" % (
+        g, len(rs), ("%d" % min(x["laps"] for x in ms)) if closed else "-", errs[-1], errs[len(errs) // 2],
+        "-" if closed else "%.3f" % max(x["end_gap_m"] for x in ms),
+        "-" if closed else ("%d/%d" % (sum(1 for x in ms if x["route_completed"]), len(ms))),
+        sum(x["false_alarms"] for x in ms), sum(1 for x in ms if x["safe_stop_requested"]),
+        sum(x["command_limit_violations"] for x in ms)))
+P("\nOne road (section-a), every file shape: the same reference whatever the spacing.\n")
+P("| file | max road error [m] | end gap [m] | steps |")
+P("|---|---|---|---|")
+for r in groups.get("spacing section-a", []):
+    m_ = r["metrics"]
+    P("| %s | %.3f | %.3f | %d |" % (os.path.basename(r["path"]), m_["max_abs_road_err_m"], m_["end_gap_m"], m_["steps"]))

@@ -50,9 +50,6 @@ struct World {
         sensors(spec.noise ? sim::SensorNoise{} : sim::SensorNoise::off(), spec.seed) {
     std::string err;
     EXPECT_TRUE(sim::makePath(spec.path, 0.5, ctrl_poly, err)) << err;
-    EXPECT_TRUE(sim::makePath(spec.path, 0.05, metric_poly, err)) << err;
-    metric = std::make_unique<sim::MetricPath>();
-    EXPECT_TRUE(sim::loadPolyline(metric_poly, *metric));
     EXPECT_TRUE(sim::makeController(spec, ctrl_poly, ctrl, err)) << err;
     path = std::make_unique<HostPath>();
     EXPECT_TRUE(sim::loadPolyline(ctrl_poly, *path));
@@ -60,19 +57,12 @@ struct World {
     po.reference_point_m = sim::referencePoint_m(spec);
     plant = std::make_unique<sim::DynamicPlant>(sim::VehicleParams{}, po);
     v_ref = spec.speed_kmh / 3.6;
-    const PathSample st = metric->sampleAt(metric->projectGlobal(0, sim::dlcY(0)).s_m);
-    start.x_m = st.x_m;
-    start.y_m = st.y_m;
-    start.yaw_rad = st.heading_rad;
-    start.speed_mps = v_ref;
-    start.steer_rad = st.steer_rad;
-    start.yaw_rate_rps = v_ref * std::tan(st.steer_rad) / sim::VehicleParams{}.wheelbase_m();
+    EXPECT_TRUE(sim::scenarioStart(spec, ctrl->config(), ctrl_poly, start, err)) << err;
     plant->reset(start);
   }
 
   sim::RunSpec spec;
-  sim::Polyline ctrl_poly, metric_poly;
-  std::unique_ptr<sim::MetricPath> metric;
+  sim::Polyline ctrl_poly;
   std::unique_ptr<sim::SimController> ctrl;
   std::unique_ptr<HostPath> path;
   std::unique_ptr<sim::Plant> plant;

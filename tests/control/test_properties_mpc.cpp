@@ -148,7 +148,8 @@ TEST(MpcProperties, GivenRandomStatesAndKicksWhenLmpcStepsThenCommandsStayFinite
       const LmpcStepResult& r = ctrl->step(*path, meas, odo, u, static_cast<Scalar>(30 / 3.6));
       SCOPED_TRACE(::testing::Message() << "trial " << trial << " step " << k);
       ASSERT_TRUE(insideRange(cfg, r.mpc.u)) << r.mpc.u.transpose();
-      EXPECT_LE(std::abs(r.mpc.u(kV) - u(kV)), cfg.accel_max_mps2 * kT + kTol);
+      EXPECT_LE(r.mpc.u(kV) - u(kV), cfg.accel_max_mps2 * kT + kTol);
+      EXPECT_GE(r.mpc.u(kV) - u(kV), -cfg.decel_max_mps2 * kT - kTol);
       EXPECT_LE(std::abs(r.mpc.u(kDelta) - u(kDelta)), cfg.steer_rate_max_rps * kT + kTol);
       u = r.mpc.u;
       truth += kT * model.f(truth, u);

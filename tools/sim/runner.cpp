@@ -108,6 +108,31 @@ void finishMetrics(const RunSpec& spec, const std::vector<DriftSegment>& drift, 
 
 }  // namespace
 
+bool scenarioStart(const RunSpec& spec, const MpcConfig& cfg, const Polyline& ctrl_poly, TruePose& out,
+                   std::string& error) {
+  StartPose st{};
+  double v_start = spec.speed_kmh / 3.6;
+  if (analytic(spec.path)) {
+    st = analyticStart(spec.path);
+  } else {
+    auto start_path = std::make_unique<HostPath>();
+    if (!conditionRoute(spec, cfg, ctrl_poly, *start_path, nullptr, error)) return false;
+    const PathSample p = start_path->sampleAt(0);
+    st = {p.x_m, p.y_m, p.heading_rad, p.curvature_1pm};
+    v_start = std::min(v_start, static_cast<double>(p.speed_mps));
+  }
+  const VehicleParams vp;
+  const double steer0 = std::atan(vp.wheelbase_m() * st.curvature_1pm);
+  out = TruePose{};
+  out.x_m = st.x_m;
+  out.y_m = st.y_m;
+  out.yaw_rad = st.heading_rad;
+  out.speed_mps = v_start;
+  out.steer_rad = steer0;
+  out.yaw_rate_rps = v_start * std::tan(steer0) / vp.wheelbase_m();
+  return true;
+}
+
 bool runScenario(const RunSpec& spec, RunResult& out, std::string& error, QpDumpStream* dump) {
   out = RunResult{};
   out.spec = spec;
@@ -143,31 +168,11 @@ bool runScenario(const RunSpec& spec, RunResult& out, std::string& error, QpDump
   SensorModel sensors(spec.noise ? SensorNoise{} : SensorNoise::off(), spec.seed);
 
   const double period_s = spec.period_ms / 1000.0;
-  // Start on the path (analytic: at x = 0; a route file: at its first point), aligned with it, at
-  // the reference speed there. The route's start is the initial condition, not a metric: for a
-  // file it comes from the route as conditioned for the scenario (its own copy).
-  StartPose st{};
-  double v_start = spec.speed_kmh / 3.6;
-  if (analytic(spec.path)) {
-    st = analyticStart(spec.path);
-  } else {
-    auto start_path = std::make_unique<HostPath>();
-    if (!conditionRoute(spec, ctrl->config(), ctrl_poly, *start_path, nullptr, error)) return false;
-    const PathSample p = start_path->sampleAt(0);
-    st = {p.x_m, p.y_m, p.heading_rad, p.curvature_1pm};
-    v_start = std::min(v_start, static_cast<double>(p.speed_mps));
-  }
-  const double steer0 = std::atan(vp.wheelbase_m() * st.curvature_1pm);
   TruePose start_pose;
-  start_pose.x_m = st.x_m;
-  start_pose.y_m = st.y_m;
-  start_pose.yaw_rad = st.heading_rad;
-  start_pose.speed_mps = v_start;
-  start_pose.steer_rad = steer0;
-  start_pose.yaw_rate_rps = v_start * std::tan(steer0) / vp.wheelbase_m();
+  if (!scenarioStart(spec, ctrl->config(), ctrl_poly, start_pose, error)) return false;
   plant->reset(start_pose);
-  Input u_prev(v_start, steer0);
-  ctrl->reset(State(st.x_m, st.y_m, st.heading_rad), u_prev, spec.speed_kmh / 3.6);
+  Input u_prev(start_pose.speed_mps, start_pose.steer_rad);
+  ctrl->reset(State(start_pose.x_m, start_pose.y_m, start_pose.yaw_rad), u_prev, spec.speed_kmh / 3.6);
   out.metrics.closed_route = road.closed();
   out.metrics.route_length_m = road.length_m();
   double rest_s = 0;

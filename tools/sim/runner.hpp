@@ -137,6 +137,16 @@ using QpDumpStream = std::ostream;
 // paper's methods too run their model at the rear axle.
 double referencePoint_m(const RunSpec& spec);
 
+struct TruePose;  // sim/plant.hpp
+struct Polyline;  // sim/paths.hpp
+
+// The scenario's initial condition: on an analytic path at x = 0 (from the formula), on a route
+// file at its first point (the route as conditioned for the run: its own copy), aligned with it,
+// at the reference speed there (capped by the profile), with the steering of its curvature.
+// False with a message if the route is refused.
+bool scenarioStart(const RunSpec& spec, const MpcConfig& cfg, const Polyline& ctrl_poly, TruePose& out,
+                   std::string& error);
+
 // Runs one scenario. Returns false with a message for a bad spec (unknown path, bad drift).
 bool runScenario(const RunSpec& spec, RunResult& out, std::string& error, QpDumpStream* dump = nullptr);
 

@@ -188,6 +188,7 @@ MpcConfig configFor(const sim::RunSpec& spec) {
   MpcConfig cfg = spec.controller == sim::ControllerKind::Lmpc ? productMpcConfig() : MpcConfig{};
   cfg.linearization = spec.linearization;
   cfg.reference_point_m = static_cast<Scalar>(sim::referencePoint_m(spec));
+  sim::applyRouteLimits(spec, cfg);
   return cfg;
 }
 
@@ -199,13 +200,11 @@ AdaptationParams adaptationFor(const sim::RunSpec& spec) {
 
 template <class Dims>
 bool runWith(const sim::RunSpec& spec, bool dumps, TimedRun& out, std::string& error) {
-  sim::Polyline ctrl_poly, metric_poly;
+  sim::Polyline ctrl_poly;
   if (!sim::makePath(spec.path, 0.5, ctrl_poly, error)) return false;
-  if (!sim::makePath(spec.path, 0.05, metric_poly, error)) return false;
   const MpcConfig cfg = configFor(spec);
   auto path = std::make_unique<sim::HostPath>();
-  auto metric = std::make_unique<sim::MetricPath>();
-  if (!sim::conditionRoute(spec, cfg, ctrl_poly, *path, nullptr, error) || !sim::loadPolyline(metric_poly, *metric)) {
+  if (!sim::conditionRoute(spec, cfg, ctrl_poly, *path, nullptr, error)) {
     error = "path '" + spec.path + "' does not load";
     return false;
   }
@@ -228,18 +227,11 @@ bool runWith(const sim::RunSpec& spec, bool dumps, TimedRun& out, std::string& e
   // Start as sim/runner.cpp does: on the analytic path at x = 0, aligned, at the reference speed.
   const double v_ref = spec.speed_kmh / 3.6;
   const double period_s = Dims::kPeriod_s;
-  const PathProjection p0 = metric->projectGlobal(0, spec.path == "dlc" ? sim::dlcY(0) : sim::sineY(0));
-  const PathSample start = metric->sampleAt(p0.s_m);
   sim::TruePose pose;
-  pose.x_m = start.x_m;
-  pose.y_m = start.y_m;
-  pose.yaw_rad = start.heading_rad;
-  pose.speed_mps = v_ref;
-  pose.steer_rad = start.steer_rad;
-  pose.yaw_rate_rps = v_ref * std::tan(start.steer_rad) / vp.wheelbase_m();
+  if (!sim::scenarioStart(spec, cfg, ctrl_poly, pose, error)) return false;
   plant->reset(pose);
-  Input u_prev(v_ref, start.steer_rad);
-  ctrl->reset(State(start.x_m, start.y_m, start.heading_rad));
+  Input u_prev(pose.speed_mps, pose.steer_rad);
+  ctrl->reset(State(pose.x_m, pose.y_m, pose.yaw_rad));
 
   const int steps = static_cast<int>(std::llround(spec.duration_s / period_s));
   out.spec = spec;
