@@ -73,8 +73,10 @@ inline const char* toString(ControllerMode m) {
 
 // Why the safe stop latched (the first cause wins; reported by safeStopCause()).
 enum class SafeStopCause : std::uint8_t {
-  None = 0, OdometryTimeout, DeadReckonBudget, StepFailed, TimeJump, External, BusOff
+  None = 0, OdometryTimeout, DeadReckonBudget, StepFailed, TimeJump, External, BusOff,
+  Count  // the number of causes, for tables indexed by cause
 };
+inline constexpr int kSafeStopCauses = static_cast<int>(SafeStopCause::Count);
 
 // MaxQpIterations: the QP's compile-time cap (a tiny one forces cap hits in the fault suite).
 template <class Dims, class PathT, int MaxQpIterations = 100>

@@ -1,9 +1,12 @@
 // lmpc_longrun: a long simulated drive of the firmware loop (ControlLoop over a LoopbackPair,
-// lockstep as in tests/app/test_bus_sil.cpp) on a long random path, with sensor noise, random
-// drifts, random bus faults, GNSS and odometry outages. Checks every command against the
-// safety limits, reports memory (RSS at start and end) and the step-time growth between the
-// first and the last window. docs/faults.md has the 1-hour figures.
+// lockstep as in tests/app/test_bus_sil.cpp) on a long random path, or lap after lap of a closed
+// route (--route), with sensor noise, random drifts, random bus faults, GNSS and odometry
+// outages. Checks every command against the safety limits, measures the lateral error of the
+// truth against the road (sim/road_metric.hpp, nothing of the controller), reports memory (RSS
+// at start and end) and the step-time growth between the first and the last window.
+// docs/faults.md has the 1-hour figures.
 // Usage: lmpc_longrun [--duration S] [--seed N] [--window S] [--max-rss-growth-kb K]
+//                     [--route circuit-a|...|FILE.csv]
 // Exit status: 0 ok, 1 a limit violation or RSS growth above K, 2 bad arguments.
 #include <algorithm>
 #include <chrono>
@@ -20,11 +23,14 @@
 
 #include "app/bus_io.hpp"
 #include "app/control_loop.hpp"
+#include "app/route_file.hpp"
 #include "control/route_conditioning.hpp"
 #include "hal/loopback/loopback_pair.hpp"
 #include "hal/manual_clock.hpp"
 #include "sim/drift.hpp"
 #include "sim/plant.hpp"
+#include "sim/road_metric.hpp"
+#include "sim/routes_gen.hpp"
 #include "sim/sensors.hpp"
 
 namespace {
@@ -46,11 +52,13 @@ struct Options {
   // a safe stop, so a few metres at the worst, never the hundreds of a lost estimate.
   double max_lateral_m = 10;
   double rollback_max_age_s = -1;  // < 0: SupervisorParams' default (docs/supervisor.md)
+  std::string route;  // a generated route's name or a route file: laps of it (empty: random path)
 };
 
 [[noreturn]] void usage(const char* msg) {
   std::fprintf(stderr, "lmpc_longrun: %s\nusage: lmpc_longrun [--duration S] [--seed N] [--window S] "
-                       "[--max-rss-growth-kb K] [--max-lateral-m M] [--rollback-max-age-s S]\n", msg);
+                       "[--max-rss-growth-kb K] [--max-lateral-m M] [--rollback-max-age-s S]\n"
+                       "                    [--route NAME|FILE.csv]   (tools/make-route --list)\n", msg);
   std::exit(2);
 }
 
@@ -59,6 +67,10 @@ Options parse(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (i + 1 >= argc) usage(("missing value for " + a).c_str());
+    if (a == "--route") {
+      o.route = argv[++i];
+      continue;
+    }
     char* end = nullptr;
     const double v = std::strtod(argv[++i], &end);
     if (*end != '\0' || !std::isfinite(v) || v < 0) usage(("bad value for " + a).c_str());
@@ -85,7 +97,8 @@ long rssKb(const char* field) {
 
 // Random path: straights and arcs (|kappa| <= 0.025 1/m, 1.7 m/s^2 at 30 km/h) joined by
 // curvature ramps; beyond kHomeRadius_m it turns back towards the origin.
-std::unique_ptr<LongPath> randomPath(std::mt19937_64& rng, double length_m, int& points) {
+std::unique_ptr<LongPath> randomPath(std::mt19937_64& rng, double length_m, int& points, std::vector<double>& road_x,
+                                     std::vector<double>& road_y) {
   std::uniform_real_distribution<double> u(0, 1);
   const int n = std::min(LongPath::kCapacity, static_cast<int>(length_m / kSpacing_m) + 1);
   std::vector<Scalar> xs(n), ys(n);
@@ -112,6 +125,53 @@ std::unique_ptr<LongPath> randomPath(std::mt19937_64& rng, double length_m, int&
   auto cond = std::make_unique<RouteConditioner<LongPath::kCapacity>>();
   if (loadRoute(*path, *cond, xs.data(), ys.data(), n, MpcConfig{}.wheelbase_m).status != PathStatus::Ok) return nullptr;
   points = n;
+  road_x.assign(xs.begin(), xs.end());
+  road_y.assign(ys.begin(), ys.end());
+  return path;
+}
+
+// A closed route (a generated circuit by name, or a file) as map tools give it: 5 m points, the
+// curvature speed profile at 4 m/s^2 under cruise_mps. The road for the metric is the file's
+// points, or the generated geometry every 0.5 m.
+std::unique_ptr<LongPath> closedRoute(const std::string& route, double cruise_mps, int& points,
+                                      std::vector<double>& road_x, std::vector<double>& road_y) {
+  std::vector<Scalar> xs, ys;
+  sim::RouteGeometry g;
+  std::string error;
+  if (sim::makeGeneratedRoute(route, g, error)) {
+    if (!g.closed) usage(("--route: " + route + " is not a lap").c_str());
+    const int n = static_cast<int>(std::lround(g.length_m / 5));
+    for (int i = 0; i < n; ++i) {
+      const sim::RoutePoint p = sim::sampleRoute(g, g.length_m * i / n);
+      xs.push_back(static_cast<Scalar>(p.x_m)), ys.push_back(static_cast<Scalar>(p.y_m));
+    }
+    for (double s = 0; s < g.length_m; s += 0.5) {
+      const sim::RoutePoint p = sim::sampleRoute(g, s);
+      road_x.push_back(p.x_m), road_y.push_back(p.y_m);
+    }
+  } else {
+    std::vector<Scalar> v(app::kRouteCapacity);
+    xs.resize(app::kRouteCapacity), ys.resize(app::kRouteCapacity);
+    const app::RouteFileResult r = app::readRouteFile(route.c_str(), {xs.data(), ys.data(), v.data(), app::kRouteCapacity});
+    if (r.status != app::RouteFileStatus::Ok) {
+      char msg[512];
+      app::formatRouteError(r, route.c_str(), msg, sizeof msg);
+      usage(("--route: not a generated route (tools/make-route --list) nor a route file: " + std::string(msg)).c_str());
+    }
+    xs.resize(r.points), ys.resize(r.points);
+    road_x.assign(xs.begin(), xs.end());
+    road_y.assign(ys.begin(), ys.end());
+  }
+  RouteOptions o;
+  o.closed = ClosedMode::Closed;
+  o.profile = SpeedProfile::Curvature;
+  o.cruise_mps = static_cast<Scalar>(cruise_mps);
+  auto path = std::make_unique<LongPath>();
+  auto cond = std::make_unique<RouteConditioner<LongPath::kCapacity>>();
+  const RouteReport rr = loadRoute(*path, *cond, xs.data(), ys.data(), static_cast<int>(xs.size()),
+                                   MpcConfig{}.wheelbase_m, o);
+  if (rr.status != PathStatus::Ok) usage(("--route " + route + ": " + toString(rr.status)).c_str());
+  points = static_cast<int>(xs.size());
   return path;
 }
 
@@ -156,10 +216,15 @@ int main(int argc, char** argv) {
 
   app::LoopConfig cfg;
   if (opt.rollback_max_age_s >= 0) cfg.supervisor.rollback_max_age_s = static_cast<Scalar>(opt.rollback_max_age_s);
+  if (!opt.route.empty()) cfg.v_ref_mps = static_cast<Scalar>(60 / 3.6);  // laps: the profile sets the speed
   const double v_ref = cfg.v_ref_mps;
   int points = 0;
-  const auto path = randomPath(rng, v_ref * opt.duration_s * 1.1 + 500, points);
+  std::vector<double> road_x, road_y;
+  const auto path = opt.route.empty() ? randomPath(rng, v_ref * opt.duration_s * 1.1 + 500, points, road_x, road_y)
+                                      : closedRoute(opt.route, v_ref, points, road_x, road_y);
   if (path == nullptr) usage("random path rejected");
+  const sim::RoadMetric road(road_x, road_y, path->closed());
+  sim::RoadProgress progress(road);
   int drift_items = 0;
   const std::string drift_spec = randomDrift(rng, opt.duration_s, drift_items);
   sim::DriftInjector drift(drift_spec, opt.seed ^ 0x5DEECE66DULL);
@@ -169,8 +234,10 @@ int main(int argc, char** argv) {
   po.reference_point_m = static_cast<double>(cfg.mpc.reference_point_m);  // GNSS where the firmware expects it
   auto plant = std::make_unique<sim::DynamicPlant>(sim::VehicleParams{}, po);
   sim::TruePose start;
+  start.x_m = path->sampleAt(0).x_m;
+  start.y_m = path->sampleAt(0).y_m;
   start.yaw_rad = path->sampleAt(0).heading_rad;
-  start.speed_mps = v_ref;
+  start.speed_mps = std::min(v_ref, static_cast<double>(path->sampleAt(0).speed_mps));
   plant->reset(start);
 
   hal::ManualClock clock(0);
@@ -188,13 +255,13 @@ int main(int argc, char** argv) {
   int gnss_outage = 0, odo_outage = 0, outages_gnss = 0, outages_gnss_long = 0, outages_odo = 0;
   int bus_faults = 0, violations = 0, commanded = 0, restarts = 0, standstill = 0;
   bool prev_sent = false, prev_latched = false;
-  int causes[6] = {};  // safe stops by app::SafeStopCause
+  int causes[app::kSafeStopCauses] = {};  // safe stops by app::SafeStopCause
   int stops_in_drift = 0, stops_in_outage = 0, stops_after_restart = 0, last_restart_k = -1000000;
   Input prev = Input::Zero();
   Window first, last;
   long rss_after_first_kb = -1;
   double max_lat_m = 0, sum_lat2 = 0, dist_m = 0;
-  int lat_samples = 0, hint = 0;
+  int lat_samples = 0;
   std::vector<double> lat_abs;
   const auto violation = [&](int k, const char* what, double v) {
     if (violations++ < 10) std::fprintf(stderr, "lmpc_longrun: step %d: %s (%.9g)\n", k, what, v);
@@ -203,6 +270,8 @@ int main(int argc, char** argv) {
   for (int k = 0; k < steps; ++k) {
     const double t = k * kT_s;
     const sim::TruePose truth = plant->pose();
+    const sim::RoadMetric::Nearest near = road.nearest(truth.x_m, truth.y_m);
+    progress.update(near.s_m);
     sim::SensorReading m = sensors.measure(truth);
     drift.apply(t, m.gnss);
     // Outages: short GNSS ones (inside the dead-reckoning budget) every ~3 min, long GNSS and
@@ -269,10 +338,8 @@ int main(int argc, char** argv) {
         if (dv > l.accel_max_mps2 * kT_s + 1e-9 || dv < -l.decel_max_mps2 * kT_s - 1e-9) violation(k, "speed rate", dv);
         if (std::abs(dd) > l.steer_rate_max_rps * kT_s + 1e-9) violation(k, "steering rate", dd);
       }
-      if (!loop->safeStopLatched()) {  // tracking error of the truth while driving
-        const PathProjection pr = path->project(static_cast<Scalar>(truth.x_m), static_cast<Scalar>(truth.y_m), hint, 100);
-        hint = pr.segment;
-        const double e = std::abs(pr.lateral_m);
+      if (!loop->safeStopLatched()) {  // tracking error of the truth against the road while driving
+        const double e = near.dist_m;
         max_lat_m = std::max(max_lat_m, e);
         sum_lat2 += e * e;
         lat_abs.push_back(e);
@@ -282,7 +349,7 @@ int main(int argc, char** argv) {
       violation(k, "command frames while not active", 0);
     }
     if (loop->safeStopLatched() && !prev_latched) {
-      ++causes[static_cast<int>(loop->safeStopCause()) % 6];
+      ++causes[static_cast<int>(loop->safeStopCause())];
       stops_in_drift += drift.active(t) || drift.active(t - 3);  // the budget is 3 s
       stops_in_outage += gnss_outage > 0 || odo_outage > 0;
       stops_after_restart += k - last_restart_k < 200;  // within 20 s of a restart
@@ -317,11 +384,15 @@ int main(int argc, char** argv) {
               "%u bad crc, %u counter repeated, %u counter jumps, %u qp fallbacks, %u limit clamps, %u non-finite\n",
               commanded, fc.safe_stops, restarts, fc.gnss_timeouts, fc.odometry_timeouts, fc.bad_crc,
               fc.counter_repeated, fc.counter_jump, fc.qp_fallbacks, fc.limit_clamps, fc.non_finite_commands);
-  std::printf("safe stops by cause: odometry timeout %d, dead-reckoning budget %d, step failed %d, time jump %d\n",
-              causes[1], causes[2], causes[3], causes[4]);
+  static_assert(app::kSafeStopCauses == 7, "one count per cause below");
+  std::printf("safe stops by cause: odometry timeout %d, dead-reckoning budget %d, step failed %d, time jump %d, "
+              "external %d, bus-off %d\n", causes[1], causes[2], causes[3], causes[4], causes[5], causes[6]);
+  std::printf("route: %s, %.1f m, progress %.1f m (%d laps)\n",
+              opt.route.empty() ? "random open path" : opt.route.c_str(), road.length_m(), progress.progress_m(),
+              progress.laps());
   std::printf("safe stops with a drift item active (now or 3 s before) %d, during an outage %d, within 20 s of a "
               "restart %d\n", stops_in_drift, stops_in_outage, stops_after_restart);
-  std::printf("tracking (truth, driving): lateral max %.3f m, rms %.3f m, p99 %.3f m\n", max_lat_m,
+  std::printf("tracking (truth against the road, driving): lateral max %.3f m, rms %.3f m, p99 %.3f m\n", max_lat_m,
               lat_samples > 0 ? std::sqrt(sum_lat2 / lat_samples) : 0.0, lat_p99);
   std::printf("memory: VmRSS after setup %ld kB, after first window %ld kB, end %ld kB, VmHWM %ld kB\n", rss_start_kb,
               rss_after_first_kb, rss_end_kb, hwm_kb);
