@@ -195,6 +195,7 @@ const char* causeName(app::SafeStopCause c) {
     case app::SafeStopCause::TimeJump: return "time jump";
     case app::SafeStopCause::External: return "stop requested";
     case app::SafeStopCause::BusOff: return "CAN bus-off (commands were lost)";
+    case app::SafeStopCause::Count: break;
   }
   return "?";
 }
