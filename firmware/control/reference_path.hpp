@@ -71,6 +71,34 @@ class ReferencePath {
   Scalar length_m() const { return n_ < 3 ? Scalar(0) : ds_ * static_cast<Scalar>(closed_ ? n_ : n_ - 1); }
   void clear() { n_ = 0; }
 
+  // Samples conditioned elsewhere (RouteConditioner on a bigger machine, a recorded route): n
+  // samples spacing_m apart along the route, heading and curvature at each, the speed profile.
+  // Refused (and the path left empty) for n outside [3, Capacity], a spacing that is not
+  // positive, or a non-finite or negative value.
+  PathStatus assign(const Scalar* x_m, const Scalar* y_m, const Scalar* heading_rad, const Scalar* kappa_1pm,
+                    const Scalar* v_mps, int n, Scalar spacing_m, bool closed, Scalar wheelbase_m) {
+    n_ = 0;
+    if (n > Capacity) return PathStatus::OverCapacity;
+    if (n < 3) return PathStatus::TooFewPoints;
+    if (!(spacing_m > 0) || !(wheelbase_m > 0) || !std::isfinite(spacing_m * wheelbase_m)) return PathStatus::BadOptions;
+    for (int i = 0; i < n; ++i) {
+      if (!std::isfinite(x_m[i]) || !std::isfinite(y_m[i]) || !std::isfinite(heading_rad[i]) ||
+          !std::isfinite(kappa_1pm[i]) || !std::isfinite(v_mps[i]))
+        return PathStatus::NonFinite;
+      if (v_mps[i] < 0 || v_mps[i] > 80) return PathStatus::BadSpeed;
+      x_[i] = x_m[i];
+      y_[i] = y_m[i];
+      heading_[i] = heading_rad[i];
+      kappa_[i] = kappa_1pm[i];
+      v_[i] = v_mps[i];
+    }
+    ds_ = spacing_m;
+    closed_ = closed;
+    wheelbase_m_ = wheelbase_m;
+    n_ = n;
+    return PathStatus::Ok;
+  }
+
   // The samples themselves (tools, tests, the route summary).
   Scalar x(int i) const { return x_[i]; }
   Scalar y(int i) const { return y_[i]; }

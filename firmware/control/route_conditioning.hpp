@@ -13,7 +13,8 @@
 //     derivatives, never from three raw points;
 //  5. the speed profile (constant, curvature-limited or from the file), then forward and
 //     backward passes for the acceleration and deceleration limits; an open route ends at 0.
-// Memory: the conditioner's scratch is sized by KnotCapacity at compile time; nothing else.
+// Memory: the conditioner's scratch is sized by KnotCapacity at compile time (10 arrays of
+// KnotCapacity + 1 scalars); nothing else.
 #pragma once
 
 #include <algorithm>
@@ -83,6 +84,10 @@ class RouteConditioner {
   static_assert(KnotCapacity >= 4, "a route needs at least 4 knots of scratch");
 
  public:
+  RouteConditioner() = default;
+  RouteConditioner(const RouteConditioner&) = delete;  // its pointers name its own arrays
+  RouteConditioner& operator=(const RouteConditioner&) = delete;
+
   static constexpr int kCapacity = KnotCapacity;
   static constexpr Scalar kMinSpacing_m = static_cast<Scalar>(1e-3);
   static constexpr Scalar kClosedGapFactor = static_cast<Scalar>(1.5);
@@ -520,11 +525,23 @@ class RouteConditioner {
     if (stop) v[n - 1] = 0;
   }
 
-  // Raw points (+1 for a lap's closing point) and their prefix integrals.
-  Scalar rx_[K] = {}, ry_[K] = {}, rv_[K] = {}, rs_[K] = {}, ix_[K] = {}, iy_[K] = {};
-  // Knots, chords, spline second derivatives, solver scratch, cumulative arc length.
-  Scalar px_[K] = {}, py_[K] = {}, pv_[K] = {}, h_[K] = {}, mx_[K] = {}, my_[K] = {};
-  Scalar cp_[K] = {}, z_[K] = {}, sk_[K + 1] = {};
+  // Knots and the chords between them (every step).
+  Scalar px_[K] = {}, py_[K] = {}, pv_[K] = {}, h_[K] = {};
+  // Six arrays with two lives each: the raw points (+1 for a lap's closing point) and their
+  // prefix integrals while the knots are made; the spline's second derivatives, the solver's
+  // scratch and the cumulative arc length once they are (the raw points are dead by then).
+  Scalar a0_[K] = {}, a1_[K] = {}, a2_[K] = {}, a3_[K] = {}, a4_[K + 1] = {}, a5_[K] = {};
+  Scalar* const rx_ = a0_;
+  Scalar* const ry_ = a1_;
+  Scalar* const rv_ = a2_;
+  Scalar* const rs_ = a3_;
+  Scalar* const ix_ = a4_;
+  Scalar* const iy_ = a5_;
+  Scalar* const mx_ = a0_;
+  Scalar* const my_ = a1_;
+  Scalar* const cp_ = a2_;
+  Scalar* const z_ = a3_;
+  Scalar* const sk_ = a4_;
   int m_ = 0, nk_ = 0;
   bool closed_ = false;
   Scalar raw_len_ = 0, spline_len_ = 0;

@@ -40,8 +40,9 @@ ReplaySummary runReplay(ReplayWorkspace& ws, Console& out) {
   printField(out, "steps", sc::kSteps);
   out.print("\n");
 
-  sum.path_status = static_cast<int>(
-      loadRoute(ws.path, ws.conditioner, sc::kPathX_m, sc::kPathY_m, sc::kPathPoints, sc::kWheelbase_m).status);
+  sum.path_status = static_cast<int>(ws.path.assign(sc::kPathX_m, sc::kPathY_m, sc::kPathHeading_rad,
+                                                     sc::kPathCurvature_1pm, sc::kPathSpeed_mps, sc::kPathPoints,
+                                                     sc::kPathSpacing_m, sc::kPathClosed, sc::kWheelbase_m));
   if (sum.path_status != static_cast<int>(PathStatus::Ok)) {
     out.print("# path load failed\n");
     return sum;

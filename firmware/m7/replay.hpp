@@ -5,20 +5,21 @@
 
 #include "control/lmpc.hpp"
 #include "control/reference_path.hpp"
-#include "control/route_conditioning.hpp"
 #include "m7/console.hpp"
 #include "m7/scenario.hpp"
 
 namespace lmpc::m7 {
 
-// Path capacity equals the recorded path: the host's 2048-point path would need 80 KiB on its own.
+// Path capacity equals the recorded route's samples: the host's 16384-sample route would need
+// 640 KiB on its own. The samples are conditioned by the generator (tools/replay) and taken as
+// they are (ReferencePath::assign): the conditioner's scratch does not fit a 64 KiB part next to
+// the controller.
 constexpr int kReplayPathCapacity = scenario::kPathPoints;
 
 // Everything the control step touches, in one object the caller places (in .bss on the MCU).
 struct ReplayWorkspace {
   Lmpc<PaperDims> controller;
-  ReferencePath<kReplayPathCapacity> path;
-  RouteConditioner<kReplayPathCapacity> conditioner;  // start-up only
+  ReferencePath<kReplayPathCapacity> path;  // the recorded route's conditioned samples
 };
 
 struct ReplaySummary {

@@ -150,9 +150,21 @@ int main(int argc, char** argv) {
   std::fprintf(f, "inline constexpr Scalar kWheelbase_m = Scalar(%a);\n", static_cast<double>(cfg.wheelbase_m));
   std::fprintf(f, "inline constexpr Scalar kSpeedRef_mps = Scalar(%a);\n", kSpeedRef_mps);
   std::fprintf(f, "inline constexpr Scalar kStart[3] = {Scalar(%a), Scalar(%a), Scalar(%a)};\n", 0.0, 0.5, 0.05);
-  std::fprintf(f, "inline constexpr int kPathPoints = %d;\n", n);
-  printArray(f, "kPathX_m", px);
-  printArray(f, "kPathY_m", py);
+  // The route as conditioned here: the target takes its samples as they are.
+  std::vector<double> sx, sy, sh, sk, sv;
+  for (int i = 0; i < path.size(); ++i) {
+    sx.push_back(path.x(i)), sy.push_back(path.y(i)), sh.push_back(path.heading(i));
+    sk.push_back(path.curvature(i)), sv.push_back(path.speed(i));
+  }
+  std::fprintf(f, "// The route conditioned from %d raw points (RouteConditioner, default options).\n", n);
+  std::fprintf(f, "inline constexpr int kPathPoints = %d;\n", path.size());
+  std::fprintf(f, "inline constexpr Scalar kPathSpacing_m = Scalar(%a);\n", static_cast<double>(path.spacing_m()));
+  std::fprintf(f, "inline constexpr bool kPathClosed = %s;\n", path.closed() ? "true" : "false");
+  printArray(f, "kPathX_m", sx);
+  printArray(f, "kPathY_m", sy);
+  printArray(f, "kPathHeading_rad", sh);
+  printArray(f, "kPathCurvature_1pm", sk);
+  printArray(f, "kPathSpeed_mps", sv);
   std::fprintf(f,
                "\nstruct Sample {\n  Scalar meas[3];  // GNSS x_m, y_m, phi_rad\n"
                "  Scalar odo_speed_mps, odo_yaw_rate_rps;\n  bool odo_valid;\n"
