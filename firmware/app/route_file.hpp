@@ -40,8 +40,9 @@
 //   k = 0..256, integer division.
 //
 // Capacity: kRouteCapacity points on every Linux target (ECU program, SIL tools). The
-// bare-metal image (firmware/m7) has no file system and uses its own smaller buffers, sized
-// for kRouteCapacityM7 points.
+// bare-metal image (firmware/m7) has no file system: it takes a route already conditioned
+// (ReferencePath::assign), as many samples as its RAM holds beside the controller (the replay
+// image: 201 samples, 8 KiB, on a 64 KiB part; docs/targets.md).
 #pragma once
 
 #include <cstddef>
@@ -52,7 +53,6 @@
 namespace lmpc::app {
 
 constexpr int kRouteCapacity = 16384;   // points: 16 km at 1 m spacing
-constexpr int kRouteCapacityM7 = 2048;  // points in the Cortex-M7 image's buffers
 constexpr int kRouteLineMax = 255;      // bytes before the line end
 constexpr double kRouteSpeedMax_mps = 80;
 constexpr int kRouteMinPoints = 3;

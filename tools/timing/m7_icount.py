@@ -100,13 +100,19 @@ def measure(elf, qemu="qemu-system-arm", nm="arm-none-eabi-nm", objdump="arm-non
     """Returns dict: steps (per-step instruction counts), total (instructions from reset to the
     last step's end), output (semihosting console text)."""
     sup = symbol(elf, nm, "_ZN4lmpc15DriftSupervisor4step")
-    mpc = symbol(elf, nm, "_ZN4lmpc6LtvMpcINS_7MpcDims")
-    replay = symbol(elf, nm, "_ZN4lmpc2m79runReplay")
     sizes = subprocess.run([nm, "-S", elf], capture_output=True, text=True, check=True).stdout
-    replay_size = next(int(l.split()[1], 16) for l in sizes.splitlines() if "_ZN4lmpc2m79runReplay" in l)
-    rets = call_return_addresses(elf, objdump, replay & ~1, replay_size, mpc & ~1)
+    mpc = next(int(l.split()[0], 16) for l in sizes.splitlines()
+               if len(l.split()) == 4 and l.split()[3].startswith("_ZN4lmpc6LtvMpcINS_7MpcDims") and "4stepI" in l)
+    # LtvMpc::step is called from Lmpc::step, which the compiler may or may not inline into
+    # runReplay: the returns of the calls in whichever of the two holds them.
+    rets = []
+    for caller in ("_ZN4lmpc2m79runReplay", "_ZN4lmpc4LmpcINS_7MpcDims"):
+        for l in sizes.splitlines():
+            parts = l.split()
+            if len(parts) == 4 and parts[3].startswith(caller) and (caller != "_ZN4lmpc4LmpcINS_7MpcDims" or "4stepI" in parts[3]):
+                rets += call_return_addresses(elf, objdump, int(parts[0], 16) & ~1, int(parts[1], 16), mpc & ~1)
     if not rets:
-        raise LookupError("no call of LtvMpc::step in runReplay")
+        raise LookupError("no call of LtvMpc::step in runReplay or Lmpc::step")
     tmp = tempfile.mkdtemp(prefix="lmpc-m7-icount-")
     sock = os.path.join(tmp, "gdb.sock")
     out_path = os.path.join(tmp, "console.txt")
