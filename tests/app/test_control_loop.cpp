@@ -55,6 +55,45 @@ TEST(AppControlLoop, StandbyUntilEveryInputArrivedThenActive) {
   EXPECT_EQ(d.status.qp_status, protocol::QpStatusCode::Solved);
 }
 
+// An open route ends at a standstill: the speed profile ramps to 0 at the last point, the loop
+// reports RouteComplete and holds there (speed command 0) while it keeps commanding.
+TEST(AppControlLoop, OpenRouteEndsAtAStandstillAndHoldsInRouteComplete) {
+  // Given a 60 m straight route from the car's place, the car on it at 5 m/s
+  Bench b(LoopConfig{}, 5.0);
+  auto xs = std::make_unique<Scalar[]>(121), ys = std::make_unique<Scalar[]>(121);
+  for (int i = 0; i <= 120; ++i) xs[i] = static_cast<Scalar>(0.5 * i), ys[i] = 0;
+  auto path = std::make_unique<BenchPath>();
+  auto cond = std::make_unique<RouteConditioner<121>>();
+  ASSERT_EQ(loadRoute(*path, *cond, xs.get(), ys.get(), 121, Scalar(2.6)).status, PathStatus::Ok);
+  b.loop = std::make_unique<BenchLoop>(LoopConfig{}, *path, b.clock);
+  b.path = std::move(path);
+  EnvelopeCheck env;
+  bool complete_seen = false;
+  int ticks_after = 0;
+  // When it drives for 40 s
+  for (int k = 0; k < 400; ++k) {
+    const Decoded d = b.tick();
+    if (b.loop->active()) env.check(*b.loop);
+    if (d.has_heartbeat && d.heartbeat.state == protocol::EcuState::RouteComplete) complete_seen = true;
+    if (b.loop->routeComplete()) {
+      ++ticks_after;
+      EXPECT_TRUE(d.has_speed && d.has_steer) << k;  // still commanding: holding, not released
+    }
+  }
+  // Then it stopped within 1 m of the last point, reported it on the bus, and holds at 0
+  EXPECT_TRUE(b.loop->routeComplete());
+  EXPECT_TRUE(complete_seen);
+  EXPECT_GT(ticks_after, 20);
+  EXPECT_NEAR(b.car.x_m, 60, 1.0);
+  EXPECT_NEAR(b.car.v_mps, 0, 0.05);
+  EXPECT_EQ(b.loop->lastCommand()(kV), 0);
+  EXPECT_FALSE(b.loop->safeStopLatched());
+  EXPECT_EQ(env.violations, 0);
+  // When the loop is reset, Then it leaves the state
+  b.loop->reset();
+  EXPECT_FALSE(b.loop->routeComplete());
+}
+
 TEST(AppControlLoop, NominalRunTracksWithinLimitsAndHeartbeatsOncePerSecond) {
   Bench b;
   b.car.y_m = 0.5;  // start off the path: the MPC has to work

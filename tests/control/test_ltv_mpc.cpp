@@ -511,3 +511,41 @@ TEST(LtvMpc, ResetKeepsTheProgressAlongARouteThatPassesTwice) {
   const Scalar global = mpc.step(*path, chi, Input(0, u(kDelta)), v).projection.s_m;
   EXPECT_NEAR(std::remainder(global - before, lap_m), 0, 1.0);
 }
+
+// A lap: the windowed search follows the car across the seam, the laps are counted and the
+// progress is the distance driven; no route end is ever reported on a lap.
+TEST(LtvMpc, LapsAreCountedAcrossTheSeam) {
+  const Scalar radius = 40;
+  std::vector<Scalar> x, y;
+  const int n = 100;  // 2.5 m spacing, the last point one spacing before the first
+  for (int i = 0; i < n; ++i) {
+    const Scalar th = 2 * kPi * static_cast<Scalar>(i) / n;
+    x.push_back(radius * std::sin(th)), y.push_back(radius * (1 - std::cos(th)));
+  }
+  auto path = std::make_unique<Path>();
+  ASSERT_EQ(test::loadPath(*path, x.data(), y.data(), n, Scalar(2.6)), PathStatus::Ok);
+  ASSERT_TRUE(path->closed());
+  Mpc mpc;
+  const KinematicBicycle m{2.6};
+  const Scalar v = Scalar(40 / 3.6);
+  const PathSample s0 = path->sampleAt(0);
+  State chi(s0.x_m, s0.y_m, s0.heading_rad);
+  Input u(v, s0.steer_rad);
+  Scalar driven = 0, last_progress = 0;
+  int laps = 0;
+  for (int k = 0; k < 600; ++k) {  // 60 s: 667 m, 2.65 laps of 251 m
+    const MpcStepResult& r = mpc.step(*path, chi, u, v);
+    EXPECT_FALSE(r.route_end) << k;
+    if (k > 0) {
+      EXPECT_NEAR(r.progress_m - last_progress, v * kT, 0.05) << k;
+    }
+    last_progress = r.progress_m;
+    laps = r.laps;
+    u = r.u;
+    for (int j = 0; j < 10; ++j) chi = m.rk4Step(chi, u, kT / 10);
+    driven += u(kV) * kT;
+  }
+  EXPECT_EQ(laps, static_cast<int>((driven - v * kT) / path->length_m()));
+  EXPECT_EQ(laps, 2);
+  EXPECT_NEAR(last_progress, driven - v * kT, 0.002 * driven);  // the path, not the wheels: 0.1 %
+}
