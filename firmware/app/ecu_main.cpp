@@ -400,15 +400,10 @@ int main(int argc, char** argv) {
   }
   {
     const app::LoopConfig lc = app::loopConfigFor(o.controller);
-    RouteOptions ro;
-    ro.closed = o.closed;
-    ro.profile = o.profile;
-    ro.cruise_mps = static_cast<Scalar>(o.speed_kmh / 3.6);
-    ro.lat_accel_max_mps2 = static_cast<Scalar>(o.lat_accel_max_mps2);
-    ro.accel_max_mps2 = static_cast<Scalar>(o.accel_max_mps2);
-    ro.decel_max_mps2 = static_cast<Scalar>(o.decel_max_mps2);
-    ro.wheelbase_m = lc.mpc.wheelbase_m;
-    ro.steer_max_rad = lc.mpc.steer_max_rad;
+    const RouteOptions ro = makeRouteOptions(
+        o.closed, o.profile, static_cast<Scalar>(o.speed_kmh / 3.6), static_cast<Scalar>(o.lat_accel_max_mps2),
+        static_cast<Scalar>(o.accel_max_mps2), static_cast<Scalar>(o.decel_max_mps2), lc.mpc.wheelbase_m,
+        lc.mpc.steer_max_rad);
     RouteInput in;
     in.x_m = xs.data();
     in.y_m = ys.data();

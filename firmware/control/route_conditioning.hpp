@@ -71,6 +71,22 @@ struct RouteReport {
   Scalar speed_min_mps = 0, speed_max_mps = 0;
 };
 
+// The options of a route for a car with this wheelbase and steering limit (the curvature check).
+inline RouteOptions makeRouteOptions(ClosedMode closed, SpeedProfile profile, Scalar cruise_mps,
+                                     Scalar lat_accel_max_mps2, Scalar accel_max_mps2, Scalar decel_max_mps2,
+                                     Scalar wheelbase_m, Scalar steer_max_rad) {
+  RouteOptions o;
+  o.closed = closed;
+  o.profile = profile;
+  o.cruise_mps = cruise_mps;
+  o.lat_accel_max_mps2 = lat_accel_max_mps2;
+  o.accel_max_mps2 = accel_max_mps2;
+  o.decel_max_mps2 = decel_max_mps2;
+  o.wheelbase_m = wheelbase_m;
+  o.steer_max_rad = steer_max_rad;
+  return o;
+}
+
 inline bool routeOptionsValid(const RouteOptions& o) {
   auto in = [](Scalar v, Scalar lo, Scalar hi) { return std::isfinite(v) && v >= lo && v <= hi; };
   return in(o.cruise_mps, 0, 80) && in(o.lat_accel_max_mps2, static_cast<Scalar>(0.1), 20) &&
@@ -220,7 +236,7 @@ class RouteConditioner {
           pointAt(s, px_[k], py_[k]);
         }
         Scalar vx, vy;
-        pv_[k] = valueAt(s, vx, vy);
+        pv_[k] = pointAt(s, vx, vy);
       }
       // A window average of a curve lies h^2/24 p'' inside it; one step of the opposite second
       // difference takes that back to O(h^4) (the window is the knot step, so the factor is
@@ -273,16 +289,8 @@ class RouteConditioner {
     return lo;
   }
 
-  void pointAt(Scalar s, Scalar& x, Scalar& y) const {
-    s = clamp(s, Scalar(0), raw_len_);
-    const int i = rawSegment(s);
-    const Scalar d = rs_[i + 1] - rs_[i];
-    const Scalar t = d > 0 ? (s - rs_[i]) / d : Scalar(0);
-    x = rx_[i] + t * (rx_[i + 1] - rx_[i]);
-    y = ry_[i] + t * (ry_[i + 1] - ry_[i]);
-  }
-
-  Scalar valueAt(Scalar s, Scalar& x, Scalar& y) const {
+  // The raw polyline at arc length s (clamped to it): position, and the speed column's value.
+  Scalar pointAt(Scalar s, Scalar& x, Scalar& y) const {
     s = clamp(s, Scalar(0), raw_len_);
     const int i = rawSegment(s);
     const Scalar d = rs_[i + 1] - rs_[i];

@@ -189,16 +189,9 @@ bool loadPolyline(const Polyline& poly, HostPath& out) {
 }
 
 RouteOptions routeOptionsFor(const RunSpec& spec, const MpcConfig& cfg) {
-  RouteOptions o;
-  o.closed = spec.closed;
-  o.profile = spec.speed_profile;
-  o.cruise_mps = static_cast<Scalar>(spec.speed_kmh / 3.6);
-  o.lat_accel_max_mps2 = static_cast<Scalar>(spec.lat_accel_max_mps2);
-  o.accel_max_mps2 = static_cast<Scalar>(spec.accel_max_mps2);
-  o.decel_max_mps2 = static_cast<Scalar>(spec.decel_max_mps2);
-  o.wheelbase_m = cfg.wheelbase_m;
-  o.steer_max_rad = cfg.steer_max_rad;
-  return o;
+  return makeRouteOptions(spec.closed, spec.speed_profile, static_cast<Scalar>(spec.speed_kmh / 3.6),
+                          static_cast<Scalar>(spec.lat_accel_max_mps2), static_cast<Scalar>(spec.accel_max_mps2),
+                          static_cast<Scalar>(spec.decel_max_mps2), cfg.wheelbase_m, cfg.steer_max_rad);
 }
 
 void applyRouteLimits(const RunSpec& spec, MpcConfig& cfg) {
