@@ -15,6 +15,7 @@ using namespace lmpc;
 namespace {
 
 constexpr bool kDouble = sizeof(Scalar) == 8;
+constexpr double kTolV2 = kDouble ? 1e-9 : 1e-6;  // relative, on speeds squared
 using Path = ReferencePath<8192>;
 using Conditioner = RouteConditioner<8192>;
 
@@ -169,8 +170,9 @@ TEST(RouteConditioning, CurvatureProfileKeepsItsLimitsAndStopsAtTheEnd) {
     EXPECT_LE(v * v * k, 4 * (1 + 1e-6) + 1e-9) << j;
     if (j > 0) {
       const double v0 = p.speed(j - 1);
-      EXPECT_LE(v * v - v0 * v0, 2 * 0.5 * ds * (1 + 1e-5) + 1e-9) << j;
-      EXPECT_LE(v0 * v0 - v * v, 2 * 1.0 * ds * (1 + 1e-5) + 1e-9) << j;
+      const double tol = kTolV2 * (1 + v0 * v0);  // the passes work on v^2
+      EXPECT_LE(v * v - v0 * v0, 2 * 0.5 * ds + tol) << j;
+      EXPECT_LE(v0 * v0 - v * v, 2 * 1.0 * ds + tol) << j;
     }
   }
   EXPECT_EQ(p.speed(p.size() - 1), 0);
@@ -216,7 +218,7 @@ TEST(RouteConditioning, LapProfileCarriesTheBrakingAcrossTheSeam) {
   const double ds = p.spacing_m();
   for (int j = 0; j < p.size(); ++j) {
     const double a = p.speed(j), b = p.speed((j + 1) % p.size());
-    EXPECT_LE(a * a - b * b, 2 * 1.0 * ds * (1 + 1e-5) + 1e-9) << j;
+    EXPECT_LE(a * a - b * b, 2 * 1.0 * ds + kTolV2 * (1 + a * a)) << j;
   }
 }
 
@@ -281,6 +283,9 @@ TEST(RouteConditioning, FileSpeedsAreFollowedAndZerosInsideRaised) {
 }
 
 TEST(RouteConditioning, SixteenKilometresFitTheLinuxCapacity) {
+  // Float resolves 1 mm at 16 km: a spline through points 1 m apart then has curvature noise of
+  // about 0.01 1/m. Single-precision targets take routes within a few km of their origin.
+  if (!kDouble) GTEST_SKIP() << "16 km from the origin needs double coordinates";
   using Big = ReferencePath<16384>;
   auto path = std::make_unique<Big>();
   auto cond = std::make_unique<RouteConditioner<16384>>();
