@@ -65,12 +65,6 @@ class LtvMpc {
   }
   // The next step searches the whole path (heading-aware) instead of around the last point.
   void forgetRouteProgress() { hint_segment_ = -1; }
-  // A new route: progress and laps start again.
-  void newRoute() {
-    hint_segment_ = -1;
-    laps_ = 0;
-    have_s_ = false;
-  }
 
   const MpcConfig& config() const { return cfg_; }
   const Problem& problem() const { return qp_; }

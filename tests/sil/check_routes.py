@@ -12,6 +12,8 @@ spacing : one road as 0.1 m rounded to cm, 1 m, 5 m, 10 m, BOM + CRLF and 4 colu
           errors within 0.15 m of each other and under 0.4 m.
 files   : decimal commas and degrees are refused by tools/sil and `lmpc-ecu --check` (exit 2,
           the line named); a 7 km lap at 1 m spacing is accepted by both.
+bus     : an open section driven to its end by the firmware loop over the loopback bus equals the
+          in-process run with the CAN rounding, every metric.
 Prints one line per failed check and a closing 'N passed, N failed' line.
 """
 import argparse
@@ -78,6 +80,23 @@ def main():
             errs = [e for _, e in spacing]
             check(max(errs) - min(errs) <= 0.15, f"spacing: max road errors spread {max(errs) - min(errs):.3f} m > 0.15 "
                                                  f"({', '.join(f'{n}: {e:.3f}' for n, e in spacing)})")
+
+        # The firmware loop behind the loopback bus equals the in-process controller with the CAN
+        # rounding on an open route to its end (the end state travels in the Heartbeat).
+        ends = [r for r in runs if r["group"].startswith("end")]
+        if ends:
+            r0 = ends[0]
+            base = [a.sim, "--path", r0["path"], "--road", r0["road"], "--controller", "lmpc", "--noise", "--seed",
+                    str(r0["seed"]), "--speed-profile", "curvature", "--lat-accel-max", "4", "--speed-kmh", "60",
+                    "--duration", "400", "--drift", "none", "--json"]
+            got = {}
+            for mode in (["--quantize", "can"], ["--bus", "loopback"]):
+                out = subprocess.run(base + mode, capture_output=True, text=True)
+                got[mode[0]] = json.loads(out.stdout)["runs"][0]["metrics"] if out.returncode == 0 else None
+            q, b = got["--quantize"], got["--bus"]
+            same = q is not None and b is not None and all(
+                q[k] == b[k] for k in q if not k.startswith("step_time"))
+            check(same, f"route end over the loopback bus differs from in-process --quantize can: {q} vs {b}")
 
         # Files as users write them: refused with the line, or accepted, by both programs alike.
         comma = os.path.join(tmp, "comma.csv")

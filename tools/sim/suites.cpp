@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <cstdio>
 #include <cstdlib>
 
 #include "sim/faults.hpp"
@@ -53,6 +54,7 @@ std::vector<RunSpec> routeSuite(const RunSpec& base) {
   std::vector<RunSpec> out;
   const std::string dir = routeDir(base);
   if (dir.empty()) return out;
+  if (base.route_dir.empty()) std::fprintf(stderr, "tools/sil: --suite routes: route files in %s\n", dir.c_str());
   RunSpec s = base;
   s.controller = ControllerKind::Lmpc;
   s.plant = PlantKind::Dynamic;
