@@ -228,7 +228,8 @@ TEST(RoutesGen, NoTwoNonAdjacentPartsComeCloserThanFifteenMetres) {
     const double margin_m = 0.5 * stride * ds_m(g);
     std::unordered_map<std::int64_t, std::vector<std::size_t>> cells;
     auto key = [](long cx, long cy) {
-      return (static_cast<std::int64_t>(cx) << 32) ^ (cy & 0xffffffff);
+      // Unsigned: shifting a negative cell index is undefined.
+      return static_cast<std::int64_t>((static_cast<std::uint64_t>(cx) << 32) ^ (static_cast<std::uint64_t>(cy) & 0xffffffffu));
     };
     auto cellOf = [&](double v) { return static_cast<long>(std::floor(v / kCell_m)); };
     for (std::size_t i = 0; i < g.s_m.size(); i += stride)

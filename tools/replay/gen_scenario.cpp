@@ -98,7 +98,11 @@ int main(int argc, char** argv) {
   const int n = static_cast<int>(px.size());
   static ReferencePath<4096> path;  // host tool: size is no concern here
   static RouteConditioner<4096> conditioner;
-  if (loadRoute(path, conditioner, px.data(), py.data(), n, cfg.wheelbase_m).status != PathStatus::Ok) {
+  // A 100 m piece of a longer road: its end is not a stop (the replay measures the control step
+  // in motion; stops at route ends are the SIL's routes suite).
+  RouteOptions route;
+  route.stop_at_end = false;
+  if (loadRoute(path, conditioner, px.data(), py.data(), n, cfg.wheelbase_m, route).status != PathStatus::Ok) {
     std::fprintf(stderr, "path load failed\n");
     return 1;
   }
@@ -156,7 +160,7 @@ int main(int argc, char** argv) {
     sx.push_back(path.x(i)), sy.push_back(path.y(i)), sh.push_back(path.heading(i));
     sk.push_back(path.curvature(i)), sv.push_back(path.speed(i));
   }
-  std::fprintf(f, "// The route conditioned from %d raw points (RouteConditioner, default options).\n", n);
+  std::fprintf(f, "// The route conditioned from %d raw points (RouteConditioner; its end is no stop).\n", n);
   std::fprintf(f, "inline constexpr int kPathPoints = %d;\n", path.size());
   std::fprintf(f, "inline constexpr Scalar kPathSpacing_m = Scalar(%a);\n", static_cast<double>(path.spacing_m()));
   std::fprintf(f, "inline constexpr bool kPathClosed = %s;\n", path.closed() ? "true" : "false");
