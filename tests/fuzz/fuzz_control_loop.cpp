@@ -162,7 +162,10 @@ struct Harness {
         FUZZ_CHECK(std::fabs(dd) <= l.steer_rate_max_rps * kT_s + kTol);
         if (latched && prev_latched) FUZZ_CHECK(u(kV) <= prev(kV) + kTol);  // the ramp only goes down
       }
-      FUZZ_CHECK(out.state == (latched ? protocol::EcuState::SafeStop : protocol::EcuState::Active));
+      // Active, or at the end of the open route holding at a standstill (speed 0).
+      const protocol::EcuState running = loop.routeComplete() ? protocol::EcuState::RouteComplete : protocol::EcuState::Active;
+      FUZZ_CHECK(out.state == (latched ? protocol::EcuState::SafeStop : running));
+      if (loop.routeComplete() && !latched && prev_sent) FUZZ_CHECK(u(kV) <= prev(kV) + kTol);  // holding ramps down
       FUZZ_CHECK(steer_frame || (loop.counters().command_rejected > 0));
     } else {
       FUZZ_CHECK(out.state == protocol::EcuState::Standby);

@@ -73,7 +73,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const Input u = r.mpc.u;
     FUZZ_CHECK(inside(mpc, u));
     if (inside(mpc, u_prev)) {
-      FUZZ_CHECK(std::fabs(u(kV) - u_prev(kV)) <= mpc.accel_max_mps2 * kT_s + 1e-9);
+      FUZZ_CHECK(u(kV) - u_prev(kV) <= mpc.accel_max_mps2 * kT_s + 1e-9);
+      FUZZ_CHECK(u_prev(kV) - u(kV) <= mpc.decel_max_mps2 * kT_s + 1e-9);
       FUZZ_CHECK(std::fabs(u(kDelta) - u_prev(kDelta)) <= mpc.steer_rate_max_rps * kT_s + 1e-9);
     }
     FUZZ_CHECK(r.mpc.iterations >= 0 && r.mpc.iterations <= ctrl->mpc().solver().maxIterations());

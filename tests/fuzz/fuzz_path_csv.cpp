@@ -1,5 +1,5 @@
 // Route file loader: text -> readRouteFile (through a memfd, so that the reader opens a real
-// file) and parseRouteText -> ReferencePath::load, then the loaded path's queries.
+// file) and parseRouteText -> the route conditioner, then the conditioned path's queries.
 // Properties: the file reader and the text parser agree exactly; both agree with an
 // independent reading of the documented rules (docs/routes.md) written with std::string,
 // std::regex and std::strtod (status, line, point count, speed column, coordinates to 1e-12);
@@ -23,6 +23,7 @@
 
 #include "app/route_file.hpp"
 #include "control/reference_path.hpp"
+#include "control/route_conditioning.hpp"
 #include "fuzz_input.hpp"
 
 namespace lmpc::fuzz {
@@ -31,7 +32,8 @@ namespace {
 using app::RouteFileStatus;
 
 constexpr int kCapacity = 64;  // small, so that TooManyPoints is reachable
-using RoutePath = ReferencePath<kCapacity>;
+using RoutePath = ReferencePath<4096>;  // the conditioned samples
+using Conditioner = RouteConditioner<kCapacity>;
 
 // ---- The oracle: the rules of docs/routes.md read again, line by line on std::string.
 struct Oracle {
@@ -308,14 +310,15 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
 
   FUZZ_CHECK(r.points >= 3 && r.points <= kCapacity);
   const auto path = std::make_unique<RoutePath>();
-  const PathStatus ps = path->load(file->x, file->y, r.points, static_cast<Scalar>(2.6));
+  const auto conditioner = std::make_unique<Conditioner>();
+  const PathStatus ps = loadRoute(*path, *conditioner, file->x, file->y, r.points, static_cast<Scalar>(2.6)).status;
   if (ps != PathStatus::Ok) {
     FUZZ_CHECK(!path->loaded());
     return 0;
   }
-  FUZZ_CHECK(path->loaded() && path->size() == r.points);
+  FUZZ_CHECK(path->loaded() && path->size() >= 3 && path->size() <= RoutePath::kCapacity);
   FUZZ_CHECK(std::isfinite(path->length_m()) && path->length_m() > 0);
-  // Queries at the ends, inside, and beyond: the path is extended straight at both ends.
+  // Queries at the ends, inside, and beyond (a lap wraps, an open route continues straight).
   const Scalar len = path->length_m();
   const Scalar s_query[] = {0, len / 3, len / 2, len, -len, 2 * len, static_cast<Scalar>(-1e3)};
   for (Scalar s : s_query) {
@@ -331,7 +334,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   for (int i = 0; moderate && i < r.points; i += 7) {
     const PathProjection pr = path->projectGlobal(file->x[i] + 1, file->y[i] - 1);
     FUZZ_CHECK(std::isfinite(pr.s_m) && std::isfinite(pr.lateral_m));
-    FUZZ_CHECK(pr.segment >= 0 && pr.segment <= path->size() - 2);
+    FUZZ_CHECK(pr.segment >= 0 && pr.segment <= path->size() - (path->closed() ? 1 : 2));
   }
   return 0;
 }
