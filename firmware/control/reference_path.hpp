@@ -89,6 +89,8 @@ class ReferencePath {
       x_[i] = x_m[i];
       y_[i] = y_m[i];
       heading_[i] = heading_rad[i];
+      tx_[i] = std::cos(heading_rad[i]);
+      ty_[i] = std::sin(heading_rad[i]);
       kappa_[i] = kappa_1pm[i];
       v_[i] = v_mps[i];
     }
@@ -128,8 +130,8 @@ class ReferencePath {
     if (!closed_ && (s_m < 0 || s_m > length_m())) {
       const int e = s_m < 0 ? 0 : n_ - 1;
       const Scalar d = s_m < 0 ? s_m : s_m - length_m();
-      out.x_m = x_[e] + d * std::cos(heading_[e]);
-      out.y_m = y_[e] + d * std::sin(heading_[e]);
+      out.x_m = x_[e] + d * tx_[e];
+      out.y_m = y_[e] + d * ty_[e];
       out.heading_rad = heading_[e];
       out.speed_mps = v_[e];
       out.s_m = s_m < 0 ? Scalar(0) : length_m();
@@ -145,8 +147,8 @@ class ReferencePath {
     const Scalar t = clamp((s - ds_ * static_cast<Scalar>(i)) / ds_, Scalar(0), Scalar(1));
     const Scalar t2 = t * t, t3 = t2 * t;
     const Scalar h00 = 2 * t3 - 3 * t2 + 1, h10 = t3 - 2 * t2 + t, h01 = -2 * t3 + 3 * t2, h11 = t3 - t2;
-    out.x_m = h00 * x_[i] + h01 * x_[j] + ds_ * (h10 * std::cos(heading_[i]) + h11 * std::cos(heading_[j]));
-    out.y_m = h00 * y_[i] + h01 * y_[j] + ds_ * (h10 * std::sin(heading_[i]) + h11 * std::sin(heading_[j]));
+    out.x_m = h00 * x_[i] + h01 * x_[j] + ds_ * (h10 * tx_[i] + h11 * tx_[j]);
+    out.y_m = h00 * y_[i] + h01 * y_[j] + ds_ * (h10 * ty_[i] + h11 * ty_[j]);
     out.heading_rad = wrapAngle(heading_[i] + t * wrapAngle(heading_[j] - heading_[i]));
     out.curvature_1pm = kappa_[i] + t * (kappa_[j] - kappa_[i]);
     out.speed_mps = v_[i] + t * (v_[j] - v_[i]);
@@ -218,6 +220,7 @@ class ReferencePath {
 
   Scalar x_[Capacity] = {}, y_[Capacity] = {};
   Scalar heading_[Capacity] = {}, kappa_[Capacity] = {}, v_[Capacity] = {};
+  Scalar tx_[Capacity] = {}, ty_[Capacity] = {};  // cos, sin of the heading: no trigonometry per sample
   Scalar ds_ = 1;
   Scalar wheelbase_m_ = 0;
   bool closed_ = false;

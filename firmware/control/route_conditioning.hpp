@@ -466,6 +466,8 @@ class RouteConditioner {
       out.x_[j] = e.x;
       out.y_[j] = e.y;
       out.heading_[j] = std::atan2(e.dy, e.dx);
+      out.tx_[j] = std::cos(out.heading_[j]);
+      out.ty_[j] = std::sin(out.heading_[j]);
       out.kappa_[j] = kappa;
       const int kn = k + 1 < nk_ ? k + 1 : 0;
       const Scalar f = h_[k] > 0 ? t / h_[k] : Scalar(0);
