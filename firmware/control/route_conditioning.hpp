@@ -6,13 +6,15 @@
 //     last point to the first is at most 1.5 median spacings;
 //  2. knots: the points themselves when they are at least `smoothing_m` apart; denser input is
 //     averaged over windows of `smoothing_m` of its own arc length (rounding noise averages
-//     out, a circle of radius R moves inward by smoothing^2 / 24R: 1.5 cm at 11 m);
+//     out; the average's inward shift, smoothing^2 / 24R on a radius R, 1.5 cm at 11 m, is
+//     taken back by one step of the second difference);
 //  3. an interpolating cubic spline through the knots (parabolic run-out at the ends of an open
 //     route, periodic on a lap), parameterised by chord length;
 //  4. samples every ~spacing_m of the spline's own arc length; heading and curvature from its
 //     derivatives, never from three raw points;
 //  5. the speed profile (constant, curvature-limited or from the file), then forward and
-//     backward passes for the acceleration and deceleration limits; an open route ends at 0.
+//     backward passes for the acceleration and deceleration limits; an open route ends at 0
+//     (unless stop_at_end is off).
 // Memory: the conditioner's scratch is sized by KnotCapacity at compile time (10 arrays of
 // KnotCapacity + 1 scalars); nothing else.
 #pragma once
