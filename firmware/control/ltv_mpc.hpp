@@ -69,6 +69,9 @@ class LtvMpc {
   const MpcConfig& config() const { return cfg_; }
   const Problem& problem() const { return qp_; }
   const Solver& solver() const { return solver_; }
+  // The last step's reference at horizon step i in [0, Np]: arc length and speed.
+  Scalar referenceArcLength_m(int i) const { return ref_[i].s_m; }
+  Scalar referenceSpeed_mps(int i) const { return vref_[i]; }
 
   // One control step: chi is the pose the controller believes, u_prev the input applied
   // over the last period, v_cap the speed limit of this step (the reference speed is the route's

@@ -175,25 +175,30 @@ class ReferencePath {
       if (hi > segs - 1) hi = segs - 1;
       if (lo > hi) lo = hi;
     }
-    Scalar best_d2 = -1;
+    Scalar best_d2 = -1, best_t = 0, best_cross = 0;
     const bool directed = dir_x != 0 || dir_y != 0;
     if (directed) best.segment = -1;
+    int i = closed_ ? wrapIndex(lo) : lo;  // segment i runs from sample i to sample j
     for (int k = lo; k <= hi; ++k) {
-      const int i = closed_ ? wrapIndex(k) : k;
-      const int j = next(i);
+      const int j = i + 1 < n_ ? i + 1 : 0;  // open routes never reach their last sample here
       const Scalar ex = x_[j] - x_[i], ey = y_[j] - y_[i];
-      if (directed && !(ex * dir_x + ey * dir_y > 0)) continue;
-      const Scalar len2 = ex * ex + ey * ey;
-      const Scalar t = clamp(((x_m - x_[i]) * ex + (y_m - y_[i]) * ey) / len2, Scalar(0), Scalar(1));
-      const Scalar px = x_[i] + t * ex, py = y_[i] + t * ey;
-      const Scalar d2 = (x_m - px) * (x_m - px) + (y_m - py) * (y_m - py);
-      if (best_d2 < 0 || d2 < best_d2) {
-        best_d2 = d2;
-        best.segment = i;
-        best.s_m = normalize(ds_ * (static_cast<Scalar>(i) + t));
-        const Scalar cross = ex * (y_m - py) - ey * (x_m - px);
-        best.lateral_m = (cross >= 0 ? 1 : -1) * std::sqrt(d2);
+      if (!directed || ex * dir_x + ey * dir_y > 0) {
+        const Scalar len2 = ex * ex + ey * ey;
+        const Scalar t = clamp(((x_m - x_[i]) * ex + (y_m - y_[i]) * ey) / len2, Scalar(0), Scalar(1));
+        const Scalar px = x_[i] + t * ex, py = y_[i] + t * ey;
+        const Scalar d2 = (x_m - px) * (x_m - px) + (y_m - py) * (y_m - py);
+        if (best_d2 < 0 || d2 < best_d2) {
+          best_d2 = d2;
+          best.segment = i;
+          best_t = t;
+          best_cross = ex * (y_m - py) - ey * (x_m - px);
+        }
       }
+      i = j;
+    }
+    if (best_d2 >= 0) {  // arc length and distance of the winner only
+      best.s_m = normalize(ds_ * (static_cast<Scalar>(best.segment) + best_t));
+      best.lateral_m = (best_cross >= 0 ? 1 : -1) * std::sqrt(best_d2);
     }
     return best;
   }

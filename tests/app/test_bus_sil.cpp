@@ -52,7 +52,7 @@ struct World {
     EXPECT_TRUE(sim::makePath(spec.path, 0.5, ctrl_poly, err)) << err;
     EXPECT_TRUE(sim::makeController(spec, ctrl_poly, ctrl, err)) << err;
     path = std::make_unique<HostPath>();
-    EXPECT_TRUE(sim::loadPolyline(ctrl_poly, *path));
+    EXPECT_TRUE(sim::conditionRoute(spec, ctrl->config(), ctrl_poly, *path, nullptr, err)) << err;
     sim::PlantOptions po;
     po.reference_point_m = sim::referencePoint_m(spec);
     plant = std::make_unique<sim::DynamicPlant>(sim::VehicleParams{}, po);

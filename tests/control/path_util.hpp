@@ -2,7 +2,6 @@
 // default options (a scratch of the path's capacity on the test's heap).
 #pragma once
 
-#include <algorithm>
 #include <memory>
 #include <vector>
 
@@ -34,23 +33,28 @@ inline RouteOptions noEndStop() {
   return o;
 }
 
-// The reference the MPC samples (docs/routes.md): the route's speed under the cap v_cap,
-// reached from the last commanded speed within the increment bounds; each sample lies the
-// reference's own distance further along the route.
+// A horizon's reference: arc length and speed at each of its Np + 1 steps.
 struct RefSequence {
   std::vector<Scalar> s_m, v_mps;
 };
-template <class PathT>
-RefSequence referenceSequence(const PathT& path, Scalar accel_mps2, Scalar decel_mps2, Scalar period_s, Scalar s0_m,
-                              Scalar u_prev_v_mps, Scalar v_cap_mps, int steps) {
+
+// The one an LtvMpc sampled in its last step.
+template <class Mpc>
+RefSequence referenceOf(const Mpc& mpc) {
   RefSequence r;
-  Scalar s = s0_m, v = u_prev_v_mps;
+  for (int i = 0; i <= Mpc::Np; ++i) {
+    r.s_m.push_back(mpc.referenceArcLength_m(i));
+    r.v_mps.push_back(mpc.referenceSpeed_mps(i));
+  }
+  return r;
+}
+
+// A constant speed from s0 on (no profile, no ramp).
+inline RefSequence constantReference(Scalar s0_m, Scalar v_mps, Scalar period_s, int steps) {
+  RefSequence r;
   for (int i = 0; i <= steps; ++i) {
-    const Scalar want = std::min(path.sampleAt(s).speed_mps, v_cap_mps);
-    v = std::max(Scalar(0), std::min(std::max(want, v - decel_mps2 * period_s), v + accel_mps2 * period_s));
-    r.s_m.push_back(s);
-    r.v_mps.push_back(v);
-    s += v * period_s;
+    r.s_m.push_back(s0_m + v_mps * period_s * static_cast<Scalar>(i));
+    r.v_mps.push_back(v_mps);
   }
   return r;
 }

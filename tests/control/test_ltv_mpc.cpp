@@ -49,12 +49,11 @@ struct Rollout {
 };
 
 // The error model written with absolute inputs, independently of the augmented-state recursion.
-Rollout rolloutLinear(const Path& path, const MpcConfig& cfg, const State& chi, const Input& u_prev, Scalar v_ref,
-                      const Eigen::Matrix<Scalar, kN, 1>& du) {
+// The reference (arc length and speed per step) is an input: the MPC's own (referenceOf) where the
+// condensing is checked, its rule is checked on its own (ReferenceSpeedFollowsTheProfile...).
+Rollout rolloutLinear(const Path& path, const MpcConfig& cfg, const State& chi, const Input& u_prev,
+                      const test::RefSequence& rs, const Eigen::Matrix<Scalar, kN, 1>& du) {
   const KinematicBicycle m{cfg.wheelbase_m};
-  const PathProjection pr = path.projectGlobal(chi(kX), chi(kY));
-  const test::RefSequence rs = test::referenceSequence(path, cfg.accel_max_mps2, cfg.decel_max_mps2, kT, pr.s_m,
-                                                       u_prev(kV), v_ref, PaperDims::Np);
   auto ref = [&](int i) { return path.sampleAt(rs.s_m[i]); };
   auto xr = [&](int i) { const PathSample s = ref(i); return State(s.x_m, s.y_m, s.heading_rad); };
   auto ur = [&](int i) { return Input(rs.v_mps[i], ref(i).steer_rad); };
@@ -96,11 +95,13 @@ TEST(LtvMpc, CondensedQpEqualsTheRolledOutCost) {
     const auto& qp = mpc.problem();
     EXPECT_TRUE(qp.H.isApprox(qp.H.transpose()));
     const Eigen::Matrix<Scalar, kN, 1> zero = Eigen::Matrix<Scalar, kN, 1>::Zero();
-    const Scalar j0 = rolloutLinear(*path, cfg, chi, u_prev, v_ref, zero).cost;
+    const test::RefSequence rs = test::referenceOf(mpc);
+    EXPECT_NEAR(rs.s_m[0], path->projectGlobal(chi(kX), chi(kY)).s_m, 1e-9);  // from the car's own place
+    const Scalar j0 = rolloutLinear(*path, cfg, chi, u_prev, rs, zero).cost;
     for (int k = 0; k < 5; ++k) {
       Eigen::Matrix<Scalar, kN, 1> z;
       for (int i = 0; i < kN; ++i) z(i) = Scalar(0.05 * uni(rng));
-      const Scalar direct = rolloutLinear(*path, cfg, chi, u_prev, v_ref, z).cost - j0;
+      const Scalar direct = rolloutLinear(*path, cfg, chi, u_prev, rs, z).cost - j0;
       const Scalar condensed = Scalar(0.5) * z.dot(qp.H * z) + qp.f.dot(z);
       EXPECT_NEAR(condensed, direct, (sizeof(Scalar) == 8 ? 1e-9 : 2e-3) * (1 + std::abs(direct)));
     }
@@ -121,7 +122,9 @@ TEST(LtvMpc, ErrorModelMatchesTheNonlinearModelToSecondOrder) {
   for (int i = 0; i < kN; ++i) dir(i) = (i % 2 ? 0.02 : 0.05) * std::cos(0.7 * i);
   auto mismatch = [&](Scalar eps) {
     const State chi(s0.x_m, s0.y_m + eps, s0.heading_rad + eps);
-    const Rollout lin = rolloutLinear(*path, cfg, chi, u_ref, v_ref, eps * dir);
+    const Scalar s_start = path->projectGlobal(chi(kX), chi(kY)).s_m;
+    const Rollout lin = rolloutLinear(*path, cfg, chi, u_ref, test::constantReference(s_start, v_ref, kT, PaperDims::Np),
+                                      eps * dir);
     State x = chi;
     Input u = u_ref;
     Scalar worst = 0;
@@ -238,14 +241,11 @@ namespace {
 // The product's error model (midpoint positions, steering-actuator and yaw-rate lag states)
 // written out step by step with absolute inputs, independently of the condensing recursion.
 Rollout rolloutLagged(const Path& path, const MpcConfig& cfg, const ModelCorrection& corr, const State& chi,
-                      const Input& u_prev, Scalar steer_meas, Scalar yaw_meas, Scalar v_cap,
+                      const Input& u_prev, Scalar steer_meas, Scalar yaw_meas, const test::RefSequence& rs,
                       const Eigen::Matrix<Scalar, kN, 1>& du) {
   const Scalar l = cfg.wheelbase_m;
   const Scalar a = std::exp(-kT / corr.steer_lag_s), c = corr.steer_lag_s * (1 - a) / kT;
   const Scalar b = std::exp(-kT / corr.yaw_lag_s), cr = corr.yaw_lag_s * (1 - b) / kT;
-  const PathProjection pr = path.projectGlobal(chi(kX), chi(kY));
-  const test::RefSequence rs = test::referenceSequence(path, cfg.accel_max_mps2, cfg.decel_max_mps2, kT, pr.s_m,
-                                                       u_prev(kV), v_cap, PaperDims::Np);
   auto ref = [&](int i) { return path.sampleAt(rs.s_m[i]); };
   Rollout out{0, {}};
   const PathSample r0 = ref(0);
@@ -305,11 +305,12 @@ TEST(LtvMpc, LaggedMidpointQpEqualsTheRolledOutCost) {
     const auto& qp = mpc.problem();
     EXPECT_TRUE(qp.H.isApprox(qp.H.transpose()));
     const Eigen::Matrix<Scalar, kN, 1> zero = Eigen::Matrix<Scalar, kN, 1>::Zero();
-    const Scalar j0 = rolloutLagged(*path, cfg, corr, chi, u_prev, steer, yaw, v_ref, zero).cost;
+    const test::RefSequence rs = test::referenceOf(mpc);
+    const Scalar j0 = rolloutLagged(*path, cfg, corr, chi, u_prev, steer, yaw, rs, zero).cost;
     for (int k = 0; k < 5; ++k) {
       Eigen::Matrix<Scalar, kN, 1> z;
       for (int i = 0; i < kN; ++i) z(i) = Scalar(0.05 * uni(rng));
-      const Scalar direct = rolloutLagged(*path, cfg, corr, chi, u_prev, steer, yaw, v_ref, z).cost - j0;
+      const Scalar direct = rolloutLagged(*path, cfg, corr, chi, u_prev, steer, yaw, rs, z).cost - j0;
       const Scalar condensed = Scalar(0.5) * z.dot(qp.H * z) + qp.f.dot(z);
       EXPECT_NEAR(condensed, direct, (sizeof(Scalar) == 8 ? 1e-9 : 2e-3) * (1 + std::abs(direct)));
     }
@@ -548,4 +549,59 @@ TEST(LtvMpc, LapsAreCountedAcrossTheSeam) {
   EXPECT_EQ(laps, static_cast<int>((driven - v * kT) / path->length_m()));
   EXPECT_EQ(laps, 2);
   EXPECT_NEAR(last_progress, driven - v * kT, 0.002 * driven);  // the path, not the wheels: 0.1 %
+}
+
+// The reference speed of every horizon step, on a route whose profile brakes into a corner
+// and stops at its end, from commanded speeds above, at and below it, under caps: each step
+// within the speed increment bounds of the one before (the first of the last command), never
+// above the profile or the cap, on the profile or the cap whenever the bounds allow it; each
+// sample the reference's own distance after the one before.
+TEST(LtvMpc, ReferenceSpeedFollowsTheProfileWithinTheIncrementBounds) {
+  std::vector<Scalar> x, y;
+  for (int i = 0; i <= 160; ++i) {  // 80 m straight, then a 25 m radius corner, 300 m in all
+    const Scalar s = Scalar(0.5) * static_cast<Scalar>(i);
+    x.push_back(s), y.push_back(0);
+  }
+  for (int i = 1; i <= 440; ++i) {
+    const Scalar th = Scalar(0.5) * static_cast<Scalar>(i) / 25;
+    x.push_back(80 + 25 * std::sin(th)), y.push_back(25 - 25 * std::cos(th));
+  }
+  RouteOptions o;
+  o.profile = SpeedProfile::Curvature;
+  o.cruise_mps = 15;
+  o.lat_accel_max_mps2 = 2;
+  auto path = std::make_unique<Path>();
+  ASSERT_EQ(test::loadPath(*path, x.data(), y.data(), static_cast<int>(x.size()), Scalar(2.6), o), PathStatus::Ok);
+  const MpcConfig cfg;
+  const Scalar up = cfg.accel_max_mps2 * kT, down = cfg.decel_max_mps2 * kT, tol = sizeof(Scalar) == 8 ? 1e-9 : 1e-5;
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> uni(0, 1);
+  int on_profile = 0, ramping = 0;
+  for (int trial = 0; trial < 60; ++trial) {
+    Mpc mpc(cfg);
+    const PathSample at = path->sampleAt(Scalar(uni(rng) * (path->length_m() - 1)));
+    const Input u_prev(Scalar(20 * uni(rng)), at.steer_rad);
+    const Scalar cap = trial % 3 == 0 ? Scalar(4 + 10 * uni(rng)) : Scalar(30);
+    mpc.step(*path, State(at.x_m, at.y_m, at.heading_rad), u_prev, cap);
+    const test::RefSequence rs = test::referenceOf(mpc);
+    for (int i = 0; i <= PaperDims::Np; ++i) {
+      const Scalar before = i == 0 ? u_prev(kV) : rs.v_mps[i - 1];
+      const Scalar want = std::min(path->sampleAt(rs.s_m[i]).speed_mps, cap);
+      const Scalar v = rs.v_mps[i];
+      EXPECT_LE(v, before + up + tol) << trial << " " << i;
+      EXPECT_GE(v, std::max(Scalar(0), before - down) - tol) << trial << " " << i;
+      EXPECT_LE(v, std::max(want, before - down) + tol) << trial << " " << i;  // above it only while braking to it
+      if (want >= before - down && want <= before + up) {
+        EXPECT_NEAR(v, want, tol) << trial << " " << i;
+        ++on_profile;
+      } else {
+        ++ramping;
+      }
+      if (i > 0 && rs.s_m[i] < path->length_m() - 1) {
+        EXPECT_NEAR(rs.s_m[i] - rs.s_m[i - 1], rs.v_mps[i - 1] * kT, 1e-6);
+      }
+    }
+  }
+  EXPECT_GT(on_profile, 100);  // both branches seen
+  EXPECT_GT(ramping, 100);
 }

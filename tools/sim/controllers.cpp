@@ -181,13 +181,6 @@ std::unique_ptr<SimController> makeFor(const RunSpec& spec, const MpcConfig& cfg
 
 }  // namespace
 
-bool loadPolyline(const Polyline& poly, HostPath& out) {
-  std::vector<Scalar> x(poly.x_m.begin(), poly.x_m.end()), y(poly.y_m.begin(), poly.y_m.end());
-  auto cond = std::make_unique<HostConditioner>();
-  return loadRoute(out, *cond, x.data(), y.data(), static_cast<int>(x.size()), MpcConfig{}.wheelbase_m).status ==
-         PathStatus::Ok;
-}
-
 RouteOptions routeOptionsFor(const RunSpec& spec, const MpcConfig& cfg) {
   return makeRouteOptions(spec.closed, spec.speed_profile, static_cast<Scalar>(spec.speed_kmh / 3.6),
                           static_cast<Scalar>(spec.lat_accel_max_mps2), static_cast<Scalar>(spec.accel_max_mps2),

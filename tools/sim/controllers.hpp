@@ -18,11 +18,6 @@ namespace lmpc::sim {
 constexpr int kHostPathCapacity = 16384;  // the Linux targets' route capacity (docs/routes.md)
 using HostPath = ReferencePath<kHostPathCapacity>;
 using HostConditioner = RouteConditioner<kHostPathCapacity>;
-using MetricPath = HostPath;  // tools' own copies of a route (start poses, timing runs)
-
-// Conditions poly with the default route options (host tools and tests: start poses and the
-// like); false if the route is refused.
-bool loadPolyline(const Polyline& poly, HostPath& out);
 
 struct ControlOut {
   Input u = Input::Zero();

@@ -33,7 +33,6 @@ bool loadCsv(const std::string& file, Polyline& out, std::string& error) {
   }
   out.x_m.assign(x.begin(), x.begin() + r.points);
   out.y_m.assign(y.begin(), y.begin() + r.points);
-  out.has_speed = r.has_speed;
   if (r.has_speed) out.v_mps.assign(v.begin(), v.begin() + r.points);
   out.name = file;
   return true;

@@ -9,8 +9,7 @@ namespace lmpc::sim {
 struct Polyline {
   std::string name;
   std::vector<double> x_m, y_m;
-  std::vector<double> v_mps;  // the file's speed column, when has_speed
-  bool has_speed = false;
+  std::vector<double> v_mps;  // the file's speed column (empty: none)
 };
 
 // `dlc` (double-shifting curve), `sine`, or a route file (docs/routes.md: x, y in metres,
