@@ -598,7 +598,7 @@ TEST(LtvMpc, ReferenceSpeedFollowsTheProfileWithinTheIncrementBounds) {
         ++ramping;
       }
       if (i > 0 && rs.s_m[i] < path->length_m() - 1) {
-        EXPECT_NEAR(rs.s_m[i] - rs.s_m[i - 1], rs.v_mps[i - 1] * kT, 1e-6);
+        EXPECT_NEAR(rs.s_m[i] - rs.s_m[i - 1], rs.v_mps[i - 1] * kT, sizeof(Scalar) == 8 ? 1e-9 : 1e-4);  // s to 300 m
       }
     }
   }
