@@ -700,3 +700,114 @@ TEST(DriftSupervisorScenarios, OneOutlierCountsAtMostNSigmaSquaredInTheVariance)
 
 }  // namespace
 }  // namespace lmpc
+
+// ---- the robust supervisor's state machine: every transition ----------------------------------
+
+namespace lmpc {
+namespace {
+
+// A straight at 10 m/s along x, T = 0.1 s; the truth after step k is x = k + 1.
+struct StateMachineRun {
+  RobustSupervisor sup{kCar};
+  State est = State(0, 0, 0);
+  int k = 0;
+  SupervisorVerdict step(Scalar fix_dx, Scalar fix_dy, Scalar odo_speed_mps = 10) {
+    const State fix(static_cast<Scalar>(k + 1) + fix_dx, fix_dy, 0);
+    const SupervisorVerdict v = sup.update(fix, est, Input(10, 0), odoOf(odo_speed_mps, 0), kT, nullptr);
+    est = v.estimate;
+    ++k;
+    return v;
+  }
+};
+
+TEST(RobustSupervisorStates, EveryTransition) {
+  StateMachineRun r;
+  for (int i = 0; i < 20; ++i) EXPECT_FALSE(r.step(0, 0).drifted);  // Trusting -> Trusting
+  EXPECT_EQ(r.sup.state(), TrustState::Trusting);
+
+  // Trusting -> DeadReckoning: a 5 m jump fails the per-step gate.
+  SupervisorVerdict v = r.step(0, 5, 10.25);
+  EXPECT_TRUE(v.has(dr::kPositionRegion));
+  EXPECT_EQ(r.sup.state(), TrustState::DeadReckoning);
+  // DeadReckoning -> DeadReckoning: the jumped fixes stay implausible; the wheel speed reads
+  // 2.5 % high, so the dead-reckoned pose runs 0.025 m per step ahead of the truth.
+  for (int i = 0; i < 19; ++i) {
+    v = r.step(0, 5, 10.25);
+    EXPECT_TRUE(v.drifted);
+    EXPECT_EQ(r.sup.state(), TrustState::DeadReckoning) << i;
+  }
+  const Scalar ahead_m = r.est(kX) - static_cast<Scalar>(r.k);
+  EXPECT_GT(ahead_m, 0.45);  // outside the un-widened gate (0.35 m), inside the widened one
+  // DeadReckoning -> Reacquiring: the true fix is plausible against the widened gate only.
+  v = r.step(0, 0);
+  EXPECT_TRUE(v.has(dr::kReacquirePending));
+  EXPECT_EQ(v.reacquire_progress, 1);
+  EXPECT_EQ(r.sup.state(), TrustState::Reacquiring);
+  // Reacquiring -> DeadReckoning: an implausible fix ends the count.
+  v = r.step(0, 5);
+  EXPECT_FALSE(v.has(dr::kReacquirePending));
+  EXPECT_EQ(v.reacquire_progress, 0);
+  EXPECT_EQ(r.sup.state(), TrustState::DeadReckoning);
+  // DeadReckoning -> Reacquiring -> Reacquiring -> Trusting on reacquire_count = 3 fixes.
+  for (int n = 1; n <= 3; ++n) {
+    v = r.step(0, 0);
+    if (n < 3) {
+      EXPECT_TRUE(v.drifted);
+      EXPECT_EQ(v.reacquire_progress, n);
+      EXPECT_EQ(r.sup.state(), TrustState::Reacquiring);
+    }
+  }
+  EXPECT_FALSE(v.drifted);
+  EXPECT_EQ(r.sup.state(), TrustState::Trusting);
+  EXPECT_NEAR(r.est(kX), static_cast<Scalar>(r.k), 1e-6);  // the fix is the estimate again
+  EXPECT_FALSE(v.safe_stop_requested);
+
+  // DeadReckoning -> Trusting at once: with exact odometry the dead-reckoned pose stays on the
+  // truth, so the first true fix after a jump lies inside the un-widened gate.
+  for (int i = 0; i < 5; ++i) EXPECT_TRUE(r.step(0, 5).drifted);
+  v = r.step(0, 0);
+  EXPECT_FALSE(v.drifted);
+  EXPECT_EQ(v.reacquire_progress, 0);
+  EXPECT_EQ(r.sup.state(), TrustState::Trusting);
+
+  // The budget latch beside the states: 30 dead-reckoned steps (3 s), kept in Trusting after
+  // fixes come back and across a restart from a non-finite estimate, cleared by reset().
+  for (int i = 0; i < 30; ++i) v = r.step(0, 5);
+  EXPECT_TRUE(v.has(dr::kDeadReckonBudget));
+  EXPECT_TRUE(v.safe_stop_requested);
+  v = r.step(0, 0);
+  EXPECT_FALSE(v.drifted);
+  EXPECT_EQ(r.sup.state(), TrustState::Trusting);
+  EXPECT_TRUE(v.safe_stop_requested);
+  const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
+  v = r.sup.update(State(100, 0, 0), State(nan, 0, 0), Input(10, 0), odoOf(10, 0), kT, nullptr);
+  EXPECT_FALSE(v.drifted);
+  EXPECT_TRUE(v.safe_stop_requested);
+  EXPECT_EQ(r.sup.state(), TrustState::Trusting);
+  r.sup.reset();
+  EXPECT_FALSE(r.sup.update(State(1, 0, 0), State(0, 0, 0), Input(10, 0), odoOf(10, 0), kT, nullptr).safe_stop_requested);
+}
+
+TEST(RobustSupervisorStates, FacadeSelectsTheSupervisorByMode) {
+  // The same jump: the paper's supervisor has no budget and no re-acquisition count, the
+  // robust one counts to reacquire_count.
+  DriftSupervisor paper(kCar, paperParams()), robust(kCar);
+  State ep(0, 0, 0), er(0, 0, 0);
+  for (int k = 0; k < 40; ++k) {
+    const State fix(static_cast<Scalar>(k + 1), 10, 0);
+    const SupervisorVerdict vp = paper.update(fix, ep, Input(10, 0), odoOf(10, 0), kT);
+    const SupervisorVerdict vr = robust.update(fix, er, Input(10, 0), odoOf(10, 0), kT);
+    ep = vp.estimate;
+    er = vr.estimate;
+    EXPECT_FALSE(vp.safe_stop_requested);
+    if (k >= 29) {
+      EXPECT_TRUE(vr.safe_stop_requested);
+    }
+  }
+  EXPECT_TRUE(paper.deadReckoning());
+  EXPECT_TRUE(robust.deadReckoning());
+  EXPECT_EQ(robust.state(), TrustState::DeadReckoning);
+}
+
+}  // namespace
+}  // namespace lmpc
