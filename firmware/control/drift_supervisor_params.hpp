@@ -109,6 +109,13 @@ struct SupervisorParams {
   // Dead-reckoning budget (Robust): beyond it safe_stop_requested latches.
   Scalar dr_budget_time_s = 3;
   Scalar dr_budget_distance_m = 40;
+  // Heading channel budget (Robust): the position fixes are accepted while the heading is the
+  // prediction's; beyond this time safe_stop_requested latches. The heading bound grows by
+  // yaw_rate_err_rps per second (0.5 deg/s: 5 deg after 10 s).
+  Scalar heading_budget_time_s = 10;
+  // Lmpc moves a fix from the antenna to the rear axle along the predicted heading when its own
+  // heading disagrees by more than this (2 deg over a 1.3 m lever arm: 4.5 cm).
+  Scalar lever_arm_heading_tol_rad = degToRad(static_cast<Scalar>(2));
 };
 
 struct SupervisorVerdict {
@@ -127,6 +134,8 @@ struct SupervisorVerdict {
   bool rolled_back = false;    // dead reckoning started from the anchor track, not the last estimate
   Scalar cusum_ratio = 0;      // largest CUSUM sum over its threshold (alarm above 1)
   Scalar variance_ratio = 0;   // innovation variance over its white-noise value
+  bool heading_predicted = false;        // the position is the fix's, the heading the prediction's
+  Scalar heading_predicted_time_s = 0;   // since the heading was last measured
 
   bool has(std::uint16_t reason) const { return (reasons & reason) != 0; }
 };

@@ -57,7 +57,7 @@ class Lmpc {
                              Scalar v_ref_mps, Scalar steer_actual_rad = std::numeric_limits<Scalar>::quiet_NaN()) {
     LmpcStepResult& r = result_;
     // Supervisor, estimator, adaptation and MPC work at the rear axle, the model's point.
-    const State meas = rearAxleFromPoint(meas_point, referencePoint_m());
+    const State meas = measuredRearAxle(meas_point, odo, u_prev);
     if (!have_estimate_ && allFinite(meas.data(), kNx)) {
       estimate_ = meas;
       have_estimate_ = true;
@@ -97,6 +97,27 @@ class Lmpc {
 
  private:
   Scalar referencePoint_m() const { return mpc_.config().reference_point_m; }  // the antenna's place
+
+  // The fix moved from the antenna to the rear axle along the body axis. The robust supervisor
+  // judges position and heading apart (docs/supervisor.md, "Channels"), so a fix whose heading
+  // disagrees with the last estimate carried on by the yaw rate by more than
+  // lever_arm_heading_tol_rad is moved along the predicted heading instead: its wrong heading
+  // must not move its position (15 deg over a 1.3 m lever arm: 0.34 m). It keeps its heading.
+  State measuredRearAxle(const State& meas_point, const Odometry& odo, const Input& u_prev) const {
+    const State moved = rearAxleFromPoint(meas_point, referencePoint_m());
+    const SupervisorParams& p = supervisor_.params();
+    if (!supervised_ || p.mode != SupervisorMode::Robust || !have_estimate_ || referencePoint_m() == 0 ||
+        !allFinite(meas_point.data(), kNx))
+      return moved;
+    const Scalar r = odometryUsable(odo) ? odo.yaw_rate_rps : supervisor_.estimator().model().yawRate(u_prev);
+    const Scalar phi_pred = estimate_(kPhi) + (std::isfinite(r) ? r : Scalar(0)) * kPeriod_s;
+    if (!(std::fabs(wrapAngle(meas_point(kPhi) - phi_pred)) > p.lever_arm_heading_tol_rad)) return moved;
+    State q = meas_point;
+    q(kPhi) = phi_pred;
+    State out = rearAxleFromPoint(q, referencePoint_m());
+    out(kPhi) = meas_point(kPhi);
+    return out;
+  }
 
   Mpc mpc_;
   DriftSupervisor supervisor_;

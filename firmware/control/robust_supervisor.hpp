@@ -24,10 +24,18 @@
 
 namespace lmpc {
 
+// The position channel.
 enum class TrustState : std::uint8_t {
-  Trusting,       // the last fix was accepted: it is the estimate
+  Trusting,       // the last fix's position was accepted: it is the estimate's
   DeadReckoning,  // fixes rejected: the estimate is the odometry prediction
   Reacquiring,    // dead reckoning, with plausible fixes collected towards reacquire_count
+};
+
+// The heading channel, beside it: a fix whose position agrees but whose heading does not keeps
+// its position, and the heading is carried on by the yaw rate (docs/supervisor.md, "Channels").
+enum class HeadingState : std::uint8_t {
+  Measured,   // the estimate's heading is the fix's
+  Predicted,  // the estimate's heading is the prediction's (yaw-rate integration)
 };
 
 class RobustSupervisor {
@@ -38,6 +46,7 @@ class RobustSupervisor {
   const SupervisorParams& params() const { return params_; }
   const LocationEstimator& estimator() const { return estimator_; }
   TrustState state() const { return state_; }
+  HeadingState headingState() const { return heading_state_; }
   bool deadReckoning() const { return state_ != TrustState::Trusting; }
   // Slip model gains now: k_lat (rad per m/s^2 of v r) and k_yaw_accel (s).
   Scalar slipLatGain() const { return slip_gain_[0]; }
@@ -90,7 +99,7 @@ class RobustSupervisor {
     Scalar step_pos_unc = 0, step_head_unc = 0;  // one period from a fix
     State anchor_pred = State::Zero();  // the anchor track, one period on
     TrackUnc anchor_unc_next;
-    bool step_ok = false;               // step-to-step consistent with the previous raw fix
+    bool step_ok = false;               // position step-to-step consistent with the previous fix
     bool slip_fit = false;              // this fix updates the slip model once accepted
     State slip_fit_pred = State::Zero();
     Scalar speed_allow = 0, yaw_allow = 0, slip = 0;
@@ -98,9 +107,10 @@ class RobustSupervisor {
   // What the checks decided about this fix, before the state machine acts on it.
   struct Decision {
     std::uint16_t reasons = drift_reason::kNone;
-    bool plausible = false;  // passes every check (against the widened gate while dead reckoning)
+    bool plausible = false;  // the position passes every check (against the widened gate while dead reckoning)
+    bool heading_ok = false; // the heading passes its check and its slow-drift test
     bool tight = false;      // passes the un-widened gates around the prediction
-    bool accept = false;
+    bool accept = false;     // the position is accepted
   };
 
   Motion motionOver(const Input& u, const Odometry& odo, bool use_odo, Scalar t_s) const;
@@ -118,6 +128,7 @@ class RobustSupervisor {
   void updateInnovationTests(const State& meas, const State& pred_from_last, const Motion& m, Scalar t_s);
   void restartInnovationTests(Scalar t_s);
   Scalar cusumRatio() const;
+  Scalar cusumRatio(int first, int last) const;
   Scalar varianceRatio(Scalar t_s) const;
   Scalar whiteNoiseVariance(Scalar t_s) const;
 
@@ -130,6 +141,9 @@ class RobustSupervisor {
   LocationEstimator estimator_;
   SupervisorParams params_;
   TrustState state_ = TrustState::Trusting;
+  HeadingState heading_state_ = HeadingState::Measured;
+  Scalar heading_time_s_ = 0;   // since the heading was last measured
+  Scalar heading_unc_rad_ = 0;  // bound on the predicted heading's error while Predicted
   Scalar dr_time_s_ = 0;
   Scalar dr_dist_m_ = 0;
   TrackUnc unc_;  // bounds on the dead-reckoned pose's error
@@ -347,12 +361,15 @@ inline void RobustSupervisor::restartInnovationTests(Scalar t_s) {
   }
 }
 
-inline Scalar RobustSupervisor::cusumRatio() const {
+// Largest CUSUM sum over its threshold among axes first..last (0, 1 position; 2 heading).
+inline Scalar RobustSupervisor::cusumRatio(int first, int last) const {
   const Scalar h[3] = {params_.cusum_threshold_m, params_.cusum_threshold_m, params_.cusum_yaw_threshold_rad};
   Scalar r = 0;
-  for (int i = 0; i < 3; ++i) r = std::fmax(r, std::fmax(cusum_pos_[i], cusum_neg_[i]) / h[i]);
+  for (int i = first; i <= last; ++i) r = std::fmax(r, std::fmax(cusum_pos_[i], cusum_neg_[i]) / h[i]);
   return r;
 }
+
+inline Scalar RobustSupervisor::cusumRatio() const { return cusumRatio(0, 2); }
 
 inline Scalar RobustSupervisor::varianceRatio(Scalar t_s) const {
   if (variance_time_s_ < params_.variance_window_s) return 0;  // still warming up
@@ -374,6 +391,7 @@ inline void RobustSupervisor::predictTracks(StepContext& c, const State& prev, c
   if (!deadReckoning()) {
     unc0.base_valid = last_odo_valid_ && c.use_odo;
     unc0.base_yaw_rate_rps = last_odo_.yaw_rate_rps;
+    unc0.head_gyro_rad = heading_unc_rad_;  // a position fix, a predicted heading
   }
   c.unc_next = grow(unc0, c);
   TrackUnc step0;
@@ -395,14 +413,15 @@ inline void RobustSupervisor::checkStepConsistency(StepContext& c, const Lineari
   const State pred_last = predict(last_meas_, c.u, c.odo, c.m, c.t_s, ref);
   const CheckResult sc = robustChecks(c.meas, last_meas_, pred_last, c.m.speed_mps,
                                       robustGates(c.m, c.t_s, c.step_pos_unc, c.step_head_unc));
-  c.step_ok = sc.reasons == drift_reason::kNone;
+  c.step_ok = (sc.reasons & ~drift_reason::kHeadingRate) == drift_reason::kNone;
   if (c.step_ok && c.use_odo) updateInnovationTests(c.meas, pred_last, c.m, c.t_s);
   // A fix that breaks the chain while dead reckoning starts a new one: the sums measured the
   // old chain (e.g. a ramp that has just stopped), not this one.
   if (!c.step_ok && deadReckoning()) restartInnovationTests(c.t_s);
   // The slip model learns only from fixes the slow-drift tests find quiet, so a ramp that
   // correlates with v r for a while is not absorbed into the gains.
-  if (c.step_ok && c.m.two_samples && params_.slip_model && !deadReckoning() &&
+  if (c.step_ok && (sc.reasons & drift_reason::kHeadingRate) == 0 && c.m.two_samples && params_.slip_model &&
+      !deadReckoning() && heading_state_ == HeadingState::Measured &&
       cusumRatio() < params_.slip_adapt_max_cusum_ratio) {
     c.slip_fit = true;
     c.slip_fit_pred = predict(last_meas_, c.u, c.odo, c.m, c.t_s, ref, false);
@@ -427,15 +446,25 @@ inline RobustSupervisor::Decision RobustSupervisor::decide(const StepContext& c,
   v.position_gate_m = g.pos_m;
   v.heading_gate_rad = g.heading_rad;
   d.reasons = r.reasons;
-  if (v.cusum_ratio > 1) d.reasons |= drift_reason::kInnovationCusum;
+  // A predicted heading that the fix's heading agrees with again: the heading sums measured
+  // the offset that has ended, not this chain.
+  if (heading_state_ == HeadingState::Predicted && (r.reasons & drift_reason::kHeadingRate) == 0)
+    cusum_pos_[2] = cusum_neg_[2] = 0;
+  const bool cusum_position = cusumRatio(0, 1) > 1, cusum_heading = cusumRatio(2, 2) > 1;
+  if (cusum_position || cusum_heading) d.reasons |= drift_reason::kInnovationCusum;
   if (v.variance_ratio > params_.variance_ratio_threshold) d.reasons |= drift_reason::kInnovationVariance;
-  d.plausible = d.reasons == drift_reason::kNone;
+  // Channels: the heading check and the heading CUSUM judge the heading alone; everything else
+  // judges the position.
+  d.heading_ok = (r.reasons & drift_reason::kHeadingRate) == 0 && !cusum_heading;
+  const std::uint16_t position_reasons =
+      d.reasons & static_cast<std::uint16_t>(~(drift_reason::kHeadingRate | drift_reason::kInnovationCusum));
+  d.plausible = position_reasons == drift_reason::kNone && !cusum_position;
   if (d.plausible && deadReckoning()) {
     // Inside the un-widened gate the fix agrees with the dead-reckoned pose as closely as with
     // a fresh fix: nothing to confirm.
     const CheckResult tight = robustChecks(c.meas, prev, c.pred, c.m.speed_mps,
                                            robustGates(c.m, c.t_s, c.step_pos_unc, c.step_head_unc));
-    d.tight = tight.reasons == drift_reason::kNone;
+    d.tight = (tight.reasons & ~drift_reason::kHeadingRate) == drift_reason::kNone;
   }
   return d;
 }
@@ -463,8 +492,18 @@ inline void RobustSupervisor::transitions(const StepContext& c, Decision& d, Sup
     v.estimate = c.meas;
     state_ = TrustState::Trusting;
     dr_time_s_ = dr_dist_m_ = 0;
-    unc_ = TrackUnc{};
     consistent_count_ = 0;
+    if (d.heading_ok) {
+      heading_state_ = HeadingState::Measured;
+      heading_time_s_ = 0;
+      heading_unc_rad_ = 0;
+    } else {  // the position is the fix's, the heading the prediction's
+      v.estimate(kPhi) = c.pred(kPhi);
+      heading_state_ = HeadingState::Predicted;
+      heading_time_s_ += c.t_s;
+      heading_unc_rad_ = c.unc_next.heading();
+    }
+    unc_ = TrackUnc{};
   } else {
     v.estimate = rollback ? c.anchor_pred : c.pred;  // eq. 21
     unc_ = rollback ? c.anchor_unc_next : c.unc_next;
@@ -476,13 +515,18 @@ inline void RobustSupervisor::transitions(const StepContext& c, Decision& d, Sup
     state_ = consistent_count_ > 0 ? TrustState::Reacquiring : TrustState::DeadReckoning;
     dr_time_s_ += c.t_s;
     dr_dist_m_ += c.m.dist_m;
-    const Scalar tol = static_cast<Scalar>(1e-4);  // sums of periods must reach the budget
-    if (dr_time_s_ >= params_.dr_budget_time_s * (1 - tol) || dr_dist_m_ >= params_.dr_budget_distance_m * (1 - tol)) {
-      d.reasons |= drift_reason::kDeadReckonBudget;
-      safe_stop_latched_ = true;
-    }
+    // A heading already predicted stays so (its time runs on): dead reckoning cannot reset it.
+    if (heading_state_ == HeadingState::Predicted) heading_time_s_ += c.t_s;
   }
-  v.drifted = !d.accept;
+  const Scalar tol = static_cast<Scalar>(1e-4);  // sums of periods must reach the budget
+  if (dr_time_s_ >= params_.dr_budget_time_s * (1 - tol) || dr_dist_m_ >= params_.dr_budget_distance_m * (1 - tol) ||
+      heading_time_s_ >= params_.heading_budget_time_s * (1 - tol)) {
+    d.reasons |= drift_reason::kDeadReckonBudget;
+    safe_stop_latched_ = true;
+  }
+  v.drifted = !d.accept || heading_state_ == HeadingState::Predicted;
+  v.heading_predicted = heading_state_ == HeadingState::Predicted;
+  v.heading_predicted_time_s = heading_time_s_;
   v.reasons = d.reasons;
 }
 
@@ -541,6 +585,7 @@ inline SupervisorVerdict RobustSupervisor::update(const State& meas_in, const St
   carryAnchor(c, d, v);
   last_meas_valid_ = c.meas_ok;
   if (c.meas_ok) last_meas_ = c.meas;
+  if (c.meas_ok && heading_state_ == HeadingState::Predicted) last_meas_(kPhi) = v.estimate(kPhi);
   last_odo_valid_ = c.use_odo;
   if (c.use_odo) last_odo_ = odo;
   v.dead_reckon_time_s = dr_time_s_;

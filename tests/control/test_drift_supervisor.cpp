@@ -572,13 +572,15 @@ TEST(DriftSupervisorScenarios, LateFramesInALaneChangeAreReacquiredWithTheSample
   EXPECT_FALSE(o.safe_stop);
   EXPECT_LT(o.max_est_err_m, 0.3);
   // Without the bound the heading the late yaw-rate samples missed (0.1 s x 0.7 rad/s) stays
-  // outside the heading gate, which grows by the gyro bias only: the true fixes are rejected
-  // while the dead-reckoned pose runs off.
+  // outside the heading gate, which grows by the gyro bias only: the fixes' heading is refused
+  // for 5+ steps. Their positions agree, so the heading channel alone is predicted and the
+  // estimate stays on the truth (before the channels were split, the whole fix was refused and
+  // the dead-reckoned pose ran 0.5+ m off).
   SupervisorParams no_age;
   no_age.odo_sample_age_s = 0;
   const LateFramesOutcome old = runLateFrames(no_age);
-  EXPECT_TRUE(old.first_fresh_accept < 0 || old.first_fresh_accept >= 10) << old.first_fresh_accept;
-  EXPECT_GT(old.max_est_err_m, 0.5);
+  EXPECT_TRUE(old.first_fresh_accept < 0 || old.first_fresh_accept >= 5) << old.first_fresh_accept;
+  EXPECT_LT(old.max_est_err_m, 0.3);
   std::printf("late frames: re-acquired %d steps after they end, max estimate error %.3f m "
               "(without the sample-age bound: %d steps, %.2f m, safe stop %d)\n",
               o.first_fresh_accept, static_cast<double>(o.max_est_err_m), old.first_fresh_accept,

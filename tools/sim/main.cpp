@@ -23,7 +23,7 @@ using namespace lmpc::sim;
 namespace {
 
 const char* kUsage =
-    "usage: tools/sil [--suite paper|noise|drifts|core|qp|faults] [--path dlc|sine|FILE.csv] [--speed-kmh V]\n"
+    "usage: tools/sil [--suite paper|noise|drifts|core|qp|faults|routes|envelope] [--path dlc|sine|FILE.csv] [--speed-kmh V]\n"
     "                 [--controller mpc|lmpc|lmpc-paper] [--plant kinematic|dynamic] [--duration S]\n"
     "                 [--ref-point cg|rear-axle] [--closed auto|yes|no] [--laps N]\n"
     "                 [--speed-profile const|curvature|file] [--lat-accel-max A] [--accel-max A]\n"

@@ -49,6 +49,8 @@ void writeMetrics(std::ostream& os, const RunMetrics& m) {
      << ",\"safe_stop_requested\":" << (m.safe_stop_requested ? "true" : "false")
      << ",\"max_abs_lat_after_drift_m\":"
      << (m.max_abs_lat_after_drift_m ? num(*m.max_abs_lat_after_drift_m) : "null")
+     << ",\"max_abs_road_err_after_drift_1s_m\":"
+     << (m.max_abs_road_err_after_drift_1s_m ? num(*m.max_abs_road_err_after_drift_1s_m) : "null")
      << ",\"step_time_max_us\":" << num(m.step_time_max_us)
      << ",\"max_abs_road_err_m\":" << num(m.max_abs_road_err_m) << ",\"progress_m\":" << num(m.progress_m)
      << ",\"laps\":" << m.laps << ",\"closed_route\":" << (m.closed_route ? "true" : "false")

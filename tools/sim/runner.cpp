@@ -68,7 +68,7 @@ void finishMetrics(const RunSpec& spec, const std::vector<DriftSegment>& drift, 
   double drift_end_s = -1;  // the last drift window's end: start of the recovery check
   for (const DriftSegment& d : drift) drift_end_s = std::max(drift_end_s, std::min(d.t1_s, spec.duration_s));
   int first_drift_step = -1;
-  double after_max = -1;
+  double after_max = -1, after_1s_road_max = -1;
   const double eps = 1e-9;
   for (size_t k = 0; k < r.log.size(); ++k) {
     const StepLog& s = r.log[k];
@@ -94,11 +94,13 @@ void finishMetrics(const RunSpec& spec, const std::vector<DriftSegment>& drift, 
       m.detection_latency_steps = static_cast<int>(k) - first_drift_step;
     }
     if (drift_end_s >= 0 && s.t_s >= drift_end_s + 2 - eps) after_max = std::max(after_max, lat);
+    if (drift_end_s >= 0 && s.t_s >= drift_end_s + 1 - eps) after_1s_road_max = std::max(after_1s_road_max, s.road_err_m);
   }
   m.mean_abs_lat_window_m = count > 0 ? sum / count : 0;
   m.final_abs_lat_m = r.log.empty() ? 0 : std::abs(r.log.back().e_lat_m);
   m.steps = static_cast<int>(r.log.size());
   if (after_max >= 0) m.max_abs_lat_after_drift_m = after_max;
+  if (after_1s_road_max >= 0) m.max_abs_road_err_after_drift_1s_m = after_1s_road_max;
   m.left_road = m.max_abs_road_err_m > kRoadLeftLimit_m;
   if (!r.log.empty()) {
     m.progress_m = r.log.back().progress_m;

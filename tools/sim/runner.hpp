@@ -106,6 +106,8 @@ struct RunMetrics {
   double dead_reckoning_max_s = 0;
   bool safe_stop_requested = false;
   std::optional<double> max_abs_lat_after_drift_m;
+  // Against the road, from 1 s after the last drift window ends to the end of the run.
+  std::optional<double> max_abs_road_err_after_drift_1s_m;
   double step_time_max_us = 0;
   // Against the road (sim/road_metric.hpp), never the controller's projection.
   double max_abs_road_err_m = 0;

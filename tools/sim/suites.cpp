@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 
@@ -127,11 +128,107 @@ std::vector<RunSpec> routeSuite(const RunSpec& base) {
   return out;
 }
 
+// docs/results.md "Envelope": the tightest corner of each generated road at 3, 5 and 7 m/s^2
+// (constant speed sqrt(a R_min)), clean and under every drift shape pointed inward, outward and
+// along the track at that corner, starting 0.5 s before the car reaches it.
+struct EnvelopeRoute {
+  const char* name;
+  double laps;  // 0: open, ends at a standstill; 1: one lap of a closed circuit
+};
+constexpr EnvelopeRoute kEnvelopeRoutes[] = {
+    {"envelope-hairpin", 0}, {"envelope-chicane", 0}, {"envelope-sweeper", 0}, {"circuit-b", 1}};
+constexpr double kEnvelopeAccels_mps2[] = {3, 5, 7};
+constexpr int kEnvelopeSeeds = 10;
+
+struct EnvelopeCase {
+  std::string name;   // e.g. "ramp0.1-outward"
+  std::string drift;  // drift SPEC in the world frame
+};
+
+std::string fmt(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.4g", v);
+  return b;
+}
+
+// Every drift shape at the corner: t0_s when it starts, (dx, dy) unit vectors of the
+// directions inward, outward and along the track there.
+std::vector<EnvelopeCase> envelopeCases(double t0_s, const double dir[3][2]) {
+  static const char* const kDirs[3] = {"inward", "outward", "along"};
+  std::vector<EnvelopeCase> c;
+  c.push_back({"clean", "none"});
+  const std::string t0 = fmt(t0_s);
+  for (int d = 0; d < 3; ++d) {
+    const double ux = dir[d][0], uy = dir[d][1];
+    c.push_back({std::string("step3m-") + kDirs[d],
+                 "step:" + t0 + ":" + fmt(t0_s + 1) + ":" + fmt(3 * ux) + ":" + fmt(3 * uy)});
+    for (double rate : {0.1, 0.3, 1.0}) {  // until 1.5 m off: past the 1.0 m a miss is counted at
+      c.push_back({"ramp" + fmt(rate) + "-" + kDirs[d], "ramp:" + t0 + ":" + fmt(t0_s + 1.5 / rate) + ":" +
+                                                            fmt(rate * ux) + ":" + fmt(rate * uy)});
+    }
+  }
+  c.push_back({"walk0.05", "walk:" + t0 + ":" + fmt(t0_s + 3) + ":0.05"});
+  c.push_back({"outlier", "outlier:" + t0 + ":" + fmt(t0_s + 3) + ":0.2:5"});
+  c.push_back({"heading15", "heading:" + t0 + ":" + fmt(t0_s + 3) + ":15"});
+  c.push_back({"heading-15", "heading:" + t0 + ":" + fmt(t0_s + 3) + ":-15"});
+  return c;
+}
+
+std::vector<RunSpec> envelopeSuite(const RunSpec& base) {
+  std::vector<RunSpec> out;
+  const std::string dir = routeDir(base);
+  if (dir.empty()) return out;
+  if (base.route_dir.empty()) std::fprintf(stderr, "tools/sil: --suite envelope: route files in %s\n", dir.c_str());
+  RunSpec s = base;
+  s.controller = ControllerKind::Lmpc;
+  s.plant = PlantKind::Dynamic;
+  s.noise = true;
+  s.speed_profile = SpeedProfile::Constant;
+  const int seeds = base.seeds > 0 ? base.seeds : kEnvelopeSeeds;
+  RouteExport e;
+  e.spacing_m = 5;
+  RouteExport truth;
+  truth.decimals = 6;
+  for (const EnvelopeRoute& r : kEnvelopeRoutes) {
+    RouteGeometry g;
+    std::string error;
+    if (!makeGeneratedRoute(r.name, g, error)) {
+      std::fprintf(stderr, "tools/sil: --suite envelope: %s\n", error.c_str());
+      return {};
+    }
+    truth.spacing_m = g.closed ? 0.5 : 0.1;  // a lap: inside the loader's capacity
+    const std::string f = exportRoute(dir, r.name, "5m", e), road = exportRoute(dir, r.name, "truth", truth);
+    if (f.empty() || road.empty()) return {};
+    const RoutePoint p = sampleRoute(g, g.s_tightest_m);
+    const double side = p.kappa_1pm >= 0 ? 1.0 : -1.0;  // inward normal: to the left in a left turn
+    const double nx = -std::sin(p.heading_rad) * side, ny = std::cos(p.heading_rad) * side;
+    const double dirs[3][2] = {{nx, ny}, {-nx, -ny}, {std::cos(p.heading_rad), std::sin(p.heading_rad)}};
+    for (double a : kEnvelopeAccels_mps2) {
+      const double v_mps = std::sqrt(a * g.min_radius_m);
+      const double t_corner_s = g.s_tightest_m / v_mps;
+      for (const EnvelopeCase& c : envelopeCases(t_corner_s - 0.5, dirs)) {
+        for (int seed = 1; seed <= seeds; ++seed) {
+          s.group = std::string(r.name) + " a=" + fmt(a) + " " + c.name;
+          s.path = f;
+          s.road_path = road;
+          s.speed_kmh = v_mps * 3.6;
+          s.laps = r.laps;
+          s.duration_s = r.laps > 0 ? 1.05 * g.length_m / v_mps : g.length_m / v_mps + 30;
+          s.drift = c.drift;
+          s.seed = static_cast<std::uint64_t>(seed);
+          out.push_back(s);
+        }
+      }
+    }
+  }
+  return out;
+}
+
 }  // namespace
 
 bool isSuite(const std::string& name) {
   return name == "paper" || name == "noise" || name == "drifts" || name == "core" || name == "qp" ||
-         name == "faults" || name == "routes";
+         name == "faults" || name == "routes" || name == "envelope";
 }
 
 std::vector<RunSpec> suiteSpecs(const std::string& name, const RunSpec& base) {
@@ -190,6 +287,8 @@ std::vector<RunSpec> suiteSpecs(const std::string& name, const RunSpec& base) {
             }
   } else if (name == "routes") {
     out = routeSuite(base);
+  } else if (name == "envelope") {
+    out = envelopeSuite(base);
   } else if (name == "faults") {  // sim/faults.hpp: every injected fault over the loopback bus
     out = faultSuiteSpecs(base);
   } else if (name == "core") {  // the MPC alone on its own model, with and without drift
