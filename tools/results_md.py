@@ -91,3 +91,37 @@ P("|---|---|---|---|")
 for r in groups.get("spacing section-a", []):
     m_ = r["metrics"]
     P("| %s | %.3f | %.3f | %d |" % (os.path.basename(r["path"]), m_["max_abs_road_err_m"], m_["end_gap_m"], m_["steps"]))
+
+
+# The handling envelope: judged by tests/sil/check_envelope.py (one rule, used by CTest too).
+env_path = os.path.join(d, "envelope.json")
+if os.path.exists(env_path):
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(
+        "check_envelope", os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests", "sil", "check_envelope.py"))
+    ce = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ce)
+    env_runs = json.load(open(env_path))["runs"]
+    checks, rows = ce.judge(env_runs)
+    P("\n## Envelope: the tightest corner at 3, 5 and 7 m/s^2 under every drift shape (docs/supervisor.md)\n")
+    P("`tools/sil --suite envelope`, judged by `tests/sil/check_envelope.py` (its docstring has the rules):")
+    P("the product (`lmpc`) on plant (2) with GNSS and odometry noise, constant speed sqrt(a R_min) on four")
+    P("generated roads (hairpin R 11 m, chicane R 20 m, sweepers R 60 m: open, ending at a standstill;")
+    P("circuit-b, R 13 m: one closed lap), each drift starting 0.5 s before the tightest point, pointed")
+    P("inward, outward or along the track there; ramps run until 1.5 m off. Misses: steps whose fix is more")
+    P("than 1.0 m or 5 deg off and not flagged (the injector's own offset). False alarms are counted on")
+    P("clean runs only (a ramp flagged under 0.5 m is an early detection, not a false alarm). Road error:")
+    P("the true reference point against the true road. 'after drift + 1 s - clean': the worst road error")
+    P("from 1 s after the drift ends minus the clean run's worst (same road, acceleration and seed;")
+    P("'-' where every run ended in a safe stop).")
+    failed = sum(1 for ok, _ in checks if not ok)
+    P(f"\n{len(env_runs)} runs; {len(checks) - failed} checks met, {failed} not met (the CTest `sil_envelope`")
+    P("gates the part met: `--gate met`).\n")
+    lines = ce.table(rows).splitlines()
+    P(lines[0].replace("| false alarms |", "| false alarms (clean) |"))
+    P(lines[1])
+    for (route, accel, case), c in rows.items():
+        ex = c.get("after_excess_m")
+        fa = str(c["false_alarms"]) if case == "clean" else "-"
+        P(f"| {route} | {accel[2:]} | {case} | {c['runs']} | {fa} | {c['misses']} | {c['safe_stops']} | "
+          f"{c.get('max_road_m', 0):.3f} | {'-' if ex is None else f'{ex:+.3f}'} |")

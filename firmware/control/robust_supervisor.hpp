@@ -143,7 +143,7 @@ class RobustSupervisor {
   TrustState state_ = TrustState::Trusting;
   HeadingState heading_state_ = HeadingState::Measured;
   Scalar heading_time_s_ = 0;   // since the heading was last measured
-  Scalar heading_unc_rad_ = 0;  // bound on the predicted heading's error while Predicted
+  TrackUnc heading_unc_;        // bounds on the predicted heading's error while Predicted (pos_m unused)
   Scalar dr_time_s_ = 0;
   Scalar dr_dist_m_ = 0;
   TrackUnc unc_;  // bounds on the dead-reckoned pose's error
@@ -391,7 +391,12 @@ inline void RobustSupervisor::predictTracks(StepContext& c, const State& prev, c
   if (!deadReckoning()) {
     unc0.base_valid = last_odo_valid_ && c.use_odo;
     unc0.base_yaw_rate_rps = last_odo_.yaw_rate_rps;
-    unc0.head_gyro_rad = heading_unc_rad_;  // a position fix, a predicted heading
+    if (heading_state_ == HeadingState::Predicted) {  // a position fix, a predicted heading
+      unc0.head_gyro_rad = heading_unc_.head_gyro_rad;
+      unc0.head_age_rad = heading_unc_.head_age_rad;
+      unc0.base_valid = heading_unc_.base_valid;
+      unc0.base_yaw_rate_rps = heading_unc_.base_yaw_rate_rps;
+    }
   }
   c.unc_next = grow(unc0, c);
   TrackUnc step0;
@@ -496,12 +501,13 @@ inline void RobustSupervisor::transitions(const StepContext& c, Decision& d, Sup
     if (d.heading_ok) {
       heading_state_ = HeadingState::Measured;
       heading_time_s_ = 0;
-      heading_unc_rad_ = 0;
+      heading_unc_ = TrackUnc{};
     } else {  // the position is the fix's, the heading the prediction's
       v.estimate(kPhi) = c.pred(kPhi);
       heading_state_ = HeadingState::Predicted;
       heading_time_s_ += c.t_s;
-      heading_unc_rad_ = c.unc_next.heading();
+      heading_unc_ = c.unc_next;  // its heading parts, with the base of the last measured heading
+      heading_unc_.pos_m = 0;
     }
     unc_ = TrackUnc{};
   } else {

@@ -813,3 +813,63 @@ TEST(RobustSupervisorStates, FacadeSelectsTheSupervisorByMode) {
 
 }  // namespace
 }  // namespace lmpc
+
+namespace lmpc {
+namespace {
+
+// A circle of R = 50 m at 10 m/s, exact odometry; the fixes' heading is 15 deg off from 2 s to
+// 5 s (or for good, from 2 s), their positions stay true.
+struct HeadingDriftRun {
+  int first_measured_after = -1;  // steps after the offset ends until the heading is measured again
+  bool safe_stop = false, any_dead_reckoning = false, position_kept = true;
+  int latch_step = -1;
+  Scalar max_heading_err_rad = 0;
+};
+
+HeadingDriftRun runHeadingDrift(int drift_end_step, int steps) {
+  RobustSupervisor sup(kCar);
+  const Scalar v = 10, r = v / 50;
+  const Odometry odo = odoOf(v, r);
+  const Input u(v, std::atan(static_cast<Scalar>(2.6) / 50));
+  State truth(0, 0, 0), est = truth;
+  HeadingDriftRun out;
+  const Scalar off = degToRad(static_cast<Scalar>(15));
+  for (int k = 0; k < steps; ++k) {
+    truth = sup.estimator().predictOdometry(truth, odo, kT);
+    State fix = truth;
+    const bool drifted = k >= 20 && k < drift_end_step;
+    if (drifted) fix(kPhi) = wrapAngle(truth(kPhi) + off);
+    const SupervisorVerdict vd = sup.update(fix, est, u, odo, kT, nullptr);
+    est = vd.estimate;
+    out.any_dead_reckoning = out.any_dead_reckoning || sup.state() != TrustState::Trusting;
+    out.position_kept = out.position_kept && std::hypot(est(kX) - truth(kX), est(kY) - truth(kY)) < 1e-9;
+    out.max_heading_err_rad = std::max(out.max_heading_err_rad, std::fabs(wrapAngle(est(kPhi) - truth(kPhi))));
+    if (drifted) {
+      EXPECT_TRUE(vd.heading_predicted) << k;
+    }
+    if (vd.safe_stop_requested && out.latch_step < 0) out.latch_step = k;
+    out.safe_stop = out.safe_stop || vd.safe_stop_requested;
+    if (k >= drift_end_step && out.first_measured_after < 0 && sup.headingState() == HeadingState::Measured)
+      out.first_measured_after = k - drift_end_step;
+  }
+  return out;
+}
+
+TEST(RobustSupervisorChannels, HeadingOnlyDriftKeepsThePositionsAndSpendsNoDeadReckoning) {
+  const HeadingDriftRun o = runHeadingDrift(50, 80);  // 15 deg for 3 s
+  EXPECT_FALSE(o.safe_stop);
+  EXPECT_FALSE(o.any_dead_reckoning);
+  EXPECT_TRUE(o.position_kept);                   // every estimate position is the fix's
+  EXPECT_LT(o.max_heading_err_rad, degToRad(static_cast<Scalar>(0.5)));  // the yaw rate carried it
+  EXPECT_EQ(o.first_measured_after, 0);           // the true heading is taken at once
+}
+
+TEST(RobustSupervisorChannels, APredictedHeadingHasItsOwnBudget) {
+  const HeadingDriftRun o = runHeadingDrift(1000, 200);  // never ends
+  EXPECT_TRUE(o.safe_stop);
+  EXPECT_EQ(o.latch_step, 20 + 99);  // heading_budget_time_s = 10 s = 100 steps
+  EXPECT_FALSE(o.any_dead_reckoning);
+}
+
+}  // namespace
+}  // namespace lmpc

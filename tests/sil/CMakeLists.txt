@@ -27,6 +27,13 @@ add_test(NAME sil_routes COMMAND ${LMPC_SIL_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}
          --sim $<TARGET_FILE:lmpc_sim> --ecu $<TARGET_FILE:lmpc-ecu> --seeds 3)
 set_tests_properties(sil_routes PROPERTIES LABELS sil TIMEOUT 1200)
 
+# The handling envelope (docs/results.md "Envelope"): 2 noise seeds per case here, judged on the
+# part the supervisor meets today (--gate met); the full 10-seed table with every open cell is
+# the documented run (tools/make-results).
+add_test(NAME sil_envelope COMMAND ${LMPC_SIL_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/check_envelope.py
+         --sim $<TARGET_FILE:lmpc_sim> --seeds 2 --gate met)
+set_tests_properties(sil_envelope PROPERTIES LABELS sil TIMEOUT 1200)
+
 # SIL over CAN: loopback equality (sil) and the vcan0 checks (vcan suite).
 include(${CMAKE_CURRENT_SOURCE_DIR}/bus/bus.cmake)
 
