@@ -84,9 +84,22 @@ struct SupervisorParams {
   // noise and drift suites keep every bar at 0.004.
   Scalar slip_err_per_lat_accel_rad_per_mps2 = static_cast<Scalar>(0.004);
   Scalar slip_err_per_yaw_accel_s = static_cast<Scalar>(0.004);
+  // Past the tyres' linear range the slip is not modelled: its allowance grows by
+  // slip_sat_per_lat_accel_rad_per_mps2 per m/s^2 of |v r| above slip_linear_lat_accel_mps2
+  // (docs/supervisor.md: at 8 m/s^2 in the R 11 m hairpin the rear slip left the two-gain model by
+  // 0.07 rad). The slow-drift tests cannot see a ramp there; they see it on the way out.
+  Scalar slip_linear_lat_accel_mps2 = 4;
+  Scalar slip_sat_per_lat_accel_rad_per_mps2 = static_cast<Scalar>(0.02);
+
+  // Online wheel-speed scale (Robust, needs odometry): recursive least squares on the chords of
+  // accepted, quiet fixes, prior spread speed_err_frac, bounded to 1 +- speed_scale_max.
+  Scalar speed_scale_adapt_time_s = 120;
+  Scalar speed_scale_max = static_cast<Scalar>(0.1);
+  // The slow-drift tests allow this many standard deviations of an identified parameter.
+  Scalar cusum_identified_sigmas = 3;
 
   // Slow-drift CUSUM on the step-to-step innovation (Robust, needs odometry).
-  Scalar cusum_slack_mps = static_cast<Scalar>(0.1);
+  Scalar cusum_slack_mps = static_cast<Scalar>(0.02);
   Scalar cusum_threshold_m = static_cast<Scalar>(0.2);
   Scalar cusum_yaw_slack_rps = degToRad(static_cast<Scalar>(1));
   Scalar cusum_yaw_threshold_rad = degToRad(static_cast<Scalar>(2));

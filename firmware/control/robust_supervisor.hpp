@@ -50,6 +50,9 @@ class RobustSupervisor {
   bool deadReckoning() const { return state_ != TrustState::Trusting; }
   // Slip model gains now: k_lat (rad per m/s^2 of v r) and k_yaw_accel (s).
   Scalar slipLatGain() const { return slip_gain_[0]; }
+  // Identified wheel-speed scale (ground speed over wheel speed) and its standard deviation.
+  Scalar speedScale() const { return speed_scale_; }
+  Scalar speedScaleSigma() const { return std::sqrt(speed_scale_var_); }
   Scalar slipYawAccelGain() const { return slip_gain_[1]; }
 
   // Forgets all history, including a latched safe-stop request.
@@ -102,6 +105,7 @@ class RobustSupervisor {
     bool step_ok = false;               // position step-to-step consistent with the previous fix
     bool slip_fit = false;              // this fix updates the slip model once accepted
     State slip_fit_pred = State::Zero();
+    State pred_last = State::Zero();    // from the previous fix (the step-to-step prediction)
     Scalar speed_allow = 0, yaw_allow = 0, slip = 0;
   };
   // What the checks decided about this fix, before the state machine acts on it.
@@ -125,6 +129,7 @@ class RobustSupervisor {
   Scalar slipAt(Scalar v_mps, Scalar r_rps, Scalar yaw_accel_rps2) const;
   void updateSlipModel(const State& meas, const State& pred_noslip, const Odometry& odo, const Motion& m,
                        Scalar t_s);
+  void updateSpeedScale(const State& meas, const State& pred_last, Scalar t_s);
   void updateInnovationTests(const State& meas, const State& pred_from_last, const Motion& m, Scalar t_s);
   void restartInnovationTests(Scalar t_s);
   Scalar cusumRatio() const;
@@ -148,6 +153,9 @@ class RobustSupervisor {
   Scalar dr_dist_m_ = 0;
   TrackUnc unc_;  // bounds on the dead-reckoned pose's error
   int consistent_count_ = 0;
+  // Dead reckoning that a slow-drift alarm started: its fixes are re-taken only inside the
+  // un-widened gate until their chain breaks (the drift ended with a jump back).
+  bool slow_drift_hold_ = false;
   bool last_meas_valid_ = false;
   State last_meas_ = State::Zero();  // last finite raw measurement, for step consistency
   Scalar cusum_pos_[3] = {0, 0, 0};
@@ -163,6 +171,8 @@ class RobustSupervisor {
   State anchor_ = State::Zero();
   Scalar anchor_age_s_ = 0;  // time since the anchor was a fix
   TrackUnc anchor_unc_;      // bounds on the anchor track's error
+  Scalar speed_scale_ = 1;
+  Scalar speed_scale_var_ = params_.speed_err_frac * params_.speed_err_frac;
   Scalar slip_gain_[2] = {params_.slip_per_lat_accel_rad_per_mps2, params_.slip_yaw_accel_gain_s};
   Scalar slip_cov_[2][2] = {
       {params_.slip_gain_sigma_rad_per_mps2 * params_.slip_gain_sigma_rad_per_mps2, 0},
@@ -249,12 +259,15 @@ inline RobustSupervisor::Gates RobustSupervisor::robustGates(const Motion& m, Sc
 
 // Bound on the sideslip the prediction does not model: the slip model's residual with two
 // odometry samples, the whole linear slip otherwise.
+// Beyond slip_linear_lat_accel_mps2 the tyres leave their linear range and the slip grows faster
+// than any linear model: slip_sat_per_lat_accel_rad_per_mps2 per m/s^2 above it, in both cases.
 inline Scalar RobustSupervisor::slipAllow(const Motion& m) const {
   const SupervisorParams& p = params_;
+  const Scalar sat = p.slip_sat_per_lat_accel_rad_per_mps2 * std::fmax(0, m.lat_accel_mps2 - p.slip_linear_lat_accel_mps2);
   if (m.odo && m.two_samples && p.slip_model)
     return p.slip_base_rad + p.slip_err_per_lat_accel_rad_per_mps2 * m.lat_accel_mps2 +
-           p.slip_err_per_yaw_accel_s * std::fabs(m.yaw_accel_rps2);
-  return p.slip_base_rad + p.slip_per_lat_accel_rad_per_mps2 * m.lat_accel_mps2;
+           p.slip_err_per_yaw_accel_s * std::fabs(m.yaw_accel_rps2) + sat;
+  return p.slip_base_rad + p.slip_per_lat_accel_rad_per_mps2 * m.lat_accel_mps2 + sat;
 }
 
 // Heading error from odometry samples that are up to tau = odo_sample_age_s old while looking
@@ -316,6 +329,26 @@ inline void RobustSupervisor::updateSlipModel(const State& meas, const State& pr
   slip_cov_[0][1] = slip_cov_[1][0] = c01 * s0 * s1;
 }
 
+// One recursive-least-squares step of the wheel-speed scale from the chord of an accepted,
+// step-consistent fix: the measured chord projected on the predicted one over the predicted
+// length is 1 + (scale error). Forgetting time speed_scale_adapt_time_s, bounded scale and
+// variance (the prior speed_err_frac^2 at most).
+inline void RobustSupervisor::updateSpeedScale(const State& meas, const State& pred_last, Scalar t_s) {
+  const SupervisorParams& p = params_;
+  const Scalar px = pred_last(kX) - last_meas_(kX), py = pred_last(kY) - last_meas_(kY);
+  const Scalar chord = std::sqrt(px * px + py * py);
+  if (chord < p.slip_min_chord_m) return;
+  const Scalar along = ((meas(kX) - last_meas_(kX)) * px + (meas(kY) - last_meas_(kY)) * py) / chord;
+  const Scalar e = along / chord - 1;
+  const Scalar sig = static_cast<Scalar>(std::sqrt(2.0)) * p.gnss_pos_sigma_m / chord;
+  const Scalar lambda = p.speed_scale_adapt_time_s > t_s ? 1 - t_s / p.speed_scale_adapt_time_s : Scalar(0.5);
+  const Scalar denom = lambda * sig * sig + speed_scale_var_;
+  if (!(denom > 0) || !std::isfinite(e)) return;
+  const Scalar k = speed_scale_var_ / denom;
+  speed_scale_ = clamp(speed_scale_ * (1 + k * e), 1 - p.speed_scale_max, 1 + p.speed_scale_max);
+  speed_scale_var_ = std::fmin((1 - k) * speed_scale_var_ / lambda, p.speed_err_frac * p.speed_err_frac);
+}
+
 inline Scalar RobustSupervisor::whiteNoiseVariance(Scalar t_s) const {
   return 2 * params_.gnss_pos_sigma_m * params_.gnss_pos_sigma_m +
          (params_.odo_speed_sigma_mps * t_s) * (params_.odo_speed_sigma_mps * t_s);
@@ -331,7 +364,7 @@ inline void RobustSupervisor::updateInnovationTests(const State& meas, const Sta
   const Scalar ex = meas(kX) - pred_from_last(kX), ey = meas(kY) - pred_from_last(kY);
   const Scalar e[3] = {c * ex + s * ey, -s * ex + c * ey, wrapAngle(meas(kPhi) - pred_from_last(kPhi))};
   const Scalar v = std::fabs(m.speed_mps);
-  const Scalar k[3] = {(p.cusum_slack_mps + p.speed_err_frac * v) * t_s,
+  const Scalar k[3] = {(p.cusum_slack_mps + p.cusum_identified_sigmas * speedScaleSigma() * v) * t_s,
                        (p.cusum_slack_mps + (slipAllow(m) - p.slip_base_rad) * v) * t_s, p.cusum_yaw_slack_rps * t_s};
   const Scalar h[3] = {p.cusum_threshold_m, p.cusum_threshold_m, p.cusum_yaw_threshold_rad};
   for (int i = 0; i < 3; ++i) {  // clamp at 2h: recovery after a drift stops is bounded
@@ -416,13 +449,17 @@ inline void RobustSupervisor::predictTracks(StepContext& c, const State& prev, c
 inline void RobustSupervisor::checkStepConsistency(StepContext& c, const LinearizationPoint* ref) {
   if (!c.meas_ok || !last_meas_valid_) return;
   const State pred_last = predict(last_meas_, c.u, c.odo, c.m, c.t_s, ref);
+  c.pred_last = pred_last;
   const CheckResult sc = robustChecks(c.meas, last_meas_, pred_last, c.m.speed_mps,
                                       robustGates(c.m, c.t_s, c.step_pos_unc, c.step_head_unc));
   c.step_ok = (sc.reasons & ~drift_reason::kHeadingRate) == drift_reason::kNone;
   if (c.step_ok && c.use_odo) updateInnovationTests(c.meas, pred_last, c.m, c.t_s);
   // A fix that breaks the chain while dead reckoning starts a new one: the sums measured the
   // old chain (e.g. a ramp that has just stopped), not this one.
-  if (!c.step_ok && deadReckoning()) restartInnovationTests(c.t_s);
+  if (!c.step_ok && deadReckoning()) {
+    restartInnovationTests(c.t_s);
+    slow_drift_hold_ = false;
+  }
   // The slip model learns only from fixes the slow-drift tests find quiet, so a ramp that
   // correlates with v r for a while is not absorbed into the gains.
   if (c.step_ok && (sc.reasons & drift_reason::kHeadingRate) == 0 && c.m.two_samples && params_.slip_model &&
@@ -482,16 +519,23 @@ inline void RobustSupervisor::transitions(const StepContext& c, Decision& d, Sup
     consistent_count_ = 0;
   } else {  // plausible against the dead-reckoned pose: count consistent fixes
     consistent_count_ = (consistent_count_ > 0 && c.step_ok) ? consistent_count_ + 1 : 1;
-    d.accept = consistent_count_ >= params_.reacquire_count || d.tight;
+    // A slow drift still running is step-consistent and, in a curve, inside the widened gate:
+    // while its chain holds only the un-widened gate re-admits it.
+    d.accept = (consistent_count_ >= params_.reacquire_count && !slow_drift_hold_) || d.tight;
     if (!d.accept) d.reasons |= drift_reason::kReacquirePending;
   }
-  if (d.accept && c.slip_fit) updateSlipModel(c.meas, c.slip_fit_pred, c.odo, c.m, c.t_s);
+  if (d.accept && c.slip_fit) {
+    updateSlipModel(c.meas, c.slip_fit_pred, c.odo, c.m, c.t_s);
+    updateSpeedScale(c.meas, c.pred_last, c.t_s);
+  }
   // A slow drift is flagged only once its sums have built up: the fixes accepted since the
   // sums were last quiet are already drifted. Dead reckoning then starts from the anchor track.
   const bool cusum_alarm = (d.reasons & drift_reason::kInnovationCusum) != 0;
   const bool rollback = !d.accept && state_ == TrustState::Trusting && cusum_alarm && anchor_valid_ &&
                         anchor_age_s_ + c.t_s <= params_.rollback_max_age_s && allFinite(c.anchor_pred.data(), kNx);
+  if (!d.accept && state_ == TrustState::Trusting && cusum_alarm) slow_drift_hold_ = true;
   if (d.accept) {
+    slow_drift_hold_ = false;
     // No restart of the innovation tests here: a chain that broke while dead reckoning was
     // restarted above; one that did not is the same chain (e.g. a ramp still running).
     v.estimate = c.meas;
@@ -566,6 +610,8 @@ inline SupervisorVerdict RobustSupervisor::update(const State& meas_in, const St
   c.meas = meas_in;
   if (c.meas_ok) c.meas(kPhi) = wrapAngle(c.meas(kPhi));
   c.use_odo = odometryUsable(odo);
+  Odometry odo_scaled = odo;  // the wheel speed as ground speed: the identified scale applied
+  odo_scaled.wheel_speed_mps = odo.wheel_speed_mps * speed_scale_;
   if (!allFinite(prev.data(), kNx)) {  // nothing to predict from: a finite fix restarts us
     const bool keep_latch = safe_stop_latched_;
     reset();
@@ -581,8 +627,8 @@ inline SupervisorVerdict RobustSupervisor::update(const State& meas_in, const St
                                      c.use_odo ? odo.wheel_speed_mps : u_in(kV), period_s, params_);
   started_ = true;
   c.u = allFinite(u_in.data(), kNu) ? u_in : Input::Zero();
-  c.odo = odo;
-  c.m = motionOver(c.u, odo, c.use_odo, c.t_s);
+  c.odo = odo_scaled;
+  c.m = motionOver(c.u, odo_scaled, c.use_odo, c.t_s);
   predictTracks(c, prev, ref);
   checkStepConsistency(c, ref);
   SupervisorVerdict v;
@@ -593,7 +639,7 @@ inline SupervisorVerdict RobustSupervisor::update(const State& meas_in, const St
   if (c.meas_ok) last_meas_ = c.meas;
   if (c.meas_ok && heading_state_ == HeadingState::Predicted) last_meas_(kPhi) = v.estimate(kPhi);
   last_odo_valid_ = c.use_odo;
-  if (c.use_odo) last_odo_ = odo;
+  if (c.use_odo) last_odo_ = odo_scaled;
   v.dead_reckon_time_s = dr_time_s_;
   v.dead_reckon_distance_m = dr_dist_m_;
   v.safe_stop_requested = safe_stop_latched_;

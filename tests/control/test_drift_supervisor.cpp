@@ -873,3 +873,65 @@ TEST(RobustSupervisorChannels, APredictedHeadingHasItsOwnBudget) {
 
 }  // namespace
 }  // namespace lmpc
+
+namespace lmpc {
+namespace {
+
+// A straight at 15 m/s, GNSS noise 2 cm / 0.1 deg, exact yaw rate; the wheel speed reads
+// odo_scale times the ground speed. From drift_start_s a ramp of ramp_mps along (dir 0) or
+// across (dir 1) the motion.
+struct RampOnStraight {
+  Scalar scale_after_s = -1;      // identified scale at drift_start_s
+  Scalar offset_at_flag_m = -1;   // ramp offset at the first flag after drift_start_s
+  int flags_before = 0;           // flags before the ramp: false alarms
+};
+
+RampOnStraight runRampOnStraight(Scalar odo_scale, Scalar drift_start_s, Scalar ramp_mps, int dir,
+                                 std::uint32_t seed) {
+  RobustSupervisor sup(kCar);
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n01(0, 1);
+  const Scalar v = 15;
+  State est(0, 0, 0);
+  RampOnStraight out;
+  const int steps = static_cast<int>((drift_start_s + 20) / kT);
+  for (int k = 1; k <= steps; ++k) {
+    const Scalar t = k * kT;
+    const Scalar off = t > drift_start_s ? ramp_mps * (t - drift_start_s) : Scalar(0);
+    State fix(v * t + (dir == 0 ? off : 0), dir == 1 ? off : 0, 0);
+    fix(kX) += static_cast<Scalar>(0.02 * n01(rng));
+    fix(kY) += static_cast<Scalar>(0.02 * n01(rng));
+    fix(kPhi) += static_cast<Scalar>(degToRad(0.1) * n01(rng));
+    const SupervisorVerdict vd = sup.update(fix, est, Input(v, 0), odoOf(v * odo_scale, 0), kT, nullptr);
+    est = vd.estimate;
+    if (t <= drift_start_s && vd.drifted) ++out.flags_before;
+    if (std::fabs(t - drift_start_s) < kT / 2) out.scale_after_s = sup.speedScale();
+    if (t > drift_start_s && vd.drifted && out.offset_at_flag_m < 0) out.offset_at_flag_m = off;
+  }
+  return out;
+}
+
+TEST(RobustSupervisorSlowDrift, WheelSpeedScaleIsIdentifiedAndAlongTrackRampsAreCaught) {
+  // A 2 % tyre-radius error: identified to 0.3 % within 30 s, no false alarm meanwhile, and a
+  // 0.1 m/s ramp along the track (0.7 % of the speed) flagged before 1.0 m.
+  for (std::uint32_t seed = 1; seed <= 5; ++seed) {
+    const RampOnStraight o = runRampOnStraight(static_cast<Scalar>(1 / 1.02), 30, static_cast<Scalar>(0.1), 0, seed);
+    EXPECT_EQ(o.flags_before, 0) << seed;
+    EXPECT_NEAR(o.scale_after_s, 1.02, 0.003) << seed;
+    std::printf("seed %u: scale %.5f, flagged at %.3f m\n", seed, static_cast<double>(o.scale_after_s), static_cast<double>(o.offset_at_flag_m));
+    EXPECT_GT(o.offset_at_flag_m, 0) << seed;
+    EXPECT_LT(o.offset_at_flag_m, 1.0) << seed;
+  }
+}
+
+TEST(RobustSupervisorSlowDrift, LateralRampOfATenthMetrePerSecondIsCaughtOnAStraight) {
+  for (std::uint32_t seed = 1; seed <= 5; ++seed) {
+    const RampOnStraight o = runRampOnStraight(1, 10, static_cast<Scalar>(0.1), 1, seed);
+    EXPECT_EQ(o.flags_before, 0) << seed;
+    EXPECT_GT(o.offset_at_flag_m, 0) << seed;
+    EXPECT_LT(o.offset_at_flag_m, 1.0) << seed;
+  }
+}
+
+}  // namespace
+}  // namespace lmpc
