@@ -156,6 +156,10 @@ class RobustSupervisor {
   // Dead reckoning that a slow-drift alarm started: its fixes are re-taken only inside the
   // un-widened gate until their chain breaks (the drift ended with a jump back).
   bool slow_drift_hold_ = false;
+  // Heading channel: the last fix's own heading, and whether the fixes' headings broke their
+  // step-to-step chain since the heading became Predicted.
+  Scalar last_raw_heading_rad_ = 0;
+  bool heading_chain_broken_ = false;
   bool last_meas_valid_ = false;
   State last_meas_ = State::Zero();  // last finite raw measurement, for step consistency
   Scalar cusum_pos_[3] = {0, 0, 0};
@@ -450,6 +454,12 @@ inline void RobustSupervisor::checkStepConsistency(StepContext& c, const Lineari
   if (!c.meas_ok || !last_meas_valid_) return;
   const State pred_last = predict(last_meas_, c.u, c.odo, c.m, c.t_s, ref);
   c.pred_last = pred_last;
+  if (heading_state_ == HeadingState::Predicted) {  // the fixes' own heading change against the yaw rate
+    const Scalar turn = wrapAngle(pred_last(kPhi) - last_meas_(kPhi));
+    const Scalar step_head = wrapAngle(c.meas(kPhi) - last_raw_heading_rad_ - turn);
+    if (std::fabs(step_head) > robustGates(c.m, c.t_s, c.step_pos_unc, c.step_head_unc).heading_rad)
+      heading_chain_broken_ = true;
+  }
   const CheckResult sc = robustChecks(c.meas, last_meas_, pred_last, c.m.speed_mps,
                                       robustGates(c.m, c.t_s, c.step_pos_unc, c.step_head_unc));
   c.step_ok = (sc.reasons & ~drift_reason::kHeadingRate) == drift_reason::kNone;
@@ -488,10 +498,18 @@ inline RobustSupervisor::Decision RobustSupervisor::decide(const StepContext& c,
   v.position_gate_m = g.pos_m;
   v.heading_gate_rad = g.heading_rad;
   d.reasons = r.reasons;
-  // A predicted heading that the fix's heading agrees with again: the heading sums measured
-  // the offset that has ended, not this chain.
-  if (heading_state_ == HeadingState::Predicted && (r.reasons & drift_reason::kHeadingRate) == 0)
-    cusum_pos_[2] = cusum_neg_[2] = 0;
+  // A predicted heading is re-taken from a fix whose heading agrees with it as closely as a fresh
+  // fix's would (the un-widened gate), or, once the fixes' headings broke their chain (the offset
+  // ended with a jump back), inside the widened gate; the heading sums then restart. A heading
+  // offset smaller than the widened gate is held out while its chain holds.
+  if (heading_state_ == HeadingState::Predicted && (r.reasons & drift_reason::kHeadingRate) == 0) {
+    const Gates tight = robustGates(c.m, c.t_s, c.step_pos_unc, c.step_head_unc);
+    if (std::fabs(r.heading_innov_rad) <= tight.heading_rad || heading_chain_broken_) {
+      cusum_pos_[2] = cusum_neg_[2] = 0;
+    } else {
+      d.reasons |= drift_reason::kHeadingRate;
+    }
+  }
   const bool cusum_position = cusumRatio(0, 1) > 1, cusum_heading = cusumRatio(2, 2) > 1;
   if (cusum_position || cusum_heading) d.reasons |= drift_reason::kInnovationCusum;
   if (v.variance_ratio > params_.variance_ratio_threshold) d.reasons |= drift_reason::kInnovationVariance;
@@ -546,6 +564,7 @@ inline void RobustSupervisor::transitions(const StepContext& c, Decision& d, Sup
       heading_state_ = HeadingState::Measured;
       heading_time_s_ = 0;
       heading_unc_ = TrackUnc{};
+      heading_chain_broken_ = false;
     } else {  // the position is the fix's, the heading the prediction's
       v.estimate(kPhi) = c.pred(kPhi);
       heading_state_ = HeadingState::Predicted;
@@ -637,6 +656,7 @@ inline SupervisorVerdict RobustSupervisor::update(const State& meas_in, const St
   carryAnchor(c, d, v);
   last_meas_valid_ = c.meas_ok;
   if (c.meas_ok) last_meas_ = c.meas;
+  if (c.meas_ok) last_raw_heading_rad_ = c.meas(kPhi);
   if (c.meas_ok && heading_state_ == HeadingState::Predicted) last_meas_(kPhi) = v.estimate(kPhi);
   last_odo_valid_ = c.use_odo;
   if (c.use_odo) last_odo_ = odo_scaled;
