@@ -12,7 +12,7 @@ namespace lmpc::app {
 
 // Ids the loop consumes.
 inline constexpr std::uint32_t kInputIds[] = {protocol::kGnssPosition.id, protocol::kGnssHeading.id,
-                                              protocol::kOdometry.id};
+                                              protocol::kOdometry.id, protocol::kVehicleRequest.id};
 
 // The ECU's receive range for CanBus::setFilters: 0x100-0x1FF, the block of ids addressed to it
 // (docs/can.md). Foreign traffic outside it is dropped by the bus driver; an id inside it that
@@ -20,10 +20,11 @@ inline constexpr std::uint32_t kInputIds[] = {protocol::kGnssPosition.id, protoc
 inline constexpr hal::CanIdBlock kInputBlock[] = {{0x100, 0x700}};
 constexpr bool inBlock(std::uint32_t id, const hal::CanIdBlock& b) { return (id & b.mask) == (b.base & b.mask); }
 static_assert(inBlock(protocol::kGnssPosition.id, kInputBlock[0]) && inBlock(protocol::kGnssHeading.id, kInputBlock[0]) &&
-                  inBlock(protocol::kOdometry.id, kInputBlock[0]),
+                  inBlock(protocol::kOdometry.id, kInputBlock[0]) && inBlock(protocol::kVehicleRequest.id, kInputBlock[0]),
               "every input id lies in the receive block");
 static_assert(!inBlock(protocol::kSteeringCommand.id, kInputBlock[0]) && !inBlock(protocol::kSpeedCommand.id, kInputBlock[0]) &&
-                  !inBlock(protocol::kControllerStatus.id, kInputBlock[0]) && !inBlock(protocol::kHeartbeat.id, kInputBlock[0]),
+                  !inBlock(protocol::kControllerStatus.id, kInputBlock[0]) && !inBlock(protocol::kHeartbeat.id, kInputBlock[0]) &&
+                  !inBlock(protocol::kControllerDiag.id, kInputBlock[0]),
               "the ECU's own frames lie outside its receive block");
 
 // Bus state after receiving: bus-off events and the HAL's counters go to the loop.

@@ -46,7 +46,25 @@ struct LoopConfig {
   SupervisorParams supervisor{};  // Robust mode
   AdaptationParams adaptation{};  // online rear-axle slip model, enabled
   SafetyLimits limits = kDefaultSafetyLimits;
+  // Lifecycle (docs/integration.md). false (the product): Standby -> Ready -> engaged only on a
+  // VehicleRequest.Engage edge while Ready; a stale VehicleRequest while engaged is a controlled
+  // stop. true (lmpc-ecu --auto-engage, the SIL and the benches): engages by itself in the first
+  // period with fresh GNSS and odometry, without the geometry check, as before the lifecycle
+  // existed; VehicleRequest is optional (DriverOverride, ResetSafeStop and SpeedLimit still act,
+  // and once one was received it is supervised like in the product).
+  bool auto_engage = false;
+  // Ready needs the reference point this close to the path and the heading this close to the
+  // path's (lmpc-ecu --ready-distance-m, --ready-heading-deg).
+  Scalar ready_distance_m = 1;
+  Scalar ready_heading_rad = degToRad(15);
+  std::uint8_t route_id = 0;  // reported in ControllerDiag (lmpc-ecu --route-id)
 };
+
+// Limits of the lifecycle options (lmpc-ecu refuses values outside them; the loop goes to Fault).
+inline constexpr Scalar kMaxReadyDistance_m = 10;
+inline constexpr Scalar kMaxReadyHeading_rad = static_cast<Scalar>(1.5707963267948966);  // 90 deg
+// At or below this measured speed the car is at a standstill (ResetSafeStop, the exit).
+inline constexpr Scalar kStandstill_mps = static_cast<Scalar>(0.1);
 
 // The configuration of each mode, as tools/sim's controllers of the same name use it. The
 // antenna's place is installation data, the same for every mode.
@@ -73,7 +91,7 @@ inline const char* toString(ControllerMode m) {
 
 // Why the safe stop latched (the first cause wins; reported by safeStopCause()).
 enum class SafeStopCause : std::uint8_t {
-  None = 0, OdometryTimeout, DeadReckonBudget, StepFailed, TimeJump, External, BusOff,
+  None = 0, OdometryTimeout, DeadReckonBudget, StepFailed, TimeJump, External, BusOff, RequestTimeout,
   Count  // the number of causes, for tables indexed by cause
 };
 inline constexpr int kSafeStopCauses = static_cast<int>(SafeStopCause::Count);
@@ -95,7 +113,9 @@ class ControlLoop {
     config_ok_ = path.loaded() && limitsValid(cfg.limits, cfg.mpc) && std::isfinite(cfg.v_ref_mps) &&
                  std::isfinite(cfg.mpc.reference_point_m) && cfg.mpc.reference_point_m >= 0 &&
                  cfg.mpc.reference_point_m <= kMaxReferencePoint_m &&
-                 cfg.v_ref_mps >= cfg.mpc.speed_min_mps && cfg.v_ref_mps <= cfg.mpc.speed_max_mps;
+                 cfg.v_ref_mps >= cfg.mpc.speed_min_mps && cfg.v_ref_mps <= cfg.mpc.speed_max_mps &&
+                 cfg.ready_distance_m > 0 && cfg.ready_distance_m <= kMaxReadyDistance_m &&
+                 cfg.ready_heading_rad > 0 && cfg.ready_heading_rad <= kMaxReadyHeading_rad;
     budget_us_ = cfg.limits.step_budget_us != 0 ? cfg.limits.step_budget_us
                                                 : static_cast<std::uint32_t>(Dims::kPeriodUs);
     max_gap_us_ = cfg.limits.max_step_gap_us != 0 ? cfg.limits.max_step_gap_us
@@ -127,10 +147,32 @@ class ControlLoop {
     fallback_run_ = 0;
     inputs_.clearValues();
     have_u_ = false;
+    steps_active_ = 0;
   }
 
   // Latches a safe stop from outside (e.g. the program is asked to stop).
   void requestSafeStop() { latch(SafeStopCause::External); }
+
+  // The last output of a program that stops (docs/integration.md): no command frames, the
+  // ControllerDiag and a Heartbeat with EcuState Released. The loop is disengaged; call it once,
+  // after the stop ramp, as the last thing sent.
+  const StepOutput& release(std::uint64_t now_us) {
+    disengage();
+    StepOutput& out = out_;
+    out = StepOutput{};
+    ControllerReport rep;
+    rep.state = protocol::EcuState::Released;
+    rep.safe_stop = safe_stop_;
+    rep.not_ready_reasons = last_reasons_;
+    rep.lateral_error_m = rep.heading_error_rad = std::numeric_limits<double>::quiet_NaN();
+    rep.route_id = cfg_.route_id;
+    rep.uptime_ms = static_cast<std::uint32_t>((now_us > start_us_ ? now_us - start_us_ : 0) / 1000u);
+    rep.period_ms = kPeriodMs;
+    rep.bus_off_count = counters_.bus_off > 255u ? 255u : static_cast<std::uint8_t>(counters_.bus_off);
+    rep.heartbeat_due = true;
+    encodeOutputs(rep, tx_, counters_, out);
+    return out;
+  }
 
   const StepOutput& step(std::uint64_t now_us) {
     const std::uint64_t t0_us = clock_.now_us();
@@ -138,20 +180,49 @@ class ControlLoop {
     out = StepOutput{};
     checkTime(now_us);
     const InputSnapshot in = inputs_.take(now_us, active_, counters_);
+    const RequestSnapshot rq = inputs_.takeRequest(now_us);
+    last_in_ = in;
     if (!have_start_) {
       start_us_ = now_us;
       have_start_ = true;
     }
-    if (!active_ && config_ok_ && in.gnss_fresh && in.odometry_fresh) activate(in, now_us);
+    const bool request_lost = rq.ever && !rq.present;
+    if (rq.timed_out_now) bump(counters_.request_timeouts);
+    lifecycleRequests(in, rq);
+    if (active_ && request_lost) latch(SafeStopCause::RequestTimeout);  // the vehicle side is gone
+
+    // Not engaged: the fix against the path decides Ready (engaged: see below).
+    const bool was_active = active_;
+    Geometry geo = was_active ? Geometry{} : geometry(in);
+    std::uint8_t reasons = was_active ? 0 : notReadyReasons(in, rq, geo);
+    const bool ready = config_ok_ && !was_active && reasons == 0;
+    if (!active_ && config_ok_) {
+      if (cfg_.auto_engage) {
+        // The behaviour before the lifecycle: fresh inputs engage, no geometry check.
+        if (in.gnss_fresh && in.odometry_fresh && !rq.driver_override && !request_lost) activate(in, now_us);
+      } else if (rq.engage_rise) {
+        if (ready) activate(in, now_us);
+        else bump(counters_.engage_refused);
+      }
+    }
 
     ControllerReport rep;
     rep.fault_flags = faultFlags(in);
+    rep.request_timeout = cfg_.auto_engage ? request_lost : !rq.present;  // the product: from the start
+    rep.request_rejected = rq.rejected;
+    rep.route_id = cfg_.route_id;
+    const Scalar cap = cruiseCap(rq);
+    rep.speed_limited = cap < cfg_.v_ref_mps;
     if (!config_ok_) {
       rep.state = protocol::EcuState::Fault;
     } else if (!active_) {
-      rep.state = protocol::EcuState::Standby;
+      rep.state = ready ? protocol::EcuState::Ready : protocol::EcuState::Standby;
     } else {
-      runController(in, rep);
+      runController(in, cap, rep);
+      // Engaged: the errors of this step's estimate; the reasons say what would keep a new
+      // engagement from Ready now (Engage is not "held" while engaged).
+      geo = geometry(in);
+      reasons = static_cast<std::uint8_t>(notReadyReasons(in, rq, geo) & ~protocol::not_ready::kEngageHeld);
       out.command = u_sent_;
       out.send_commands = true;
       rep.state = safe_stop_ ? protocol::EcuState::SafeStop
@@ -159,6 +230,10 @@ class ControlLoop {
       rep.verdict = safe_stop_ ? protocol::Verdict::SafeStop
                                : (last_.verdict.drifted ? protocol::Verdict::DeadReckoning : protocol::Verdict::Trusted);
     }
+    last_reasons_ = reasons;
+    rep.not_ready_reasons = reasons;
+    rep.lateral_error_m = static_cast<double>(geo.lateral_m);
+    rep.heading_error_rad = static_cast<double>(geo.heading_err_rad);
     rep.safe_stop = safe_stop_;
     const std::uint64_t t1_us = clock_.now_us();
     const std::uint64_t dt_us = t1_us > t0_us ? t1_us - t0_us : 0;
@@ -188,6 +263,8 @@ class ControlLoop {
   SafeStopCause safeStopCause() const { return cause_; }
   bool configValid() const { return config_ok_; }
   bool inBusOff() const { return in_bus_off_; }
+  std::uint8_t notReadyReasons() const { return last_reasons_; }
+  const InputSnapshot& lastInputs() const { return last_in_; }  // of the last step
   const LoopConfig& config() const { return cfg_; }
 
  private:
@@ -226,18 +303,114 @@ class ControlLoop {
     }
     inputs_.restartTimeouts(now_us);
     active_ = true;
+    steps_active_ = 0;
     fallback_run_ = 0;
   }
 
-  void runController(const InputSnapshot& in, ControllerReport& rep) {
+  struct Geometry {
+    bool known = false;
+    Scalar lateral_m = std::numeric_limits<Scalar>::quiet_NaN();
+    Scalar heading_err_rad = std::numeric_limits<Scalar>::quiet_NaN();
+  };
+
+  // Distance and heading of a pose at the reference point (the GNSS antenna, whose path the
+  // route is) to the path. Engaged: the controller's estimate, searched around its last segment.
+  // Otherwise the fresh fix over the whole route: first among the segments that run within
+  // 90 deg of the heading (where the route passes twice, the branch the car drives along); when
+  // none of those is within the ready distance, the nearest segment of any direction, so that a
+  // car facing backwards on the path is reported as a heading error, not as off the path.
+  Geometry geometry(const InputSnapshot& in) const {
+    Geometry g;
+    if (!path_.loaded()) return g;
+    const bool engaged_pose = active_ && steps_active_ > 0 && allFinite(last_.estimate.data(), kNx);
+    // (steps_active_ > 0: the estimate is this engagement's)
+    const State pose = engaged_pose ? last_.estimate : in.gnss_pose;
+    if (!engaged_pose && !in.gnss_fresh) return g;
+    if (!allFinite(pose.data(), kNx)) return g;
+    PathProjection p;
+    if (engaged_pose) {
+      p = path_.project(pose(0), pose(1), last_.mpc.projection.segment, cfg_.mpc.search_window_segments);
+    } else {
+      p = path_.project(pose(0), pose(1), 0, path_.size(), std::cos(pose(2)), std::sin(pose(2)));
+      if (p.segment < 0 || !(std::fabs(p.lateral_m) <= cfg_.ready_distance_m)) p = path_.projectGlobal(pose(0), pose(1));
+    }
+    if (p.segment < 0) return g;
+    g.known = true;
+    g.lateral_m = p.lateral_m;
+    g.heading_err_rad = wrapAngle(pose(2) - path_.sampleAt(p.s_m).heading_rad);
+    return g;
+  }
+
+  // Every reason that keeps the loop from Ready (protocol::not_ready bits).
+  std::uint8_t notReadyReasons(const InputSnapshot& in, const RequestSnapshot& rq, const Geometry& geo) const {
+    namespace nr = protocol::not_ready;
+    std::uint8_t r = 0;
+    if (!in.gnss_fresh) r |= nr::kGnss;
+    if (!in.odometry_fresh) r |= nr::kOdometry;
+    if (geo.known) {
+      if (!(std::fabs(geo.lateral_m) <= cfg_.ready_distance_m)) r |= nr::kOffPath;
+      if (!(std::fabs(geo.heading_err_rad) <= cfg_.ready_heading_rad)) r |= nr::kHeading;
+    } else if (in.gnss_fresh) {
+      r |= nr::kOffPath;  // a fix but no path point to compare with
+    }
+    if (cfg_.auto_engage ? (rq.ever && !rq.present) : !rq.present) r |= nr::kNoRequest;
+    if (rq.driver_override) r |= nr::kOverride;
+    if (safe_stop_) r |= nr::kSafeStop;
+    if (!cfg_.auto_engage && rq.present && rq.engage && !rq.engage_rise) r |= nr::kEngageHeld;
+    return r;
+  }
+
+  // DriverOverride and Engage = 0 disengage at once (no command frame this step); ResetSafeStop
+  // clears a latched stop only at a standstill.
+  void lifecycleRequests(const InputSnapshot& in, const RequestSnapshot& rq) {
+    if (active_ && rq.present && rq.driver_override) {
+      disengage();
+      bump(counters_.driver_overrides);
+    } else if (active_ && !cfg_.auto_engage && rq.present && !rq.engage) {
+      disengage();
+      bump(counters_.disengages);
+    }
+    if (rq.present && rq.reset_rise && safe_stop_) {
+      const bool standstill = in.odometry.valid && std::fabs(in.odometry.wheel_speed_mps) <= kStandstill_mps &&
+                              (!active_ || u_sent_(kV) <= 0);
+      if (standstill) {
+        disengage();
+        safe_stop_ = false;
+        cause_ = SafeStopCause::None;
+        fallback_run_ = 0;
+        bump(counters_.safe_stop_resets);
+      } else {
+        bump(counters_.reset_refused);
+      }
+    }
+  }
+
+  // Back to not engaged: no more command frames; the next engagement starts the estimator and
+  // u(k-1) from the measurements again. A latched safe stop stays latched.
+  void disengage() {
+    active_ = false;
+    route_complete_ = false;
+    have_u_ = false;
+    steps_active_ = 0;
+  }
+
+  // The cruise speed, capped by a present VehicleRequest.SpeedLimit.
+  Scalar cruiseCap(const RequestSnapshot& rq) const {
+    Scalar v = cfg_.v_ref_mps;
+    if (rq.present && rq.speed_limit_mps < v) v = rq.speed_limit_mps > cfg_.mpc.speed_min_mps ? rq.speed_limit_mps : cfg_.mpc.speed_min_mps;
+    return v;
+  }
+
+  void runController(const InputSnapshot& in, Scalar cruise_mps, ControllerReport& rep) {
     if (in.odometry_timeout) latch(SafeStopCause::OdometryTimeout);
     if (!in.gnss_fresh) bump(counters_.gnss_missing_steps);
     // In a safe stop the reference runs at the ramp's speed, so the horizon matches the car.
     const Scalar ramp_v = safeStopSpeed(cfg_.limits, u_sent_(kV), kPeriod_s);
-    const Scalar v_ref = safe_stop_ ? ramp_v : cfg_.v_ref_mps;
+    const Scalar v_ref = safe_stop_ ? ramp_v : cruise_mps;
     // The road-wheel angle travels in the odometry frame: stale with it.
     const Scalar steer_meas = in.odometry_fresh ? in.measured_steer_rad : std::numeric_limits<Scalar>::quiet_NaN();
     last_ = lmpc_.step(path_, in.gnss_pose, in.odometry, u_sent_, v_ref, steer_meas);
+    ++steps_active_;
     const MpcStepResult& m = last_.mpc;
     if (m.status != QpStatus::Solved) bump(counters_.qp_not_solved);
     if (m.projected) bump(counters_.projections);
@@ -299,6 +472,9 @@ class ControlLoop {
   std::uint64_t steps_ = 0;
   std::uint32_t bus_off_seen_ = 0;  // the HAL's bus_off count at the last onBusState()
   bool in_bus_off_ = false;
+  std::uint8_t last_reasons_ = 0;
+  InputSnapshot last_in_;
+  std::uint64_t steps_active_ = 0;  // controller steps since the last activation
 };
 
 }  // namespace lmpc::app

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -29,7 +30,16 @@ using namespace lmpc;
 using EcuPath = ReferencePath<app::kRouteCapacity>;
 using EcuConditioner = RouteConditioner<app::kRouteCapacity>;
 
-enum Exit : int { kExitOk = 0, kExitUsage = 2, kExitPath = 3, kExitCan = 4, kExitRuntime = 5 };
+// Exit codes (docs/integration.md). kExitOk: stopped by a signal at a standstill (or never
+// engaged), Released sent. kExitNoStandstill: stopped by a signal with the speed command at 0, but
+// no measured standstill within the hold time (or a second signal cut the wait short), Released
+// sent.
+enum Exit : int {
+  kExitOk = 0, kExitUsage = 2, kExitPath = 3, kExitCan = 4, kExitRuntime = 5, kExitNoStandstill = 6
+};
+
+// After the stop ramp, how long the program waits for the car to report a standstill.
+constexpr double kStandstillHold_s = 3.0;
 
 struct Options {
   const char* ifname = nullptr;
@@ -45,7 +55,28 @@ struct Options {
   SpeedProfile profile = SpeedProfile::Constant;
   double lat_accel_max_mps2 = 4;
   double accel_max_mps2 = 0.5, decel_max_mps2 = 0.5;
+  // Lifecycle (docs/integration.md).
+  bool auto_engage = false;
+  double ready_distance_m = 1.0;
+  double ready_heading_deg = 15.0;
+  int route_id = 0;
+  // Vehicle parameters (NaN: the controller's own default).
+  double wheelbase_m = std::nan("");
+  double delay_compensation_s = std::nan("");
+  double steer_max_deg = std::nan("");
 };
+
+// A number option in [lo, hi]; false (and a message) otherwise.
+bool numberOption(const char* name, const char* text, double lo, double hi, const char* unit, double& out) {
+  char* end = nullptr;
+  const double v = std::strtod(text, &end);
+  if (end == text || *end != '\0' || !(v >= lo && v <= hi)) {
+    std::fprintf(stderr, "lmpc-ecu: %s: not a number in [%g, %g] %s: '%s'\n", name, lo, hi, unit, text);
+    return false;
+  }
+  out = v;
+  return true;
+}
 
 void usage() {
   std::fprintf(stderr,
@@ -53,6 +84,8 @@ void usage() {
                "[--period-ms 100|20] [--controller lmpc|lmpc-paper|mpc] [--reference-point-m M]\n"
                "                [--closed auto|yes|no] [--speed-profile const|curvature|file] [--lat-accel-max A]\n"
                "                [--accel-max A] [--decel-max A]\n"
+               "                [--auto-engage] [--ready-distance-m D] [--ready-heading-deg H] [--route-id N]\n"
+               "                [--wheelbase-m L] [--delay-compensation-s T] [--steer-max-deg D]\n"
                "       lmpc-ecu --path FILE.csv --check [route options]: load and condition the route, print\n"
                "                a one-line summary, exit 0 (accepted) or 2 (refused); no bus is opened\n"
                "  --speed-kmh: cruise speed, 0..108 (default 30); the route's speed profile stays under it\n"
@@ -64,7 +97,17 @@ void usage() {
                "  --controller: lmpc (default) is the product; lmpc-paper and mpc are the paper's methods,\n"
                "                for comparison runs (tools/sil --bus)\n"
                "  --reference-point-m: GNSS antenna (the point kept on the path) ahead of the rear axle,\n"
-               "                in m, 0..10 (default 1.585: over the CG); every controller\n");
+               "                in m, 0..10 (default 1.585: over the CG); every controller\n"
+               "  --auto-engage: engage by itself with the first fresh inputs, no VehicleRequest needed and no\n"
+               "                path check (SIL and benches only; the product waits for Engage while Ready)\n"
+               "  --ready-distance-m 0.1..10 (default 1), --ready-heading-deg 1..90 (default 15): how close to\n"
+               "                the path, in place and heading, the car must be to be Ready\n"
+               "  --route-id 0..255 (default 0): reported in ControllerDiag\n"
+               "  --wheelbase-m 1..6 (default 2.6), --delay-compensation-s 0..0.3 (default 0.05 for lmpc, 0\n"
+               "                for the paper's methods), --steer-max-deg 5..25 (default 25): the vehicle\n"
+               "                the controller assumes, inside the safety table (docs/integration.md)\n"
+               "  exit codes: 0 stopped at a standstill, 2 usage, 3 path file, 4 CAN interface, 5 CAN at run\n"
+               "                time, 6 stopped with the speed command at 0 but no standstill measured\n");
 }
 
 bool parseArgs(int argc, char** argv, Options& o) {
@@ -108,6 +151,26 @@ bool parseArgs(int argc, char** argv, Options& o) {
       (lat ? o.lat_accel_max_mps2 : (acc ? o.accel_max_mps2 : o.decel_max_mps2)) = v;
     }
     else if (std::strcmp(a, "--lockstep") == 0) o.lockstep = true;
+    else if (std::strcmp(a, "--auto-engage") == 0) o.auto_engage = true;
+    else if (std::strcmp(a, "--ready-distance-m") == 0 && has_value) {
+      if (!numberOption(a, argv[++i], 0.1, static_cast<double>(app::kMaxReadyDistance_m), "m", o.ready_distance_m)) return false;
+    } else if (std::strcmp(a, "--ready-heading-deg") == 0 && has_value) {
+      if (!numberOption(a, argv[++i], 1, 90, "deg", o.ready_heading_deg)) return false;
+    } else if (std::strcmp(a, "--route-id") == 0 && has_value) {
+      double v = 0;
+      if (!numberOption(a, argv[++i], 0, 255, "", v)) return false;
+      if (v != std::floor(v)) {
+        std::fprintf(stderr, "lmpc-ecu: --route-id: an integer 0..255, not '%s'\n", argv[i]);
+        return false;
+      }
+      o.route_id = static_cast<int>(v);
+    } else if (std::strcmp(a, "--wheelbase-m") == 0 && has_value) {
+      if (!numberOption(a, argv[++i], 1, 6, "m", o.wheelbase_m)) return false;
+    } else if (std::strcmp(a, "--delay-compensation-s") == 0 && has_value) {
+      if (!numberOption(a, argv[++i], 0, 0.3, "s", o.delay_compensation_s)) return false;
+    } else if (std::strcmp(a, "--steer-max-deg") == 0 && has_value) {
+      if (!numberOption(a, argv[++i], 5, 25, "deg", o.steer_max_deg)) return false;
+    }
     else if (std::strcmp(a, "--controller") == 0 && has_value) {
       const char* v = argv[++i];
       if (std::strcmp(v, "lmpc") == 0) o.controller = app::ControllerMode::Lmpc;
@@ -195,6 +258,7 @@ const char* causeName(app::SafeStopCause c) {
     case app::SafeStopCause::TimeJump: return "time jump";
     case app::SafeStopCause::External: return "stop requested";
     case app::SafeStopCause::BusOff: return "CAN bus-off (commands were lost)";
+    case app::SafeStopCause::RequestTimeout: return "VehicleRequest lost while engaged";
     case app::SafeStopCause::Count: break;
   }
   return "?";
@@ -205,6 +269,49 @@ void printCounters(const char* label, const app::FaultCounters& c) {
   std::fprintf(stderr, "lmpc-ecu: %s:", label);
   for (const app::FaultCounterField& f : app::kFaultCounterFields) std::fprintf(stderr, " %s %u", f.name, c.*f.member);
   std::fprintf(stderr, "\n");
+}
+
+// The loop's configuration from the options: the controller's own, with the vehicle the
+// options describe. Used for the route conditioning too (wheelbase, steering limit).
+app::LoopConfig loopConfigOf(const Options& o) {
+  app::LoopConfig cfg = app::loopConfigFor(o.controller);
+  cfg.v_ref_mps = static_cast<Scalar>(o.speed_kmh / 3.6);
+  cfg.mpc.reference_point_m = static_cast<Scalar>(o.reference_point_m);
+  cfg.mpc.accel_max_mps2 = static_cast<Scalar>(o.accel_max_mps2);
+  cfg.mpc.decel_max_mps2 = std::max(cfg.mpc.decel_max_mps2, static_cast<Scalar>(o.decel_max_mps2));
+  if (std::isfinite(o.wheelbase_m)) cfg.mpc.wheelbase_m = static_cast<Scalar>(o.wheelbase_m);
+  if (std::isfinite(o.delay_compensation_s)) cfg.mpc.delay_compensation_s = static_cast<Scalar>(o.delay_compensation_s);
+  if (std::isfinite(o.steer_max_deg)) {  // the vehicle's limit: the MPC's bound and the envelope
+    cfg.mpc.steer_max_rad = degToRad(static_cast<Scalar>(o.steer_max_deg));
+    cfg.limits.steer_max_rad = cfg.mpc.steer_max_rad;
+  }
+  cfg.auto_engage = o.auto_engage;
+  cfg.ready_distance_m = static_cast<Scalar>(o.ready_distance_m);
+  cfg.ready_heading_rad = degToRad(static_cast<Scalar>(o.ready_heading_deg));
+  cfg.route_id = static_cast<std::uint8_t>(o.route_id);
+  return cfg;
+}
+
+// What the controller assumes about the vehicle and the lifecycle, one line (start-up, --check).
+void printVehicle(std::FILE* f, const char* prefix, const app::LoopConfig& c) {
+  const app::SafetyLimits& l = c.limits;
+  std::fprintf(f,
+               "%svehicle: wheelbase %.3f m, reference point %.3f m ahead of the rear axle, delay compensation "
+               "%.3f s, steering lag %s, yaw lag %s; MPC steer <= %.1f deg, %.2f..%.2f m/s, accel %.2f, decel %.2f "
+               "m/s^2; safety table steer <= %.1f deg at %.1f deg/s, speed %.1f..%.1f m/s, accel %.2f, decel %.2f, "
+               "safe-stop decel %.2f m/s^2; lifecycle %s, ready within %.2f m and %.1f deg, route id %u\n",
+               prefix, static_cast<double>(c.mpc.wheelbase_m), static_cast<double>(c.mpc.reference_point_m),
+               static_cast<double>(c.mpc.delay_compensation_s), c.mpc.model_steer_lag ? "identified online" : "not modelled",
+               c.mpc.model_yaw_lag ? "identified online" : "not modelled", static_cast<double>(radToDeg(c.mpc.steer_max_rad)),
+               static_cast<double>(c.mpc.speed_min_mps), static_cast<double>(c.mpc.speed_max_mps),
+               static_cast<double>(c.mpc.accel_max_mps2), static_cast<double>(c.mpc.decel_max_mps2),
+               static_cast<double>(radToDeg(l.steer_max_rad)), static_cast<double>(radToDeg(l.steer_rate_max_rps)),
+               static_cast<double>(l.speed_min_mps), static_cast<double>(l.speed_max_mps),
+               static_cast<double>(l.accel_max_mps2), static_cast<double>(l.decel_max_mps2),
+               static_cast<double>(l.safe_stop_decel_mps2),
+               c.auto_engage ? "auto-engage (SIL only)" : "VehicleRequest (Engage while Ready)",
+               static_cast<double>(c.ready_distance_m), static_cast<double>(radToDeg(c.ready_heading_rad)),
+               static_cast<unsigned>(c.route_id));
 }
 
 template <class Loop>
@@ -231,10 +338,15 @@ class Runner {
   }
 
   // Absolute deadlines; a late wake-up skips the missed periods instead of bursting.
+  // The first SIGINT/SIGTERM latches a safe stop: the speed command ramps to 0 at the safe-stop
+  // deceleration (steering keeps tracking), then the program waits up to kStandstillHold_s for
+  // the measured standstill, sends the Released state and exits (0 at a standstill or when not
+  // engaged, kExitNoStandstill when the hold time ran out). A second signal does not cut the
+  // ramp: it only ends the wait for the standstill once the speed command is 0.
   int runPeriodic(std::uint32_t period_us) {
     std::uint64_t next = clock_.now_us() + period_us;
-    std::uint64_t stop_deadline = 0;
-    bool stopping = false;
+    bool stopping = false, second = false;
+    std::uint64_t zero_since_us = 0;  // the speed command reached 0 (stopping), 0: not yet
     for (;;) {
       clock_.sleepUntil_us(next);
       const std::uint64_t now = clock_.now_us();
@@ -246,20 +358,41 @@ class Runner {
       }
       next += period_us;
       app::drainBus(bus_, loop_);
-      if (!stopping && stopRequested(sigs_)) {
-        stopping = true;
-        loop_.requestSafeStop();
-        // Ramp to zero at the safe-stop deceleration, plus one second of margin.
-        const double v = static_cast<double>(loop_.lastCommand()(kV));
-        const double decel = static_cast<double>(loop_.config().limits.safe_stop_decel_mps2);
-        stop_deadline = now + static_cast<std::uint64_t>((v / decel + 1.0) * 1e6);
-      } else if (stopping && stopRequested(sigs_)) {
-        std::fprintf(stderr, "lmpc-ecu: second stop signal: exiting at once\n");
-        return kExitOk;
+      if (stopRequested(sigs_)) {
+        if (!stopping) {
+          stopping = true;
+          loop_.requestSafeStop();
+          std::fprintf(stderr, "lmpc-ecu: stopping: speed command %.2f m/s ramps to 0 at %.2f m/s^2\n",
+                       static_cast<double>(loop_.lastCommand()(kV)),
+                       static_cast<double>(loop_.config().limits.safe_stop_decel_mps2));
+        } else if (!second) {
+          second = true;
+          std::fprintf(stderr, "lmpc-ecu: second stop signal: exits once the speed command is 0\n");
+        }
       }
       stepAndSend(now);
-      if (stopping && (!loop_.active() || loop_.lastCommand()(kV) <= 0 || now >= stop_deadline)) return kExitOk;
+      if (!stopping) continue;
+      if (!loop_.active()) return release(now, kExitOk, "not engaged");
+      if (loop_.lastCommand()(kV) > 0) continue;  // the ramp (bounded: v / decel)
+      if (zero_since_us == 0) zero_since_us = now;
+      const app::InputSnapshot& in = loop_.lastInputs();
+      if (in.odometry.valid && std::fabs(in.odometry.wheel_speed_mps) <= app::kStandstill_mps) {
+        return release(now, kExitOk, "at a standstill");
+      }
+      if (second || now - zero_since_us >= static_cast<std::uint64_t>(kStandstillHold_s * 1e6)) {
+        return release(now, kExitNoStandstill, second ? "second signal, speed command 0, no standstill measured"
+                                                      : "speed command 0, no standstill measured within the hold time");
+      }
     }
+  }
+
+  // The hand-back: ControllerDiag and Heartbeat with EcuState Released, no command frame.
+  int release(std::uint64_t now_us, int rc, const char* why) {
+    const app::StepOutput& out = loop_.release(now_us);
+    app::sendOutputs(bus_, out, loop_);
+    std::fprintf(stderr, "lmpc-ecu: state %s -> Released (%s)\n", stateName(last_state_), why);
+    last_state_ = out.state;
+    return rc;
   }
 
   // Lockstep (docs/app.md): the SIL harness is the time master. The frames received since the
@@ -344,11 +477,7 @@ void printBusCounters(const hal::CanCounters& c) {
 template <class Dims>
 int run(const Options& o, const EcuPath& path, hal::SocketCanBus& bus, const sigset_t& sigs) {
   hal::LinuxClock clock;
-  app::LoopConfig cfg = app::loopConfigFor(o.controller);
-  cfg.v_ref_mps = static_cast<Scalar>(o.speed_kmh / 3.6);
-  cfg.mpc.reference_point_m = static_cast<Scalar>(o.reference_point_m);
-  cfg.mpc.accel_max_mps2 = static_cast<Scalar>(o.accel_max_mps2);
-  cfg.mpc.decel_max_mps2 = std::max(cfg.mpc.decel_max_mps2, static_cast<Scalar>(o.decel_max_mps2));
+  app::LoopConfig cfg = loopConfigOf(o);
   // Lockstep: the harness's ticks are the clock and a step may take as long as the machine
   // needs (a TCG guest under load can exceed the period); StepTime is still measured and sent,
   // but a slow step is not an overrun of the simulated car, so the run does not depend on load.
@@ -365,6 +494,7 @@ int run(const Options& o, const EcuPath& path, hal::SocketCanBus& bus, const sig
                o.lockstep ? "lockstep" : "periodic", o.ifname, app::toString(o.controller), o.period_ms,
                o.speed_kmh, path.size(), static_cast<double>(path.length_m()),
                static_cast<double>(cfg.mpc.reference_point_m));
+  printVehicle(stderr, "lmpc-ecu: ", cfg);
   Runner<app::ControlLoop<Dims, EcuPath>> runner(*loop, bus, clock, sigs);
   const int rc = o.lockstep ? runner.runLockstep(Dims::kPeriodUs) : runner.runPeriodic(Dims::kPeriodUs);
   printCounters("faults", loop->counters());
@@ -399,7 +529,7 @@ int main(int argc, char** argv) {
     return o.check ? kExitUsage : kExitPath;
   }
   {
-    const app::LoopConfig lc = app::loopConfigFor(o.controller);
+    const app::LoopConfig lc = loopConfigOf(o);
     const RouteOptions ro = makeRouteOptions(
         o.closed, o.profile, static_cast<Scalar>(o.speed_kmh / 3.6), static_cast<Scalar>(o.lat_accel_max_mps2),
         static_cast<Scalar>(o.accel_max_mps2), static_cast<Scalar>(o.decel_max_mps2), lc.mpc.wheelbase_m,
@@ -419,7 +549,10 @@ int main(int argc, char** argv) {
     }
     app::formatRouteSummary(rr, text, sizeof text);
     std::fprintf(o.check ? stdout : stderr, "%sroute %s: %s\n", o.check ? "" : "lmpc-ecu: ", o.path, text);
-    if (o.check) return kExitOk;
+    if (o.check) {
+      printVehicle(stdout, "", lc);
+      return kExitOk;
+    }
   }
   if (o.rt) enterRealtime();
 

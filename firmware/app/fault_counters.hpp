@@ -32,6 +32,13 @@ struct FaultCounters {
   std::uint32_t time_backward = 0;        // now_us below the previous step's
   std::uint32_t time_forward_jump = 0;    // now_us more than max_step_gap_us after the previous
   std::uint32_t safe_stops = 0;           // times the safe stop latched
+  // Lifecycle (VehicleRequest, docs/integration.md).
+  std::uint32_t request_timeouts = 0;     // VehicleRequest went stale while supervised, once per outage
+  std::uint32_t engage_refused = 0;       // an Engage edge while not Ready
+  std::uint32_t disengages = 0;           // engaged -> Engage = 0
+  std::uint32_t driver_overrides = 0;     // engaged -> DriverOverride = 1
+  std::uint32_t reset_refused = 0;        // a ResetSafeStop edge while moving (or without odometry)
+  std::uint32_t safe_stop_resets = 0;     // latched safe stops cleared by ResetSafeStop
 };
 
 // Every counter by name, in declaration order (logs, the SIL's JSON).
@@ -62,6 +69,12 @@ inline constexpr FaultCounterField kFaultCounterFields[] = {
     {"time_forward_jump", &FaultCounters::time_forward_jump},
     {"safe_stops", &FaultCounters::safe_stops},
     {"bus_off", &FaultCounters::bus_off},
+    {"request_timeouts", &FaultCounters::request_timeouts},
+    {"engage_refused", &FaultCounters::engage_refused},
+    {"disengages", &FaultCounters::disengages},
+    {"driver_overrides", &FaultCounters::driver_overrides},
+    {"reset_refused", &FaultCounters::reset_refused},
+    {"safe_stop_resets", &FaultCounters::safe_stop_resets},
 };
 static_assert(sizeof(FaultCounters) == sizeof(kFaultCounterFields) / sizeof(kFaultCounterFields[0]) * sizeof(std::uint32_t),
               "every counter has its name");

@@ -37,6 +37,7 @@ InputStage::InputStage(std::uint16_t control_period_ms) {
   timeout_ms_[0] = scaledTimeoutMs(protocol::kGnssPosition, control_period_ms);
   timeout_ms_[1] = scaledTimeoutMs(protocol::kGnssHeading, control_period_ms);
   timeout_ms_[2] = scaledTimeoutMs(protocol::kOdometry, control_period_ms);
+  req_timeout_ms_ = scaledTimeoutMs(protocol::kVehicleRequest, control_period_ms);
 }
 
 void InputStage::onFrame(const hal::CanFrame& frame, FaultCounters& c) {
@@ -57,6 +58,25 @@ void InputStage::onFrame(const hal::CanFrame& frame, FaultCounters& c) {
     const auto d = protocol::decode<protocol::Odometry>(frame, rx_[i]);
     s = d.status;
     if (s == protocol::Status::Ok) odo_ = d.value;
+  } else if (frame.id == protocol::kVehicleRequest.id) {
+    const auto d = protocol::decode<protocol::VehicleRequest>(frame, req_rx_);
+    countRejection(d.status, c);
+    if (d.status != protocol::Status::Ok) {
+      req_rejected_ = true;
+      return;
+    }
+    const protocol::VehicleRequest& r = d.value;
+    if (!req_stale_) {  // edges only between frames of one unbroken sequence
+      if (r.engage && !req_prev_engage_) req_engage_rise_ = true;
+      if (r.reset_safe_stop && !req_prev_reset_) req_reset_rise_ = true;
+    }
+    if (r.driver_override) req_override_seen_ = true;
+    req_prev_engage_ = r.engage;
+    req_prev_reset_ = r.reset_safe_stop;
+    req_ = r;
+    req_ever_ = true;
+    req_stale_ = false;
+    return;
   }
   countRejection(s, c);
   if (i < 0) return;
@@ -101,6 +121,31 @@ InputSnapshot InputStage::take(std::uint64_t now_us, bool check_timeouts, FaultC
   s.measured_steer_rad = static_cast<Scalar>(odo_.steer_rad);
 
   for (int i = 0; i < kInputCount; ++i) fresh_[i] = rejected_[i] = false;
+  return s;
+}
+
+RequestSnapshot InputStage::takeRequest(std::uint64_t now_us) {
+  RequestSnapshot s;
+  s.ever = req_ever_;
+  s.rejected = req_rejected_;
+  if (req_ever_ && !req_stale_) {
+    const std::uint32_t before = req_rx_.timeouts;
+    if (protocol::checkTimeout(req_rx_, req_timeout_ms_, now_us) == protocol::Status::Timeout) {
+      req_stale_ = true;
+      s.timed_out_now = req_rx_.timeouts != before;
+      req_prev_engage_ = req_prev_reset_ = true;  // the next sequence arms nothing by itself
+      req_engage_rise_ = req_reset_rise_ = false;
+    }
+  }
+  s.present = req_ever_ && !req_stale_;
+  if (s.present) {
+    s.engage = req_.engage;
+    s.engage_rise = req_engage_rise_;
+    s.driver_override = req_.driver_override || req_override_seen_;
+    s.reset_rise = req_reset_rise_;
+    s.speed_limit_mps = static_cast<Scalar>(req_.speed_limit_mps);
+  }
+  req_rejected_ = req_engage_rise_ = req_reset_rise_ = req_override_seen_ = false;
   return s;
 }
 

@@ -29,6 +29,21 @@ struct InputSnapshot {
   bool odometry_rejected = false;
 };
 
+// What one control period delivered of VehicleRequest (docs/integration.md). Engage and
+// ResetSafeStop count on their 0 -> 1 edge between two accepted frames; the first frame, and
+// the first after an outage, arms nothing (a level of 1 there is "held", not an edge).
+struct RequestSnapshot {
+  bool ever = false;            // a VehicleRequest was accepted since start-up (or clearValues())
+  bool present = false;         // the last one is within its timeout
+  bool timed_out_now = false;   // the request went stale in this period (once per outage)
+  bool rejected = false;        // a VehicleRequest frame failed its checks this period
+  bool engage = false;          // latest accepted level (false unless present)
+  bool engage_rise = false;     // Engage went 0 -> 1 this period
+  bool driver_override = false; // DriverOverride = 1 in the latest frame or any frame this period
+  bool reset_rise = false;      // ResetSafeStop went 0 -> 1 this period
+  Scalar speed_limit_mps = 0;   // latest accepted (meaningful only when present)
+};
+
 class InputStage {
  public:
   // control_period_ms scales the tables' timeouts (3 periods at the table's 100 ms).
@@ -41,6 +56,9 @@ class InputStage {
   // the timeout counters alone.
   InputSnapshot take(std::uint64_t now_us, bool check_timeouts, FaultCounters& c);
 
+  // Closes the period of VehicleRequest (call once per step, after take()).
+  RequestSnapshot takeRequest(std::uint64_t now_us);
+
   // Starts every timeout window at now_us (activation: no frame is "late" from before).
   void restartTimeouts(std::uint64_t now_us);
 
@@ -49,6 +67,8 @@ class InputStage {
 
   const protocol::E2eReceiver& receiver(InputId id) const { return rx_[static_cast<int>(id)]; }
   std::uint32_t timeoutMs(InputId id) const { return timeout_ms_[static_cast<int>(id)]; }
+  const protocol::E2eReceiver& requestReceiver() const { return req_rx_; }
+  std::uint32_t requestTimeoutMs() const { return req_timeout_ms_; }
 
  private:
   protocol::E2eReceiver rx_[kInputCount];
@@ -59,6 +79,18 @@ class InputStage {
   protocol::GnssPosition pos_{};
   protocol::GnssHeading heading_{};
   protocol::Odometry odo_{};
+  // VehicleRequest: its own receiver (it is not a measurement and is watched in every state).
+  protocol::E2eReceiver req_rx_;
+  std::uint32_t req_timeout_ms_ = 0;
+  protocol::VehicleRequest req_{};
+  bool req_ever_ = false;
+  bool req_stale_ = true;        // no frame within the timeout (start-up: none yet)
+  bool req_rejected_ = false;
+  bool req_prev_engage_ = true;  // true: an Engage of 1 is not an edge (first frame, after an outage)
+  bool req_prev_reset_ = true;
+  bool req_engage_rise_ = false;
+  bool req_reset_rise_ = false;
+  bool req_override_seen_ = false;
 };
 
 }  // namespace lmpc::app

@@ -18,6 +18,12 @@ void push(const Msg& msg, std::uint8_t& counter, FaultCounters& c, StepOutput& o
 
 std::uint16_t saturate(int v, int hi) { return static_cast<std::uint16_t>(v < 0 ? 0 : (v > hi ? hi : v)); }
 
+// Inside [-lim, lim]; NaN (unknown) as 0.
+double saturateSigned(double v, double lim) {
+  if (!(v == v)) return 0.0;
+  return v > lim ? lim : (v < -lim ? -lim : v);
+}
+
 }  // namespace
 
 void encodeOutputs(const ControllerReport& rep, TxCounters& tx, FaultCounters& c, StepOutput& out) {
@@ -26,6 +32,17 @@ void encodeOutputs(const ControllerReport& rep, TxCounters& tx, FaultCounters& c
     push(protocol::SteeringCommand{static_cast<double>(out.command(kDelta))}, tx.steering, c, out, rejected);
     push(protocol::SpeedCommand{static_cast<double>(out.command(kV))}, tx.speed, c, out, rejected);
   }
+  protocol::ControllerDiag& d = out.diag;
+  d.state = rep.state;
+  d.not_ready_reasons = rep.not_ready_reasons;
+  d.lateral_error_m = saturateSigned(rep.lateral_error_m, 32.767);
+  d.heading_error_rad = saturateSigned(rep.heading_error_rad, 3.142);
+  d.request_timeout = rep.request_timeout;
+  d.request_rejected = rep.request_rejected;
+  d.speed_limited = rep.speed_limited;
+  d.route_id = rep.route_id;
+  bool diag_rejected = false;
+  push(d, tx.diag, c, out, diag_rejected);
   protocol::ControllerStatus& s = out.status;
   s.verdict = rep.verdict;
   s.safe_stop_request = rep.safe_stop;

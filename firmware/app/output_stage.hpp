@@ -11,7 +11,7 @@
 
 namespace lmpc::app {
 
-inline constexpr int kMaxOutputFrames = 4;  // steering, speed, status, heartbeat
+inline constexpr int kMaxOutputFrames = 5;  // steering, speed, diag, status, heartbeat
 
 // Everything the status and heartbeat frames report about one step.
 struct ControllerReport {
@@ -28,6 +28,14 @@ struct ControllerReport {
   std::uint8_t period_ms = 100;
   std::uint8_t bus_off_count = 0;  // saturating
   bool heartbeat_due = false;
+  // ControllerDiag (saturated and made finite by encodeOutputs).
+  std::uint8_t not_ready_reasons = 0;
+  double lateral_error_m = 0;    // NaN: unknown (sent as 0, NotReadyReasons says why)
+  double heading_error_rad = 0;
+  bool request_timeout = false;
+  bool request_rejected = false;
+  bool speed_limited = false;
+  std::uint8_t route_id = 0;
 };
 
 struct StepOutput {
@@ -36,15 +44,17 @@ struct StepOutput {
   bool send_commands = false;      // false in Standby and Fault: no command frames at all
   Input command = Input::Zero();   // [speed_mps, steer_rad] after the safety layer (unquantized)
   protocol::ControllerStatus status{};  // as encoded into the ControllerStatus frame
+  protocol::ControllerDiag diag{};      // as encoded into the ControllerDiag frame
   protocol::EcuState state = protocol::EcuState::Init;
 };
 
 // Alive counters of the frames we send, 0..14 each.
 struct TxCounters {
-  std::uint8_t steering = 0, speed = 0, status = 0, heartbeat = 0;
+  std::uint8_t steering = 0, speed = 0, status = 0, heartbeat = 0, diag = 0;
 };
 
-// Encodes the step's frames into out (command frames only when out.send_commands).
+// Encodes the step's frames into out (command frames only when out.send_commands), in the order
+// SteeringCommand, SpeedCommand, ControllerDiag, ControllerStatus, Heartbeat (when due).
 void encodeOutputs(const ControllerReport& rep, TxCounters& tx, FaultCounters& c, StepOutput& out);
 
 }  // namespace lmpc::app

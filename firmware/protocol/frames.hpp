@@ -15,8 +15,27 @@ enum class Verdict : std::uint8_t { Init = 0, Trusted = 1, DeadReckoning = 2, Sa
 enum class QpStatusCode : std::uint8_t {  // lmpc::QpStatus values, plus NotRun
   Solved = 0, MaxIterations = 1, Infeasible = 2, NumericalFailure = 3, InvalidProblem = 4, NotRun = 5
 };
-// RouteComplete: active at the end of an open route, stopped there and holding (speed 0).
-enum class EcuState : std::uint8_t { Init = 0, Standby = 1, Active = 2, SafeStop = 3, Fault = 4, RouteComplete = 5 };
+// The lifecycle (docs/integration.md). Standby: not ready to engage (ControllerDiag
+// NotReadyReasons says why); Ready: could engage, waits for VehicleRequest.Engage; Active:
+// engaged, commands sent; SafeStop: engaged, controlled stop latched; RouteComplete: engaged at
+// the end of an open route, stopped there and holding (speed 0); Released: the program stopped
+// the car and hands it back before it exits (sent once, last).
+enum class EcuState : std::uint8_t {
+  Init = 0, Standby = 1, Active = 2, SafeStop = 3, Fault = 4, RouteComplete = 5, Ready = 6, Released = 7
+};
+
+// ControllerDiag.NotReadyReasons bits (8): every reason that keeps the loop from Ready, all
+// that apply at once. 0 means Ready (or engaged: the bits are still computed and sent).
+namespace not_ready {
+inline constexpr std::uint8_t kGnss = 1u << 0;          // no fresh GNSS pose with a usable fix this period
+inline constexpr std::uint8_t kOdometry = 1u << 1;      // no odometry accepted this period
+inline constexpr std::uint8_t kOffPath = 1u << 2;       // lateral distance to the path above the limit
+inline constexpr std::uint8_t kHeading = 1u << 3;       // heading error to the path above the limit
+inline constexpr std::uint8_t kNoRequest = 1u << 4;     // VehicleRequest missing or stale
+inline constexpr std::uint8_t kOverride = 1u << 5;      // VehicleRequest.DriverOverride = 1
+inline constexpr std::uint8_t kSafeStop = 1u << 6;      // a safe stop is latched (ResetSafeStop at standstill)
+inline constexpr std::uint8_t kEngageHeld = 1u << 7;    // Engage is 1 since before Ready: send 0 to arm
+}  // namespace not_ready
 
 // ControllerStatus.FaultFlags bits (6). QP failures are in QpStatus, the dead-reckoning limit in
 // DriftReasons.
@@ -64,7 +83,8 @@ inline constexpr ValueName kQpStatusNames[] = {
 inline constexpr ValueName kEcuStateNames[] = {
     {enumValue(EcuState::Init), "Init"},         {enumValue(EcuState::Standby), "Standby"},
     {enumValue(EcuState::Active), "Active"},     {enumValue(EcuState::SafeStop), "SafeStop"},
-    {enumValue(EcuState::Fault), "Fault"},       {enumValue(EcuState::RouteComplete), "RouteComplete"}};
+    {enumValue(EcuState::Fault), "Fault"},       {enumValue(EcuState::RouteComplete), "RouteComplete"},
+    {enumValue(EcuState::Ready), "Ready"},       {enumValue(EcuState::Released), "Released"}};
 inline constexpr ValueName kNoYesNames[] = {{0, "No"}, {1, "Yes"}};
 
 #define LMPC_E2E_SIGNALS                                  \
@@ -110,6 +130,28 @@ inline constexpr SignalSpec kControllerStatusSignals[] = {
     {"QpIterations", 40, 8, false, 1, 0, 0, 255, ""},
     {"StepTime", 48, 16, false, 1, 0, 0, 65535, "us"},
 };
+// From the vehicle: the lifecycle requests (docs/integration.md). Engage and ResetSafeStop act
+// on their 0 -> 1 edge, DriverOverride as a level; SpeedLimit caps the reference.
+inline constexpr SignalSpec kVehicleRequestSignals[] = {
+    LMPC_E2E_SIGNALS,
+    {"Engage", 12, 1, false, 1, 0, 0, 1, "", LMPC_ENUM(kNoYesNames)},
+    {"DriverOverride", 13, 1, false, 1, 0, 0, 1, "", LMPC_ENUM(kNoYesNames)},
+    {"ResetSafeStop", 14, 1, false, 1, 0, 0, 1, "", LMPC_ENUM(kNoYesNames)},
+    {"SpeedLimit", 16, 16, false, 0.01, 0, 0, 80, "m/s"},
+};
+// Per step, beside ControllerStatus (which is full): the lifecycle state and why it is not
+// Ready, the tracking errors, VehicleRequest supervision and the route id.
+inline constexpr SignalSpec kControllerDiagSignals[] = {
+    LMPC_E2E_SIGNALS,
+    {"EcuState", 12, 4, false, 1, 0, 0, 7, "", LMPC_ENUM(kEcuStateNames)},
+    {"NotReadyReasons", 16, 8, false, 1, 0, 0, 255, ""},
+    {"LateralError", 24, 16, true, 0.001, 0, -32.768, 32.767, "m"},
+    {"HeadingError", 40, 13, true, 0.001, 0, -3.142, 3.142, "rad"},
+    {"RequestTimeout", 53, 1, false, 1, 0, 0, 1, "", LMPC_ENUM(kNoYesNames)},
+    {"RequestRejected", 54, 1, false, 1, 0, 0, 1, "", LMPC_ENUM(kNoYesNames)},
+    {"SpeedLimited", 55, 1, false, 1, 0, 0, 1, "", LMPC_ENUM(kNoYesNames)},
+    {"RouteId", 56, 8, false, 1, 0, 0, 255, ""},
+};
 // SIL only: the harness's clock in lockstep runs (lmpc-ecu --lockstep steps on it).
 inline constexpr SignalSpec kSilTickSignals[] = {
     LMPC_E2E_SIGNALS,
@@ -117,7 +159,7 @@ inline constexpr SignalSpec kSilTickSignals[] = {
 };
 inline constexpr SignalSpec kHeartbeatSignals[] = {
     LMPC_E2E_SIGNALS,
-    {"EcuState", 12, 4, false, 1, 0, 0, 5, "", LMPC_ENUM(kEcuStateNames)},
+    {"EcuState", 12, 4, false, 1, 0, 0, 7, "", LMPC_ENUM(kEcuStateNames)},
     {"Uptime", 16, 32, false, 1, 0, 0, 4294967295.0, "ms"},
     {"ControlPeriod", 48, 8, false, 1, 0, 1, 255, "ms"},
     {"BusOffCount", 56, 8, false, 1, 0, 0, 255, ""},
@@ -134,12 +176,16 @@ inline constexpr FrameSpec kGnssHeading{
     "GNSS_Heading", 0x101, 8, kControlPeriodMs, timeoutForPeriodMs(kControlPeriodMs), 0x4C11, "GNSS", LMPC_SIGNALS(kGnssHeadingSignals)};
 inline constexpr FrameSpec kOdometry{
     "Odometry", 0x102, 8, kControlPeriodMs, timeoutForPeriodMs(kControlPeriodMs), 0x4C12, "VEHICLE", LMPC_SIGNALS(kOdometrySignals)};
+inline constexpr FrameSpec kVehicleRequest{
+    "VehicleRequest", 0x103, 8, kControlPeriodMs, timeoutForPeriodMs(kControlPeriodMs), 0x4C13, "VEHICLE", LMPC_SIGNALS(kVehicleRequestSignals)};
 inline constexpr FrameSpec kSteeringCommand{
     "SteeringCommand", 0x200, 8, kControlPeriodMs, timeoutForPeriodMs(kControlPeriodMs), 0x4C20, "LMPC", LMPC_SIGNALS(kSteeringCommandSignals)};
 inline constexpr FrameSpec kSpeedCommand{
     "SpeedCommand", 0x201, 8, kControlPeriodMs, timeoutForPeriodMs(kControlPeriodMs), 0x4C21, "LMPC", LMPC_SIGNALS(kSpeedCommandSignals)};
 inline constexpr FrameSpec kControllerStatus{
     "ControllerStatus", 0x300, 8, kControlPeriodMs, timeoutForPeriodMs(kControlPeriodMs), 0x4C30, "LMPC", LMPC_SIGNALS(kControllerStatusSignals)};
+inline constexpr FrameSpec kControllerDiag{
+    "ControllerDiag", 0x302, 8, kControlPeriodMs, timeoutForPeriodMs(kControlPeriodMs), 0x4C32, "LMPC", LMPC_SIGNALS(kControllerDiagSignals)};
 inline constexpr FrameSpec kSilTick{
     "SilTick", 0x1F0, 8, kControlPeriodMs, timeoutForPeriodMs(kControlPeriodMs), 0x4C1F, "SIL", LMPC_SIGNALS(kSilTickSignals)};
 inline constexpr FrameSpec kHeartbeat{
@@ -150,7 +196,8 @@ inline constexpr FrameSpec kHeartbeat{
 
 inline constexpr const FrameSpec* kFrames[] = {&kGnssPosition,    &kGnssHeading,  &kOdometry,
                                                &kSteeringCommand, &kSpeedCommand, &kControllerStatus,
-                                               &kHeartbeat,      &kSilTick};
+                                               &kHeartbeat,      &kSilTick,      &kVehicleRequest,
+                                               &kControllerDiag};
 
 constexpr bool framesDistinct() {
   for (std::size_t i = 0; i < std::size(kFrames); ++i)
@@ -166,6 +213,8 @@ static_assert(isValidFrame(kSpeedCommand));
 static_assert(isValidFrame(kControllerStatus));
 static_assert(isValidFrame(kHeartbeat));
 static_assert(isValidFrame(kSilTick));
+static_assert(isValidFrame(kVehicleRequest));
+static_assert(isValidFrame(kControllerDiag));
 static_assert(framesDistinct(), "CAN ids and E2E data IDs must be unique");
 
 }  // namespace lmpc::protocol

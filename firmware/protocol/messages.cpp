@@ -126,6 +126,53 @@ template <> struct Mapping<SilTick> {
   static SilTick get(const SignalValues& s) { return {toUnsigned<std::uint32_t>(s.v[kTime])}; }
 };
 
+template <> struct Mapping<VehicleRequest> {
+  static constexpr const FrameSpec& f = kVehicleRequest;
+  static constexpr std::uint8_t kEngage = idx(f, "Engage"), kOverride = idx(f, "DriverOverride"),
+                                kReset = idx(f, "ResetSafeStop"), kLimit = idx(f, "SpeedLimit");
+  static_assert(found(f, kEngage, kOverride, kReset, kLimit));
+  static void put(const VehicleRequest& m, SignalValues& s) {
+    s.v[kEngage] = m.engage ? 1.0 : 0.0;
+    s.v[kOverride] = m.driver_override ? 1.0 : 0.0;
+    s.v[kReset] = m.reset_safe_stop ? 1.0 : 0.0;
+    s.v[kLimit] = m.speed_limit_mps;
+  }
+  static VehicleRequest get(const SignalValues& s) {
+    return {s.v[kEngage] != 0.0, s.v[kOverride] != 0.0, s.v[kReset] != 0.0, s.v[kLimit]};
+  }
+};
+
+template <> struct Mapping<ControllerDiag> {
+  static constexpr const FrameSpec& f = kControllerDiag;
+  static constexpr std::uint8_t kState = idx(f, "EcuState"), kReasons = idx(f, "NotReadyReasons"),
+                                kLat = idx(f, "LateralError"), kHead = idx(f, "HeadingError"),
+                                kTimeout = idx(f, "RequestTimeout"), kRejected = idx(f, "RequestRejected"),
+                                kLimited = idx(f, "SpeedLimited"), kRoute = idx(f, "RouteId");
+  static_assert(found(f, kState, kReasons, kLat, kHead, kTimeout, kRejected, kLimited, kRoute));
+  static void put(const ControllerDiag& m, SignalValues& s) {
+    s.v[kState] = static_cast<double>(m.state);
+    s.v[kReasons] = static_cast<double>(m.not_ready_reasons);
+    s.v[kLat] = m.lateral_error_m;
+    s.v[kHead] = m.heading_error_rad;
+    s.v[kTimeout] = m.request_timeout ? 1.0 : 0.0;
+    s.v[kRejected] = m.request_rejected ? 1.0 : 0.0;
+    s.v[kLimited] = m.speed_limited ? 1.0 : 0.0;
+    s.v[kRoute] = static_cast<double>(m.route_id);
+  }
+  static ControllerDiag get(const SignalValues& s) {
+    ControllerDiag m;
+    m.state = toEnum<EcuState>(s.v[kState]);
+    m.not_ready_reasons = toUnsigned<std::uint8_t>(s.v[kReasons]);
+    m.lateral_error_m = s.v[kLat];
+    m.heading_error_rad = s.v[kHead];
+    m.request_timeout = s.v[kTimeout] != 0.0;
+    m.request_rejected = s.v[kRejected] != 0.0;
+    m.speed_limited = s.v[kLimited] != 0.0;
+    m.route_id = toUnsigned<std::uint8_t>(s.v[kRoute]);
+    return m;
+  }
+};
+
 template <class Msg>
 EncodeResult encodeAs(const Msg& msg, std::uint8_t counter) {
   SignalValues s{};
@@ -153,6 +200,8 @@ EncodeResult encode(const SpeedCommand& msg, std::uint8_t counter) { return enco
 EncodeResult encode(const ControllerStatus& msg, std::uint8_t counter) { return encodeAs(msg, counter); }
 EncodeResult encode(const Heartbeat& msg, std::uint8_t counter) { return encodeAs(msg, counter); }
 EncodeResult encode(const SilTick& msg, std::uint8_t counter) { return encodeAs(msg, counter); }
+EncodeResult encode(const VehicleRequest& msg, std::uint8_t counter) { return encodeAs(msg, counter); }
+EncodeResult encode(const ControllerDiag& msg, std::uint8_t counter) { return encodeAs(msg, counter); }
 
 template <class Msg>
 DecodeResult<Msg> decode(const hal::CanFrame& frame) {
@@ -179,6 +228,8 @@ LMPC_PROTOCOL_INSTANTIATE(SpeedCommand);
 LMPC_PROTOCOL_INSTANTIATE(ControllerStatus);
 LMPC_PROTOCOL_INSTANTIATE(Heartbeat);
 LMPC_PROTOCOL_INSTANTIATE(SilTick);
+LMPC_PROTOCOL_INSTANTIATE(VehicleRequest);
+LMPC_PROTOCOL_INSTANTIATE(ControllerDiag);
 #undef LMPC_PROTOCOL_INSTANTIATE
 
 }  // namespace lmpc::protocol

@@ -56,6 +56,26 @@ struct Heartbeat {
   std::uint8_t bus_off_count = 0;  // CAN bus-off events since start-up, saturating at 255
 };
 
+// From the vehicle, once per control period (docs/integration.md).
+struct VehicleRequest {
+  bool engage = false;           // 0 -> 1 while Ready engages; 0 disengages at once
+  bool driver_override = false;  // 1 disengages at once, and keeps the loop out of Ready
+  bool reset_safe_stop = false;  // 0 -> 1 at standstill clears a latched safe stop
+  double speed_limit_mps = 0;    // caps the reference speed, 0..80 m/s
+};
+
+// Per step beside ControllerStatus.
+struct ControllerDiag {
+  EcuState state = EcuState::Init;
+  std::uint8_t not_ready_reasons = 0;  // not_ready::k* bits
+  double lateral_error_m = 0;          // to the path, left positive, -32.768..32.767
+  double heading_error_rad = 0;        // vehicle minus path heading, -3.142..3.142
+  bool request_timeout = false;        // VehicleRequest supervised and older than its timeout
+  bool request_rejected = false;       // a VehicleRequest frame failed its checks this step
+  bool speed_limited = false;          // VehicleRequest.SpeedLimit is below the cruise speed
+  std::uint8_t route_id = 0;
+};
+
 // SIL lockstep clock (tools/sil --bus): the end of the simulated period whose step is due.
 struct SilTick {
   std::uint32_t sim_time_ms = 0;  // wraps after 49.7 days
@@ -71,6 +91,8 @@ template <> struct FrameOf<SpeedCommand> { static constexpr const FrameSpec& spe
 template <> struct FrameOf<ControllerStatus> { static constexpr const FrameSpec& spec = kControllerStatus; };
 template <> struct FrameOf<Heartbeat> { static constexpr const FrameSpec& spec = kHeartbeat; };
 template <> struct FrameOf<SilTick> { static constexpr const FrameSpec& spec = kSilTick; };
+template <> struct FrameOf<VehicleRequest> { static constexpr const FrameSpec& spec = kVehicleRequest; };
+template <> struct FrameOf<ControllerDiag> { static constexpr const FrameSpec& spec = kControllerDiag; };
 
 struct EncodeResult {
   Status status = Status::Ok;
@@ -92,6 +114,8 @@ EncodeResult encode(const SpeedCommand& msg, std::uint8_t counter);
 EncodeResult encode(const ControllerStatus& msg, std::uint8_t counter);
 EncodeResult encode(const Heartbeat& msg, std::uint8_t counter);
 EncodeResult encode(const SilTick& msg, std::uint8_t counter);
+EncodeResult encode(const VehicleRequest& msg, std::uint8_t counter);
+EncodeResult encode(const ControllerDiag& msg, std::uint8_t counter);
 
 // Stateless: id, length, CRC and ranges (for logs and tools).
 template <class Msg>

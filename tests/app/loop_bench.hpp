@@ -17,9 +17,17 @@ using BenchPath = ReferencePath<4096>;
 using BenchLoop = ControlLoop<PaperDims, BenchPath>;
 constexpr std::uint64_t kPeriodUs = PaperDims::kPeriodUs;
 
+// The benches of the loop's control behaviour engage by themselves (lmpc-ecu --auto-engage);
+// the lifecycle tests use LoopConfig{} (the product) and send VehicleRequest frames.
+inline LoopConfig benchConfig() {
+  LoopConfig c;
+  c.auto_engage = true;
+  return c;
+}
+
 // Encodes the inputs with one alive counter per frame, as the GNSS node and the gateway do.
 struct FrameSource {
-  std::uint8_t c_pos = 0, c_head = 0, c_odo = 0;
+  std::uint8_t c_pos = 0, c_head = 0, c_odo = 0, c_req = 0;
 
   static hal::CanFrame stamped(protocol::EncodeResult e, std::uint64_t t_us) {
     e.frame.stamp_us = t_us;
@@ -42,6 +50,11 @@ struct FrameSource {
     c_odo = protocol::nextCounter(c_odo);
     return stamped(e, t_us);
   }
+  hal::CanFrame request(const protocol::VehicleRequest& r, std::uint64_t t_us) {
+    const auto e = protocol::encode(r, c_req);
+    c_req = protocol::nextCounter(c_req);
+    return stamped(e, t_us);
+  }
 };
 
 // Rear-axle kinematic bicycle that follows the commands exactly (no actuator lag).
@@ -59,7 +72,8 @@ struct Car {
 };
 
 struct Decoded {
-  bool has_steer = false, has_speed = false, has_status = false, has_heartbeat = false;
+  bool has_steer = false, has_speed = false, has_status = false, has_heartbeat = false, has_diag = false;
+  protocol::ControllerDiag diag{};
   protocol::SteeringCommand steer{};
   protocol::SpeedCommand speed{};
   protocol::ControllerStatus status{};
@@ -82,6 +96,10 @@ inline Decoded decodeOutputs(const StepOutput& out) {
       const auto r = protocol::decode<protocol::ControllerStatus>(f);
       d.has_status = r.status == protocol::Status::Ok;
       d.status = r.value;
+    } else if (f.id == protocol::kControllerDiag.id) {
+      const auto r = protocol::decode<protocol::ControllerDiag>(f);
+      d.has_diag = r.status == protocol::Status::Ok;
+      d.diag = r.value;
     } else if (f.id == protocol::kHeartbeat.id) {
       const auto r = protocol::decode<protocol::Heartbeat>(f);
       d.has_heartbeat = r.status == protocol::Status::Ok;
@@ -108,7 +126,7 @@ inline std::unique_ptr<BenchPath> straightPath() {
 
 // Closed loop of loop + car: each tick() sends this period's frames, steps, drives the car.
 struct Bench {
-  explicit Bench(const LoopConfig& cfg = LoopConfig{}, double v0_mps = 30.0 / 3.6)
+  explicit Bench(const LoopConfig& cfg = benchConfig(), double v0_mps = 30.0 / 3.6)
       : clock(1000000), path(straightPath()), loop(std::make_unique<BenchLoop>(cfg, *path, clock)) {
     car.v_mps = v0_mps;
     now_us = clock.now_us();
@@ -123,6 +141,7 @@ struct Bench {
       loop->onFrame(src.heading(car.phi_rad, rx_us));
     }
     if (send_odometry) loop->onFrame(src.odometry(car.v_mps, car.yawRate(), car.steer_rad, rx_us));
+    if (send_request) loop->onFrame(src.request(request, rx_us));
     const StepOutput& out = loop->step(now_us);
     last = decodeOutputs(out);
     if (out.send_commands) car.step(out.command(kV), out.command(kDelta), 1e-6 * kPeriodUs);
@@ -139,6 +158,8 @@ struct Bench {
   FrameSource src;
   std::uint64_t now_us = 0;
   bool send_gnss = true, send_odometry = true;
+  bool send_request = false;         // VehicleRequest each period (the lifecycle tests)
+  protocol::VehicleRequest request{false, false, false, 80};
   double gnss_offset_m = 0;
   Decoded last;
 };

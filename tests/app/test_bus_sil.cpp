@@ -114,6 +114,7 @@ TEST(AppBusSil, LoopOverLoopbackBusMatchesInProcessController) {
   hal::CanBus& sim_bus = pair->b();
   ASSERT_EQ(ecu_bus.setFilterBlocks(kInputBlock, std::size(kInputBlock)), hal::kOk);
   LoopConfig cfg;
+  cfg.auto_engage = true;  // the SIL: engages with the first fresh inputs
   cfg.mpc.reference_point_m = static_cast<Scalar>(sim::referencePoint_m(spec));
   cfg.v_ref_mps = w.v_ref;
   auto loop = std::make_unique<ControlLoop<PaperDims, HostPath>>(cfg, *w.path, clock);

@@ -59,13 +59,13 @@ TEST(AppControlLoop, StandbyUntilEveryInputArrivedThenActive) {
 // reports RouteComplete and holds there (speed command 0) while it keeps commanding.
 TEST(AppControlLoop, OpenRouteEndsAtAStandstillAndHoldsInRouteComplete) {
   // Given a 60 m straight route from the car's place, the car on it at 5 m/s
-  Bench b(LoopConfig{}, 5.0);
+  Bench b(benchConfig(), 5.0);
   auto xs = std::make_unique<Scalar[]>(121), ys = std::make_unique<Scalar[]>(121);
   for (int i = 0; i <= 120; ++i) xs[i] = static_cast<Scalar>(0.5 * i), ys[i] = 0;
   auto path = std::make_unique<BenchPath>();
   auto cond = std::make_unique<RouteConditioner<121>>();
   ASSERT_EQ(loadRoute(*path, *cond, xs.get(), ys.get(), 121, Scalar(2.6)).status, PathStatus::Ok);
-  b.loop = std::make_unique<BenchLoop>(LoopConfig{}, *path, b.clock);
+  b.loop = std::make_unique<BenchLoop>(benchConfig(), *path, b.clock);
   b.path = std::move(path);
   EnvelopeCheck env;
   bool complete_seen = false;
@@ -323,7 +323,7 @@ TEST(AppControlLoop, OverrunIsMeasuredCountedAndReportedSaturated) {
   for (const std::uint64_t step_us : {std::uint64_t{40000}, std::uint64_t{150000}, std::uint64_t{90000000}}) {
     SlowClock clock(step_us);
     auto path = straightPath();
-    BenchLoop loop(LoopConfig{}, *path, clock);
+    BenchLoop loop(benchConfig(), *path, clock);
     FrameSource src;
     loop.onFrame(src.position(0, 0, 1000));
     loop.onFrame(src.heading(0, 1000));
@@ -337,7 +337,7 @@ TEST(AppControlLoop, OverrunIsMeasuredCountedAndReportedSaturated) {
 }
 
 TEST(AppControlLoop, InvalidConfigurationIsFaultAndNeverCommands) {
-  LoopConfig bad;
+  LoopConfig bad = benchConfig();
   bad.v_ref_mps = 40;  // above the MPC's speed_max_mps
   Bench b(bad);
   for (int k = 0; k < 3; ++k) {
@@ -347,7 +347,7 @@ TEST(AppControlLoop, InvalidConfigurationIsFaultAndNeverCommands) {
       EXPECT_EQ(d.heartbeat.state, protocol::EcuState::Fault);
     }
   }
-  LoopConfig loose;
+  LoopConfig loose = benchConfig();
   loose.limits.steer_max_rad = degToRad(20);  // tighter than the MPC's 25 deg: inconsistent
   Bench b2(loose);
   b2.tick();
@@ -355,7 +355,7 @@ TEST(AppControlLoop, InvalidConfigurationIsFaultAndNeverCommands) {
   EXPECT_FALSE(b2.loop->active());
   // The antenna lever arm: finite, not behind the rear axle, at most 10 m.
   for (Scalar point : {Scalar(-0.1), Scalar(10.5), std::numeric_limits<Scalar>::quiet_NaN()}) {
-    LoopConfig lever;
+    LoopConfig lever = benchConfig();
     lever.mpc.reference_point_m = point;
     Bench b3(lever);
     b3.tick();
@@ -441,7 +441,9 @@ TEST(AppControlLoop, BusOffBeforeActivationIsOnlyCounted) {
 TEST(AppControlLoop, ControllerModesTreatADriftedFixAsThePaperSays) {
   // Given the three modes tracking a straight road, When GNSS jumps 10 m sideways for one step
   for (ControllerMode mode : {ControllerMode::Lmpc, ControllerMode::LmpcPaper, ControllerMode::Mpc}) {
-    Bench b(loopConfigFor(mode));
+    LoopConfig mc = loopConfigFor(mode);
+    mc.auto_engage = true;
+    Bench b(mc);
     for (int k = 0; k < 5; ++k) b.tick();
     b.gnss_offset_m = 0;
     const hal::CanFrame pos = b.src.position(b.car.x_m, b.car.y_m + 10, b.now_us - kPeriodUs / 2);

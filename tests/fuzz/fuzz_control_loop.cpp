@@ -28,6 +28,7 @@ constexpr double kTol = 1e-9;
 struct Harness {
   hal::ManualClock clock{0};
   LoopConfig cfg;
+  cfg.auto_engage = true;  // engaged paths reachable without a VehicleRequest (one may still arrive)
   Loop loop{cfg, fuzzPath(), clock};
   std::uint64_t now_us = 0;
   std::uint8_t counter[3] = {};

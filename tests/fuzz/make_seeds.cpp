@@ -48,6 +48,7 @@ std::vector<Record> silRun(const std::string& drift_spec, std::uint64_t seed, in
   sim::DriftInjector drift(drift_spec, seed);
   hal::ManualClock clock(0);
   app::LoopConfig cfg;
+  cfg.auto_engage = true;  // the seeds drive the loop engaged
   app::ControlLoop<PaperDims, fuzz::FuzzPath> loop(cfg, fuzz::fuzzPath(), clock);
   sim::TruePose start;
   start.yaw_rad = std::atan2(fuzz::fuzzPathY(0.5) - fuzz::fuzzPathY(-0.5), 1.0);

@@ -96,6 +96,26 @@ void printSamples() {
   sample(SilTick{4294967295u}, 14, {{"SimTime", 4294967295.0}});
   sample(Heartbeat{EcuState::SafeStop, 1000u, 100, 3}, 7,
          {{"EcuState", 3}, {"Uptime", 1000}, {"ControlPeriod", 100}, {"BusOffCount", 3}});
+  sample(Heartbeat{EcuState::Released, 5000u, 100, 0}, 2,
+         {{"EcuState", 7}, {"Uptime", 5000}, {"ControlPeriod", 100}, {"BusOffCount", 0}});
+  sample(VehicleRequest{true, false, true, 13.89}, 6,
+         {{"Engage", 1}, {"DriverOverride", 0}, {"ResetSafeStop", 1}, {"SpeedLimit", 13.89}});
+  sample(VehicleRequest{false, true, false, 80}, 14,
+         {{"Engage", 0}, {"DriverOverride", 1}, {"ResetSafeStop", 0}, {"SpeedLimit", 80}});
+  ControllerDiag dg;
+  dg.state = EcuState::Ready;
+  dg.not_ready_reasons = not_ready::kOffPath | not_ready::kHeading;
+  dg.lateral_error_m = -12.345;
+  dg.heading_error_rad = 3.142;
+  dg.request_rejected = true;
+  dg.route_id = 42;
+  sample(dg, 8,
+         {{"EcuState", 6}, {"NotReadyReasons", 12}, {"LateralError", -12.345}, {"HeadingError", 3.142},
+          {"RequestTimeout", 0}, {"RequestRejected", 1}, {"SpeedLimited", 0}, {"RouteId", 42}});
+  const ControllerDiag dtop{EcuState::Released, 255, 32.767, -3.142, true, false, true, 255};
+  sample(dtop, 0,
+         {{"EcuState", 7}, {"NotReadyReasons", 255}, {"LateralError", 32.767}, {"HeadingError", -3.142},
+          {"RequestTimeout", 1}, {"RequestRejected", 0}, {"SpeedLimited", 1}, {"RouteId", 255}});
   std::printf("\n]\n");
 }
 

@@ -139,6 +139,47 @@ TEST_P(ProtocolRoundTrip, Heartbeat) {
   }
 }
 
+TEST_P(ProtocolRoundTrip, VehicleRequest) {
+  std::mt19937 rng(8);
+  for (int i = 0; i < (GetParam() < 0 ? 500 : 1); ++i) {
+    const auto& f = kVehicleRequest;
+    const auto bit = [&](const char* n) { return std::lround(at(f, n, fraction(GetParam(), rng))) != 0; };
+    VehicleRequest m{bit("Engage"), bit("DriverOverride"), bit("ResetSafeStop"),
+                     at(f, "SpeedLimit", fraction(GetParam(), rng))};
+    const VehicleRequest r = roundTrip(m);
+    EXPECT_EQ(r.engage, m.engage);
+    EXPECT_EQ(r.driver_override, m.driver_override);
+    EXPECT_EQ(r.reset_safe_stop, m.reset_safe_stop);
+    EXPECT_NEAR(r.speed_limit_mps, m.speed_limit_mps, halfStep(f, "SpeedLimit"));
+  }
+}
+
+TEST_P(ProtocolRoundTrip, ControllerDiag) {
+  std::mt19937 rng(9);
+  for (int i = 0; i < (GetParam() < 0 ? 500 : 1); ++i) {
+    const auto& f = kControllerDiag;
+    const auto pick = [&](const char* n) { return std::lround(at(f, n, fraction(GetParam(), rng))); };
+    ControllerDiag m;
+    m.state = static_cast<EcuState>(pick("EcuState"));
+    m.not_ready_reasons = static_cast<std::uint8_t>(pick("NotReadyReasons"));
+    m.lateral_error_m = at(f, "LateralError", fraction(GetParam(), rng));
+    m.heading_error_rad = at(f, "HeadingError", fraction(GetParam(), rng));
+    m.request_timeout = pick("RequestTimeout") != 0;
+    m.request_rejected = pick("RequestRejected") != 0;
+    m.speed_limited = pick("SpeedLimited") != 0;
+    m.route_id = static_cast<std::uint8_t>(pick("RouteId"));
+    const ControllerDiag r = roundTrip(m);
+    EXPECT_EQ(r.state, m.state);
+    EXPECT_EQ(r.not_ready_reasons, m.not_ready_reasons);
+    EXPECT_NEAR(r.lateral_error_m, m.lateral_error_m, halfStep(f, "LateralError"));
+    EXPECT_NEAR(r.heading_error_rad, m.heading_error_rad, halfStep(f, "HeadingError"));
+    EXPECT_EQ(r.request_timeout, m.request_timeout);
+    EXPECT_EQ(r.request_rejected, m.request_rejected);
+    EXPECT_EQ(r.speed_limited, m.speed_limited);
+    EXPECT_EQ(r.route_id, m.route_id);
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(MinMaxRandom, ProtocolRoundTrip, ::testing::Values(0.0, 1.0, -1.0),
                          [](const ::testing::TestParamInfo<double>& p) {
                            return p.param == 0.0 ? "Min" : (p.param == 1.0 ? "Max" : "Random");
@@ -191,6 +232,16 @@ TEST(ProtocolEncode, GivenOutOfRangeField_ThenOutOfRangeAndNoFrame) {
   EXPECT_EQ(encode(st, 0).status, Status::OutOfRange);
   EXPECT_EQ(encode(Heartbeat{EcuState::Active, 0, 0}, 0).status, Status::OutOfRange);  // period 0 ms
   EXPECT_EQ(encode(SpeedCommand{1}, 15).status, Status::OutOfRange);                    // counter 15
+  EXPECT_EQ(encode(Heartbeat{static_cast<EcuState>(8), 0, 100}, 0).status, Status::OutOfRange);
+  EXPECT_EQ(encode(VehicleRequest{true, false, false, -0.01}, 0).status, Status::OutOfRange);
+  EXPECT_EQ(encode(VehicleRequest{true, false, false, 80.01}, 0).status, Status::OutOfRange);
+  EXPECT_EQ(encode(VehicleRequest{true, false, false, std::nan("")}, 0).status, Status::NonFinite);
+  ControllerDiag dg;
+  dg.lateral_error_m = 32.768;  // the app saturates before it encodes
+  EXPECT_EQ(encode(dg, 0).status, Status::OutOfRange);
+  dg = ControllerDiag{};
+  dg.heading_error_rad = -3.1425;
+  EXPECT_EQ(encode(dg, 0).status, Status::OutOfRange);
 }
 
 TEST(ProtocolEncode, GivenHeadingOfPi_ThenEncodes) {  // (-pi, pi] fits the table's +-3.1416

@@ -220,7 +220,7 @@ class SocketLink final : public Link {
       return std::string(b);
     };
     ecu_ = std::make_unique<EcuProcess>(std::vector<std::string>{
-        ecuBinary(), "--can", ifname_, "--path", csv_, "--lockstep", "--speed-kmh", num(spec.speed_kmh), "--period-ms",
+        ecuBinary(), "--can", ifname_, "--path", csv_, "--lockstep", "--auto-engage", "--speed-kmh", num(spec.speed_kmh), "--period-ms",
         std::to_string(spec.period_ms), "--controller", app::toString(modeOf(spec.controller)),
         "--reference-point-m", num(referencePoint_m(spec)), "--closed", toString(spec.closed), "--speed-profile",
         toString(spec.speed_profile), "--lat-accel-max", num(spec.lat_accel_max_mps2), "--accel-max",
@@ -313,6 +313,7 @@ class LoopbackLink final : public Link {
   LoopbackLink(const RunSpec& spec, const Polyline& path) : pair_(clock_), fault_(spec.fault) {
     path_ = std::make_unique<HostPath>();
     app::LoopConfig cfg = app::loopConfigFor(modeOf(spec.controller));
+    cfg.auto_engage = true;  // as lmpc-ecu --auto-engage
     cfg.mpc.reference_point_m = static_cast<Scalar>(referencePoint_m(spec));
     applyRouteLimits(spec, cfg.mpc);
     std::string error;

@@ -215,6 +215,7 @@ int main(int argc, char** argv) {
   std::uniform_real_distribution<double> u(0, 1);
 
   app::LoopConfig cfg;
+  cfg.auto_engage = true;  // the SIL: engages with the first fresh inputs
   if (opt.rollback_max_age_s >= 0) cfg.supervisor.rollback_max_age_s = static_cast<Scalar>(opt.rollback_max_age_s);
   if (!opt.route.empty()) cfg.v_ref_mps = static_cast<Scalar>(60 / 3.6);  // laps: the profile sets the speed
   const double v_ref = cfg.v_ref_mps;

@@ -199,7 +199,7 @@ def hexframe(can_id, data):
 # --- periodic mode, bad frames and fuzzing -------------------------------------------------------
 def periodic(a, dec, path_csv, work):
     v = 10 / 3.6
-    ecu = Ecu(a.ecu, path_csv, ["--speed-kmh", "10"], work, "periodic")
+    ecu = Ecu(a.ecu, path_csv, ["--auto-engage", "--speed-kmh", "10"], work, "periodic")
     cap_path = os.path.join(work, "periodic.candump")
     cap = subprocess.Popen(["candump", "-L", IFACE], stdout=open(cap_path, "w"))
     reader = Reader()
@@ -293,7 +293,7 @@ def periodic(a, dec, path_csv, work):
 # --- lockstep: unplugged inputs and bus-off ------------------------------------------------------
 def lockstep(a, dec, path_csv, work, name, steps, send_ids, action=None):
     v = 30 / 3.6
-    ecu = Ecu(a.ecu, path_csv, ["--lockstep", "--speed-kmh", "30"], work, name)
+    ecu = Ecu(a.ecu, path_csv, ["--lockstep", "--auto-engage", "--speed-kmh", "30"], work, name)
     reader = Reader()
     tx = can.Bus(interface="socketcan", channel=IFACE)
     counters = {0x100: 0, 0x101: 0, 0x102: 0}
@@ -425,7 +425,7 @@ def replay(a, dec, path_csv, work):
     with open(ins, "w") as f:
         f.writelines(ln + "\n" for ln in lines if ln.split()[2][:3] in ("100", "101", "102", "1F0"))
     recorded = [ln.split()[2] for ln in lines if ln.split()[2][:3] not in ("100", "101", "102", "1F0")]
-    ecu = Ecu(a.ecu, path_csv, ["--lockstep", "--speed-kmh", "30"], work, "replay")
+    ecu = Ecu(a.ecu, path_csv, ["--lockstep", "--auto-engage", "--speed-kmh", "30"], work, "replay")
     cap_path = os.path.join(work, "replay.candump")
     cap = subprocess.Popen(["candump", "-L", IFACE + ",200:7FE,300:7FE"], stdout=open(cap_path, "w"))
     time.sleep(0.3)
