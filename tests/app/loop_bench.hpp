@@ -140,7 +140,8 @@ struct Bench {
       loop->onFrame(src.position(car.x_m + gnss_offset_m, car.y_m, rx_us));
       loop->onFrame(src.heading(car.phi_rad, rx_us));
     }
-    if (send_odometry) loop->onFrame(src.odometry(car.v_mps, car.yawRate(), car.steer_rad, rx_us));
+    const double odo_v = std::isfinite(odometry_speed_mps) ? odometry_speed_mps : car.v_mps;
+    if (send_odometry) loop->onFrame(src.odometry(odo_v, car.yawRate(), car.steer_rad, rx_us));
     if (send_request) loop->onFrame(src.request(request, rx_us));
     const StepOutput& out = loop->step(now_us);
     last = decodeOutputs(out);
@@ -161,6 +162,7 @@ struct Bench {
   bool send_request = false;         // VehicleRequest each period (the lifecycle tests)
   protocol::VehicleRequest request{false, false, false, 80};
   double gnss_offset_m = 0;
+  double odometry_speed_mps = std::nan("");  // finite: the wheel speed sent instead of the car's
   Decoded last;
 };
 

@@ -385,9 +385,10 @@ int main(int argc, char** argv) {
               "%u bad crc, %u counter repeated, %u counter jumps, %u qp fallbacks, %u limit clamps, %u non-finite\n",
               commanded, fc.safe_stops, restarts, fc.gnss_timeouts, fc.odometry_timeouts, fc.bad_crc,
               fc.counter_repeated, fc.counter_jump, fc.qp_fallbacks, fc.limit_clamps, fc.non_finite_commands);
-  static_assert(app::kSafeStopCauses == 7, "one count per cause below");
+  static_assert(app::kSafeStopCauses == 8, "one count per cause below");
   std::printf("safe stops by cause: odometry timeout %d, dead-reckoning budget %d, step failed %d, time jump %d, "
-              "external %d, bus-off %d\n", causes[1], causes[2], causes[3], causes[4], causes[5], causes[6]);
+              "external %d, bus-off %d, request lost %d\n", causes[1], causes[2], causes[3], causes[4], causes[5],
+              causes[6], causes[7]);
   std::printf("route: %s, %.1f m, progress %.1f m (%d laps)\n",
               opt.route.empty() ? "random open path" : opt.route.c_str(), road.length_m(), progress.progress_m(),
               progress.laps());
