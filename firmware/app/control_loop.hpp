@@ -153,8 +153,8 @@ class ControlLoop {
   // Latches a safe stop from outside (e.g. the program is asked to stop).
   void requestSafeStop() { latch(SafeStopCause::External); }
 
-  // The last output of a program that stops (docs/integration.md): no command frames, the
-  // ControllerDiag and a Heartbeat with EcuState Released. The loop is disengaged; call it once,
+  // The last output of a program that stops (docs/integration.md): no command frames and no
+  // ControllerStatus, only the ControllerDiag and a Heartbeat with EcuState Released. The loop is disengaged; call it once,
   // after the stop ramp, as the last thing sent.
   const StepOutput& release(std::uint64_t now_us) {
     disengage();
@@ -170,6 +170,7 @@ class ControlLoop {
     rep.period_ms = kPeriodMs;
     rep.bus_off_count = counters_.bus_off > 255u ? 255u : static_cast<std::uint8_t>(counters_.bus_off);
     rep.heartbeat_due = true;
+    rep.status_due = false;
     encodeOutputs(rep, tx_, counters_, out);
     return out;
   }

@@ -54,7 +54,7 @@ void encodeOutputs(const ControllerReport& rep, TxCounters& tx, FaultCounters& c
   s.qp_iterations = saturate(rep.qp_iterations, 255);
   s.step_time_us = rep.step_time_us > 65535u ? 65535u : rep.step_time_us;
   bool status_rejected = false;
-  push(s, tx.status, c, out, status_rejected);
+  if (rep.status_due) push(s, tx.status, c, out, status_rejected);
   if (rep.heartbeat_due) {
     protocol::Heartbeat hb;
     hb.state = rep.state;

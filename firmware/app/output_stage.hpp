@@ -28,6 +28,7 @@ struct ControllerReport {
   std::uint8_t period_ms = 100;
   std::uint8_t bus_off_count = 0;  // saturating
   bool heartbeat_due = false;
+  bool status_due = true;  // false: the Released output (ControllerDiag and Heartbeat only)
   // ControllerDiag (saturated and made finite by encodeOutputs).
   std::uint8_t not_ready_reasons = 0;
   double lateral_error_m = 0;    // NaN: unknown (sent as 0, NotReadyReasons says why)

@@ -421,7 +421,7 @@ TEST(AppLifecycle, ReleaseSendsTheReleasedStateAndNoCommand) {
   engage(b);
   b.tick();
   const Decoded d = decodeOutputs(b.loop->release(b.now_us));
-  EXPECT_FALSE(d.has_steer || d.has_speed);
+  EXPECT_FALSE(d.has_steer || d.has_speed || d.has_status);
   ASSERT_TRUE(d.has_heartbeat && d.has_diag);
   EXPECT_EQ(d.heartbeat.state, EcuState::Released);
   EXPECT_EQ(d.diag.state, EcuState::Released);

@@ -261,7 +261,10 @@ def periodic(a, dec, path_csv, work):
     tx.shutdown()
     cap.send_signal(signal.SIGINT)
     cap.wait(5)
-    check(rc == 0, f"periodic: lmpc-ecu survived the injections and exited 0 on SIGTERM (exit {rc})")
+    # The feeder's wheel speed stays at 10 km/h: the ECU ramps its command to 0, waits the 3 s
+    # hold for a standstill that never comes and exits 6 (docs/integration.md, exit codes).
+    check(rc == 6, f"periodic: lmpc-ecu survived the injections and exited 6 on SIGTERM (speed command 0, "
+                   f"no standstill measured) (exit {rc})")
     print("     counters: " + " ".join(f"{k} {v}" for k, v in counters.items() if v), flush=True)
     check(counters.get("bad_crc", 0) >= 2, f"periodic: bad CRC counted ({counters.get('bad_crc')}; 1 cansend + cangen)")
     check(counters.get("out_of_range", 0) >= 4, f"periodic: counter 15 and 3 wheel speeds out of range counted "
