@@ -14,6 +14,11 @@ outages  : lmpc-ecu --lockstep driven by python-can; GNSS silent 0.5 s, 3 s and 
            the reaction of docs/can.md.
 faults   : tools/sil --suite faults over vcan0 (tests/sil/faults/check_faults.py --bus vcan0):
            the bus-level faults with lmpc-ecu as a process, equal to the loopback runs.
+lifecycle: periodic lmpc-ecu --rt against tools/vehicle-example (python-can, the DBC only, its own
+           car): Standby without VehicleRequest, refused 30 m off and facing backwards with the
+           reason bits, no command before Engage while Ready, none within one period after
+           DriverOverride, a lost request latches a stop that ResetSafeStop clears at a
+           standstill only, SIGTERM while driving: ramp, standstill, Released, exit 0.
 replay   : a SIL run's candump log, inputs replayed with canplayer into a fresh lmpc-ecu, gives
            the recorded commands and status again (StepTime, the overrun flag and the CRC over
            them excepted: wall time).
@@ -456,12 +461,161 @@ def replay(a, dec, path_csv, work):
                             f"{len(recorded)} output frames again ({len(got)} captured; StepTime and overrun flag excepted)")
 
 
+# --- lifecycle: a vehicle of its own, the DBC only, periodic lmpc-ecu --rt ----------------------
+def load_vehicle_example():
+    """tools/vehicle-example (no .py suffix) as a module: the documented vehicle side."""
+    import importlib.machinery
+    import importlib.util
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "..", "tools", "vehicle-example")
+    loader = importlib.machinery.SourceFileLoader("vehicle_example", path)
+    spec = importlib.util.spec_from_loader("vehicle_example", loader)
+    mod = importlib.util.module_from_spec(spec)
+    loader.exec_module(mod)
+    return mod
+
+
+def lifecycle(a, dec, path_csv, work):
+    """Standby without VehicleRequest; refused 30 m off and facing backwards; Ready without a
+    command until Engage; DriverOverride stops the commands within one period; a lost request is a
+    latched stop that ResetSafeStop clears at a standstill only; SIGTERM while driving ramps to
+    standstill, sends Released and exits 0. Judged by the frames' kernel stamps, not wall time."""
+    vx = load_vehicle_example()
+    ecu = Ecu(a.ecu, path_csv, ["--rt", "--speed-kmh", "15", "--route-id", "9"], work, "lifecycle")
+    veh = vx.Vehicle(a.dbc, IFACE, vx.Car(30.0, 30.0, 0.0))  # 30 m left of the path
+    nr = lambda d: int(d["NotReadyReasons"])  # noqa: E731
+    veh.send_request = False
+    veh.start()
+    d0 = veh.wait_diag(lambda d: nr(d) & 0x10 and int(d["EcuState"]) == 1, 10)
+    check(d0 is not None, f"lifecycle: without VehicleRequest Standby with NotReadyReasons bit 4 ({d0})")
+    veh.send_request = True
+    time.sleep(0.5)
+    veh.request["Engage"] = 1  # an edge (0 -> 1) while 30 m off: refused
+    time.sleep(0.5)
+    off = veh.wait_diag(lambda d: nr(d) & 0x04, 3)
+    check(off is not None and not nr(off) & 0x08 and abs(off["LateralError"] - 30.0) < 0.1 and off["RouteId"] == 9,
+          f"lifecycle: 30 m off the path: NotReadyReasons bit 2 (not 3), LateralError 30 m on the bus ({off})")
+    veh.request["Engage"] = 0
+    veh.car.place(30.0, 0.0, math.pi)  # on the path, facing backwards
+    time.sleep(0.5)
+    veh.request["Engage"] = 1
+    time.sleep(0.5)
+    back = veh.wait_diag(lambda d: nr(d) & 0x08, 3)
+    check(back is not None and not nr(back) & 0x04 and abs(abs(back["HeadingError"]) - math.pi) < 0.01,
+          f"lifecycle: facing backwards on the path: NotReadyReasons bit 3 (not 2), HeadingError pi ({back})")
+    veh.request["Engage"] = 0
+    veh.car.place(0.0, 0.0, 0.0)  # on the path, along it, at rest
+    ready = veh.wait_diag(lambda d: int(d["EcuState"]) == 6 and nr(d) == 0, 3)
+    time.sleep(1.5)  # Ready, Engage 0: no command may come
+    t_engage = time.time()
+    veh.request["Engage"] = 1
+    eng = veh.wait_diag(lambda d: int(d["EcuState"]) == 2, 3)
+    with veh.lock:
+        early = [e for e in veh.log if e[1] in ("SteeringCommand", "SpeedCommand") and e[0] < t_engage]
+    check(ready is not None and eng is not None and not early,
+          f"lifecycle: Ready with Engage 0 for 1.5 s and no command frame before Engage ({len(early)} early); "
+          f"Active after the edge")
+    time.sleep(6)  # driving
+    v_drive = veh.car.v
+    veh.request["DriverOverride"] = 1
+    veh.car.driver_v = veh.car.v  # the driver holds the speed
+    time.sleep(0.05)
+    with veh.lock:
+        t_ov = next(e[0] for e in veh.log if e[1] == "tx" and e[2]["DriverOverride"] == 1)
+    ov = veh.wait_diag(lambda d: nr(d) & 0x20 and int(d["EcuState"]) == 1, 3)
+    time.sleep(1.0)
+    with veh.lock:
+        after = [e[0] - t_ov for e in veh.log if e[1] in ("SteeringCommand", "SpeedCommand") and e[0] > t_ov]
+    check(ov is not None and v_drive > 1.0 and len(after) <= 2 and all(dt <= T for dt in after),
+          f"lifecycle: DriverOverride at {v_drive:.1f} m/s: Standby with bit 5, command frames after it "
+          f"{[round(x, 3) for x in after]} s (at most the step in progress, within one period)")
+    veh.request["DriverOverride"] = 0
+    veh.request["Engage"] = 0
+    veh.wait_diag(lambda d: int(d["EcuState"]) == 6, 3)
+    veh.request["Engage"] = 1
+    eng2 = veh.wait_diag(lambda d: int(d["EcuState"]) == 2, 3)
+    time.sleep(2)
+    # A lost VehicleRequest (5 periods) while engaged: controlled stop, latched.
+    veh.send_request = False
+    time.sleep(0.5)
+    veh.send_request = True
+    stop = veh.wait_diag(lambda d: int(d["EcuState"]) == 3 and nr(d) & 0x40, 3)
+    time.sleep(0.3)
+    v_reset = veh.car.v
+    veh.request["ResetSafeStop"] = 1  # while moving: refused
+    time.sleep(0.5)
+    still = veh.diag
+    veh.request["ResetSafeStop"] = 0
+    check(eng2 is not None and stop is not None and v_reset > 0.3 and still is not None and nr(still) & 0x40 and
+          int(still["EcuState"]) == 3,
+          f"lifecycle: VehicleRequest lost 0.5 s while engaged: SafeStop latched (bit 6); ResetSafeStop at "
+          f"{v_reset:.2f} m/s refused (still {still and int(still['EcuState'])})")
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and (veh.car.v > 0.02 or veh.car.v_cmd > 0):
+        time.sleep(0.1)
+    time.sleep(0.3)
+    veh.request["ResetSafeStop"] = 1  # at a standstill: clears the latch
+    cleared = veh.wait_diag(lambda d: not nr(d) & 0x40, 3)
+    veh.request["ResetSafeStop"] = 0
+    check(cleared is not None and int(cleared["EcuState"]) in (1, 6),
+          f"lifecycle: ResetSafeStop at a standstill ({veh.car.v:.3f} m/s) cleared the latch ({cleared})")
+    veh.request["Engage"] = 0
+    veh.wait_diag(lambda d: int(d["EcuState"]) == 6, 3)
+    veh.request["Engage"] = 1
+    eng3 = veh.wait_diag(lambda d: int(d["EcuState"]) == 2, 3)
+    time.sleep(4)
+    v_term = veh.car.v
+    t_term = time.time()
+    rc, counters, text = ecu.stop()  # SIGTERM while driving; the vehicle keeps following
+    time.sleep(0.5)
+    veh.stop()
+    with veh.lock:
+        log = list(veh.log)
+    speeds = [e[2]["SpeedCmd"] for e in log if e[1] == "SpeedCommand" and e[2] and e[0] > t_term]
+    released = [e[0] for e in log if e[1] == "Heartbeat" and e[2] and int(e[2]["EcuState"]) == 7]
+    last_cmd = max((e[0] for e in log if e[1] in ("SteeringCommand", "SpeedCommand")), default=0)
+    check(eng3 is not None and v_term > 0.5 and rc == 0 and speeds and speeds[-1] == 0 and
+          all(b <= a_ + 1e-9 for a_, b in zip(speeds, speeds[1:])) and len(released) == 1 and released[0] > last_cmd,
+          f"lifecycle: SIGTERM at {v_term:.2f} m/s: speed command ramped {speeds[:1]} -> {speeds[-1:]} without rising, "
+          f"then Heartbeat Released ({len(released)}), then exit {rc} (0: standstill)")
+    print("     counters: " + " ".join(f"{k} {v}" for k, v in counters.items() if v), flush=True)
+    check(counters.get("engage_refused", 0) >= 2 and counters.get("driver_overrides") == 1 and
+          counters.get("request_timeouts") == 1 and counters.get("reset_refused", 0) >= 1 and
+          counters.get("safe_stop_resets") == 1 and "VehicleRequest lost while engaged" in text,
+          "lifecycle: counted: engage_refused >= 2, driver_overrides 1, request_timeouts 1, reset_refused >= 1, "
+          "safe_stop_resets 1; the cause logged")
+    # Every command inside the limits, per engagement (a new one starts from the measurements).
+    segments, cur, prev_t = [], [], None
+    for e in log:
+        if e[1] == "SpeedCommand" and e[2]:
+            if prev_t is not None and e[0] - prev_t > 0.25:
+                segments.append(cur)
+                cur = []
+            cur.append({"speed": e[2]["SpeedCmd"]})
+            prev_t = e[0]
+        elif e[1] == "SteeringCommand" and e[2] and cur is not None:
+            cur.append({"steer": e[2]["SteerAngleCmd"]})
+    segments.append(cur)
+    sets = []
+    for seg in segments:
+        s, pend = [], {}
+        for x in seg:
+            pend.update(x)
+            if "speed" in pend and "steer" in pend:
+                s.append(pend)
+                pend = {}
+        sets.append(s)
+    for i, s in enumerate(sets):
+        check_limits(s, f"lifecycle: engagement {i + 1}")
+    bad = [e for e in log if e[1] is not None and e[1] != "tx" and e[2] is None]
+    check(not bad, f"lifecycle: every frame from the ECU passed its CRC ({len(log)} logged)")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--ecu", required=True)
     ap.add_argument("--sim", required=True)
     ap.add_argument("--dbc", required=True)
-    ap.add_argument("--only", default="equality,periodic,outages,replay,faults")
+    ap.add_argument("--only", default="equality,periodic,outages,replay,faults,lifecycle")
     ap.add_argument("--log-dir", help="keep the paper suite's candump log here")
     a = ap.parse_args()
     dec = Decoder(a.dbc)
@@ -474,7 +628,7 @@ def main():
         for part in a.only.split(","):
             t0 = time.monotonic()
             {"equality": equality, "periodic": periodic, "outages": outages, "replay": replay,
-             "faults": faults}[part](a, dec, path_csv, work)
+             "faults": faults, "lifecycle": lifecycle}[part](a, dec, path_csv, work)
             print(f"     {part}: {time.monotonic() - t0:.1f} s", flush=True)
     print(f"{results.count(True)} passed, {results.count(False)} failed")
     return 0 if results and all(results) else 1
