@@ -4,7 +4,8 @@
 // (bus-off events, counter jumps and wrap-around).
 // Properties, every step: every frame sent decodes; commands only when the loop is active;
 // every command finite, inside the absolute limits and, between consecutive commanded steps,
-// inside the rate limits (the safe-stop ramp included); a latched safe stop stays latched.
+// inside the rate limits (the safe-stop ramp included); a latched safe stop stays latched (until
+// reset() or an accepted ResetSafeStop).
 #include <cstddef>
 #include <cstdint>
 #include <iterator>
@@ -25,13 +26,21 @@ constexpr std::uint64_t kT_us = PaperDims::kPeriodUs;
 constexpr double kT_s = static_cast<double>(PaperDims::kPeriod_s);
 constexpr double kTol = 1e-9;
 
+// Engaged paths reachable without a VehicleRequest; fuzzed requests still arrive (override,
+// reset, speed limit, their timeout).
+LoopConfig fuzzConfig() {
+  LoopConfig c;
+  c.auto_engage = true;
+  return c;
+}
+
 struct Harness {
   hal::ManualClock clock{0};
-  LoopConfig cfg;
-  cfg.auto_engage = true;  // engaged paths reachable without a VehicleRequest (one may still arrive)
+  LoopConfig cfg = fuzzConfig();
   Loop loop{cfg, fuzzPath(), clock};
   std::uint64_t now_us = 0;
-  std::uint8_t counter[3] = {};
+  std::uint8_t counter[4] = {};
+  std::uint32_t prev_resets = 0;
   bool prev_sent = false;
   Input prev = Input::Zero();
   bool prev_latched = false;
@@ -91,10 +100,16 @@ struct Harness {
     o.steer_rad = static_cast<std::int16_t>(in.u16()) * 1.5e-5;
     feed(protocol::encode(o, nextCounter(in, 2)), stamp(in));
   }
+  void request(FuzzInput& in) {
+    const std::uint8_t bits = in.u8();
+    protocol::VehicleRequest r{(bits & 1) != 0, (bits & 6) == 6, (bits & 8) != 0, in.u16() * 0.01};
+    if (r.speed_limit_mps > 80) r.speed_limit_mps = 80;
+    feed(protocol::encode(r, nextCounter(in, 3)), stamp(in));
+  }
   void rawFrame(FuzzInput& in) {
     hal::CanFrame f;
     const std::uint8_t sel = in.u8();
-    f.id = sel < 192 ? protocol::kGnssPosition.id + sel % 3 : in.u32();
+    f.id = sel < 192 ? protocol::kGnssPosition.id + sel % 4 : in.u32();
     const std::uint8_t len = in.u8();
     f.len = len < 192 ? 8 : len;
     in.bytes(f.data, 8);
@@ -142,6 +157,10 @@ struct Harness {
         speed_frame = true;
       } else if (f.id == protocol::kControllerStatus.id) {
         FUZZ_CHECK(protocol::decode<protocol::ControllerStatus>(f).status == protocol::Status::Ok);
+      } else if (f.id == protocol::kControllerDiag.id) {
+        const auto d = protocol::decode<protocol::ControllerDiag>(f);
+        FUZZ_CHECK(d.status == protocol::Status::Ok);
+        FUZZ_CHECK(d.value.state == out.state);
       } else {
         FUZZ_CHECK(f.id == protocol::kHeartbeat.id);
         FUZZ_CHECK(protocol::decode<protocol::Heartbeat>(f).status == protocol::Status::Ok);
@@ -150,7 +169,8 @@ struct Harness {
     FUZZ_CHECK(out.send_commands == loop.active());
     if (!out.send_commands) FUZZ_CHECK(!steer_frame && !speed_frame);
     const bool latched = loop.safeStopLatched();
-    if (prev_latched) FUZZ_CHECK(latched);  // only reset() clears the latch
+    // only reset() or an accepted ResetSafeStop clears the latch
+    if (prev_latched && loop.counters().safe_stop_resets == prev_resets) FUZZ_CHECK(latched);
     if (out.send_commands) {
       const Input u = out.command;
       FUZZ_CHECK(std::isfinite(u(kV)) && std::isfinite(u(kDelta)));
@@ -169,8 +189,9 @@ struct Harness {
       if (loop.routeComplete() && !latched && prev_sent) FUZZ_CHECK(u(kV) <= prev(kV) + kTol);  // holding ramps down
       FUZZ_CHECK(steer_frame || (loop.counters().command_rejected > 0));
     } else {
-      FUZZ_CHECK(out.state == protocol::EcuState::Standby);
+      FUZZ_CHECK(out.state == protocol::EcuState::Standby || out.state == protocol::EcuState::Ready);
     }
+    prev_resets = loop.counters().safe_stop_resets;
     prev_sent = out.send_commands;
     prev = out.command;
     prev_latched = latched;
@@ -205,6 +226,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
           h->loop.requestSafeStop();
         } else if (op < 192) {
           h->busState(in);
+        } else {
+          h->request(in);
         }
         break;
       default:  // one regular period: all three inputs, then the step on time
