@@ -518,9 +518,11 @@ def lifecycle(a, dec, path_csv, work):
     v_drive = veh.car.v
     veh.request["DriverOverride"] = 1
     veh.car.driver_v = veh.car.v  # the driver holds the speed
-    time.sleep(0.05)
-    with veh.lock:
-        t_ov = next(e[0] for e in veh.log if e[1] == "tx" and e[2]["DriverOverride"] == 1)
+    t_ov, deadline = None, time.monotonic() + 2
+    while t_ov is None and time.monotonic() < deadline:  # the first request that carried it
+        time.sleep(0.02)
+        with veh.lock:
+            t_ov = next((e[0] for e in veh.log if e[1] == "tx" and e[2]["DriverOverride"] == 1), None)
     ov = veh.wait_diag(lambda d: nr(d) & 0x20 and int(d["EcuState"]) == 1, 3)
     time.sleep(1.0)
     with veh.lock:
