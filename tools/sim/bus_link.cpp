@@ -28,8 +28,10 @@ namespace {
 
 constexpr std::uint32_t kReplyTimeout_us = 5000000;   // per step; TCG guests are slow, not that slow
 constexpr int kEcuStartTimeout_ms = 20000;
+// Everything the ECU sends, so that the log of a bus run is the log of a loopback run.
 constexpr std::uint32_t kOutputIds[] = {protocol::kSteeringCommand.id, protocol::kSpeedCommand.id,
-                                        protocol::kControllerStatus.id, protocol::kHeartbeat.id};
+                                        protocol::kControllerDiag.id, protocol::kControllerStatus.id,
+                                        protocol::kHeartbeat.id};
 
 std::uint64_t nowUs(clockid_t clock) {
   timespec ts{};

@@ -278,10 +278,11 @@ def periodic(a, dec, path_csv, work):
           f"periodic: repeated and jumped counters counted (repeated {counters.get('counter_repeated')}, "
           f"jump {counters.get('counter_jump')})")
     check(counters.get("wrong_length", 0) >= 1, f"periodic: wrong length counted ({counters.get('wrong_length')})")
-    # 0x123 by cansend and cangen's 0x103..0x12B (41 ids) are inside the block; the rest is not.
-    check(counters.get("unknown_id", 0) >= 42,
+    # 0x123 by cansend and cangen's 0x104..0x12B (40 ids; 0x103 is VehicleRequest) are inside the
+    # block; the rest is not.
+    check(counters.get("unknown_id", 0) >= 41,
           f"periodic: unknown ids inside the receive block counted ({counters.get('unknown_id')}; 1 cansend + "
-          f"41 cangen ids), those outside dropped by the kernel's CAN_RAW filter")
+          f"40 cangen ids), those outside dropped by the kernel's CAN_RAW filter")
     check(counters.get("odometry_timeouts", -1) == 0, "periodic: no odometry timeout (fed at 10 Hz throughout)")
     steps = steps_of(reader.msgs, dec)
     flags = [int(s["FaultFlags"]) for s in steps]
@@ -435,7 +436,7 @@ def replay(a, dec, path_csv, work):
     recorded = [ln.split()[2] for ln in lines if ln.split()[2][:3] not in ("100", "101", "102", "1F0")]
     ecu = Ecu(a.ecu, path_csv, ["--lockstep", "--auto-engage", "--speed-kmh", "30"], work, "replay")
     cap_path = os.path.join(work, "replay.candump")
-    cap = subprocess.Popen(["candump", "-L", IFACE + ",200:7FE,300:7FE"], stdout=open(cap_path, "w"))
+    cap = subprocess.Popen(["candump", "-L", IFACE + ",200:7FE,300:7FC"], stdout=open(cap_path, "w"))
     time.sleep(0.3)
     subprocess.run(["canplayer", "-I", ins], check=True)
     time.sleep(1.0)
