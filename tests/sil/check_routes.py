@@ -109,6 +109,14 @@ def main():
         write(lap, "x_m,y_m\n" + "".join(
             f"{radius * math.cos(2 * math.pi * i / n):.3f},{radius * math.sin(2 * math.pi * i / n):.3f}\n"
             for i in range(n)))
+        # The vehicle the ECU assumes is reported by --check, and refused outside the safety table.
+        for extra, want, text in ((["--wheelbase-m", "2.8", "--steer-max-deg", "20"], 0,
+                                   "vehicle: wheelbase 2.800 m"), (["--steer-max-deg", "30"], 2, "[5, 25]"),
+                                  (["--wheelbase-m", "0.5"], 2, "--wheelbase-m"), (["--route-id", "256"], 2, "--route-id")):
+            ecu = subprocess.run([a.ecu, "--path", lap, "--check", *extra], capture_output=True, text=True)
+            both = ecu.stdout + ecu.stderr
+            check(ecu.returncode == want and text in both and (want != 0 or "safety table steer <= 20.0 deg" in both),
+                  f"lmpc-ecu --check {' '.join(extra)}: exit {ecu.returncode} (want {want}), '{text}' in: {both.strip()[:300]}")
         for f, want, text in ((comma, 2, ":3:"), (deg, 2, "degrees"), (lap, 0, "closed")):
             ecu = subprocess.run([a.ecu, "--path", f, "--check"], capture_output=True, text=True)
             both = ecu.stdout + ecu.stderr

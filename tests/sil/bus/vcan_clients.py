@@ -258,7 +258,14 @@ def periodic(a, dec, path_csv, work):
     # random lengths and data.
     subprocess.run(["cangen", IFACE, "-I", "i", "-L", "r", "-D", "r", "-g", "1", "-n", "300"], check=True)
     time.sleep(1.0)
-    rc, counters, text = ecu.stop()  # safe-stop ramp while still fed, then exit
+    # Two signals 0.3 s apart: the second does not cut the ramp (from 2.8 m/s at 2 m/s^2: 1.4 s),
+    # it only ends the 3 s wait for a standstill that never comes (the feeder's wheels keep
+    # turning).
+    t_sig = time.monotonic()
+    ecu.p.send_signal(signal.SIGTERM)
+    time.sleep(0.3)
+    rc, counters, text = ecu.stop()  # the second signal; safe-stop ramp while still fed, then exit
+    t_exit = time.monotonic() - t_sig
     state["run"] = False
     feeder.join()
     time.sleep(0.3)
@@ -266,10 +273,12 @@ def periodic(a, dec, path_csv, work):
     tx.shutdown()
     cap.send_signal(signal.SIGINT)
     cap.wait(5)
-    # The feeder's wheel speed stays at 10 km/h: the ECU ramps its command to 0, waits the 3 s
-    # hold for a standstill that never comes and exits 6 (docs/integration.md, exit codes).
-    check(rc == 6, f"periodic: lmpc-ecu survived the injections and exited 6 on SIGTERM (speed command 0, "
-                   f"no standstill measured) (exit {rc})")
+    # The feeder's wheel speed stays at 10 km/h: the ECU ramps its command to 0 and, the second
+    # signal having come, exits 6 at once instead of waiting the 3 s hold (docs/integration.md).
+    check(rc == 6 and "second stop signal" in text and "second signal, speed command 0" in text and
+          1.2 < t_exit < 3.5,
+          f"periodic: lmpc-ecu survived the injections; two SIGTERMs: exit {rc} (6: speed command 0, no standstill "
+          f"measured) {t_exit:.2f} s after the first (the 1.4 s ramp, not the 3 s hold)")
     print("     counters: " + " ".join(f"{k} {v}" for k, v in counters.items() if v), flush=True)
     check(counters.get("bad_crc", 0) >= 2, f"periodic: bad CRC counted ({counters.get('bad_crc')}; 1 cansend + cangen)")
     check(counters.get("out_of_range", 0) >= 4, f"periodic: counter 15 and 3 wheel speeds out of range counted "
