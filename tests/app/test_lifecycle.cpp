@@ -428,5 +428,22 @@ TEST(AppLifecycle, ReleaseSendsTheReleasedStateAndNoCommand) {
   EXPECT_FALSE(b.loop->active());
 }
 
+TEST(AppLifecycle, RequestTimeoutIsThreePeriodsAtEitherControlPeriod) {
+  EXPECT_EQ(InputStage(100).requestTimeoutMs(), 300u);
+  EXPECT_EQ(InputStage(20).requestTimeoutMs(), 60u);
+  // Given a request accepted at t = 0, Then it is present up to the timeout and stale after it,
+  // counted once
+  InputStage st(100);
+  FaultCounters c;
+  FrameSource src;
+  st.onFrame(src.request(protocol::VehicleRequest{false, false, false, 5}, 0), c);
+  EXPECT_TRUE(st.takeRequest(300000).present);
+  const RequestSnapshot late = st.takeRequest(300001);
+  EXPECT_FALSE(late.present);
+  EXPECT_TRUE(late.ever && late.timed_out_now);
+  EXPECT_FALSE(st.takeRequest(400000).timed_out_now);
+  EXPECT_EQ(st.requestReceiver().timeouts, 1u);
+}
+
 }  // namespace
 }  // namespace lmpc::app::test
