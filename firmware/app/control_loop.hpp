@@ -65,6 +65,11 @@ inline constexpr Scalar kMaxReadyDistance_m = 10;
 inline constexpr Scalar kMaxReadyHeading_rad = static_cast<Scalar>(1.5707963267948966);  // 90 deg
 // At or below this measured speed the car is at a standstill (ResetSafeStop, the exit).
 inline constexpr Scalar kStandstill_mps = static_cast<Scalar>(0.1);
+// Ready needs a complete GNSS fix and an odometry frame at most this many periods old (one lost
+// or late frame does not toggle Ready), and an Engage edge while Ready engages in the first of
+// this many periods that brings a fresh fix and odometry (the estimator starts on a fresh fix).
+inline constexpr int kReadyInputPeriods = 2;
+inline constexpr int kEngagePendingPeriods = 3;
 
 // The configuration of each mode, as tools/sim's controllers of the same name use it. The
 // antenna's place is installation data, the same for every mode.
@@ -148,6 +153,7 @@ class ControlLoop {
     inputs_.clearValues();
     have_u_ = false;
     steps_active_ = 0;
+    engage_pending_ = 0;
   }
 
   // Latches a safe stop from outside (e.g. the program is asked to stop).
@@ -201,9 +207,8 @@ class ControlLoop {
       if (cfg_.auto_engage) {
         // The behaviour before the lifecycle: fresh inputs engage, no geometry check.
         if (in.gnss_fresh && in.odometry_fresh && !rq.driver_override && !request_lost) activate(in, now_us);
-      } else if (rq.engage_rise) {
-        if (ready) activate(in, now_us);
-        else bump(counters_.engage_refused);
+      } else {
+        productEngage(in, rq, ready, now_us);
       }
     }
 
@@ -325,8 +330,8 @@ class ControlLoop {
     if (!path_.loaded()) return g;
     const bool engaged_pose = active_ && steps_active_ > 0 && allFinite(last_.estimate.data(), kNx);
     // (steps_active_ > 0: the estimate is this engagement's)
-    const State pose = engaged_pose ? last_.estimate : in.gnss_pose;
-    if (!engaged_pose && !in.gnss_fresh) return g;
+    const State pose = engaged_pose ? last_.estimate : in.last_fix_pose;
+    if (!engaged_pose && !fixRecent(in)) return g;
     if (!allFinite(pose.data(), kNx)) return g;
     PathProjection p;
     if (engaged_pose) {
@@ -346,19 +351,50 @@ class ControlLoop {
   std::uint8_t notReadyReasons(const InputSnapshot& in, const RequestSnapshot& rq, const Geometry& geo) const {
     namespace nr = protocol::not_ready;
     std::uint8_t r = 0;
-    if (!in.gnss_fresh) r |= nr::kGnss;
-    if (!in.odometry_fresh) r |= nr::kOdometry;
+    if (!fixRecent(in)) r |= nr::kGnss;
+    if (in.odometry_age_us > kReadyInputPeriods * static_cast<std::uint64_t>(Dims::kPeriodUs)) r |= nr::kOdometry;
     if (geo.known) {
       if (!(std::fabs(geo.lateral_m) <= cfg_.ready_distance_m)) r |= nr::kOffPath;
       if (!(std::fabs(geo.heading_err_rad) <= cfg_.ready_heading_rad)) r |= nr::kHeading;
-    } else if (in.gnss_fresh) {
+    } else if (fixRecent(in)) {
       r |= nr::kOffPath;  // a fix but no path point to compare with
     }
     if (cfg_.auto_engage ? (rq.ever && !rq.present) : !rq.present) r |= nr::kNoRequest;
     if (rq.driver_override) r |= nr::kOverride;
     if (safe_stop_) r |= nr::kSafeStop;
-    if (!cfg_.auto_engage && rq.present && rq.engage && !rq.engage_rise) r |= nr::kEngageHeld;
+    if (!cfg_.auto_engage && rq.present && rq.engage && !rq.engage_rise && engage_pending_ == 0) r |= nr::kEngageHeld;
     return r;
+  }
+
+  static bool fixRecent(const InputSnapshot& in) {
+    return in.fix_age_us <= kReadyInputPeriods * static_cast<std::uint64_t>(Dims::kPeriodUs);
+  }
+
+  // An Engage edge while Ready engages at once when this period's fix and odometry are fresh,
+  // or in the first such period within kEngagePendingPeriods while still Ready; otherwise it is
+  // refused and counted. Engage released meanwhile cancels it.
+  void productEngage(const InputSnapshot& in, const RequestSnapshot& rq, bool ready, std::uint64_t now_us) {
+    if (rq.engage_rise) {
+      if (ready) {
+        engage_pending_ = kEngagePendingPeriods;
+      } else {
+        engage_pending_ = 0;
+        bump(counters_.engage_refused);
+        return;
+      }
+    }
+    if (engage_pending_ == 0) return;
+    if (!rq.present || !rq.engage) {
+      engage_pending_ = 0;  // released before it took effect
+    } else if (!ready) {
+      engage_pending_ = 0;
+      bump(counters_.engage_refused);
+    } else if (in.gnss_fresh && in.odometry_fresh) {
+      engage_pending_ = 0;
+      activate(in, now_us);
+    } else if (--engage_pending_ == 0) {
+      bump(counters_.engage_refused);
+    }
   }
 
   // DriverOverride and Engage = 0 disengage at once (no command frame this step); ResetSafeStop
@@ -390,6 +426,7 @@ class ControlLoop {
   // u(k-1) from the measurements again. A latched safe stop stays latched.
   void disengage() {
     active_ = false;
+    engage_pending_ = 0;
     route_complete_ = false;
     have_u_ = false;
     steps_active_ = 0;
@@ -474,6 +511,7 @@ class ControlLoop {
   std::uint32_t bus_off_seen_ = 0;  // the HAL's bus_off count at the last onBusState()
   bool in_bus_off_ = false;
   std::uint8_t last_reasons_ = 0;
+  int engage_pending_ = 0;  // periods left for an accepted Engage edge to find fresh inputs
   InputSnapshot last_in_;
   std::uint64_t steps_active_ = 0;  // controller steps since the last activation
 };

@@ -330,9 +330,14 @@ class Runner {
     const app::StepOutput& out = loop_.step(now_us);
     app::sendOutputs(bus_, out, loop_);
     if (out.state != last_state_) {
-      std::fprintf(stderr, "lmpc-ecu: state %s -> %s%s%s\n", stateName(last_state_), stateName(out.state),
-                   out.state == protocol::EcuState::SafeStop ? ": " : "",
-                   out.state == protocol::EcuState::SafeStop ? causeName(loop_.safeStopCause()) : "");
+      if (out.state == protocol::EcuState::Standby) {  // why not Ready (docs/integration.md)
+        std::fprintf(stderr, "lmpc-ecu: state %s -> Standby: NotReadyReasons 0x%02X\n", stateName(last_state_),
+                     static_cast<unsigned>(loop_.notReadyReasons()));
+      } else {
+        std::fprintf(stderr, "lmpc-ecu: state %s -> %s%s%s\n", stateName(last_state_), stateName(out.state),
+                     out.state == protocol::EcuState::SafeStop ? ": " : "",
+                     out.state == protocol::EcuState::SafeStop ? causeName(loop_.safeStopCause()) : "");
+      }
       last_state_ = out.state;
     }
   }

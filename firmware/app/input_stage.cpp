@@ -38,6 +38,7 @@ InputStage::InputStage(std::uint16_t control_period_ms) {
   timeout_ms_[1] = scaledTimeoutMs(protocol::kGnssHeading, control_period_ms);
   timeout_ms_[2] = scaledTimeoutMs(protocol::kOdometry, control_period_ms);
   req_timeout_ms_ = scaledTimeoutMs(protocol::kVehicleRequest, control_period_ms);
+  pair_window_us_ = static_cast<std::uint32_t>(control_period_ms) * 1000u / 4u;
 }
 
 void InputStage::onFrame(const hal::CanFrame& frame, FaultCounters& c) {
@@ -103,13 +104,22 @@ InputSnapshot InputStage::take(std::uint64_t now_us, bool check_timeouts, FaultC
   s.gnss_rejected = rejected_[0] || rejected_[1];
   s.odometry_rejected = rejected_[2];
 
-  const bool gnss_arrived = fresh_[0] && fresh_[1];
+  // A pair: both this period, or straddling the boundary (each frame once).
+  const std::uint64_t tp = rx_[0].last_valid_us, th = rx_[1].last_valid_us;
+  const bool close = (tp > th ? tp - th : th - tp) <= pair_window_us_;
+  const bool straddle = ((fresh_[0] && !fresh_[1] && half_[1]) || (fresh_[1] && !fresh_[0] && half_[0])) && close;
+  const bool gnss_arrived = (fresh_[0] && fresh_[1]) || straddle;
+  half_[0] = fresh_[0] && !gnss_arrived;
+  half_[1] = fresh_[1] && !gnss_arrived;
   const bool gnss_fix = positionUsable(pos_) && heading_.quality != protocol::HeadingQuality::None;
   s.gnss_fresh = gnss_arrived && gnss_fix && !s.gnss_timeout;
   if (gnss_arrived && !gnss_fix) bump(c.gnss_no_fix);
   if (s.gnss_fresh) {
     s.gnss_pose = State(static_cast<Scalar>(pos_.x_m), static_cast<Scalar>(pos_.y_m),
                         static_cast<Scalar>(heading_.heading_rad));
+    have_fix_ = true;
+    fix_pose_ = s.gnss_pose;
+    fix_stamp_us_ = tp > th ? tp : th;
   } else {
     s.gnss_pose.setConstant(std::numeric_limits<Scalar>::quiet_NaN());
   }
@@ -119,6 +129,11 @@ InputSnapshot InputStage::take(std::uint64_t now_us, bool check_timeouts, FaultC
   s.odometry.wheel_speed_mps = static_cast<Scalar>(odo_.wheel_speed_mps);
   s.odometry.yaw_rate_rps = static_cast<Scalar>(odo_.yaw_rate_rps);
   s.measured_steer_rad = static_cast<Scalar>(odo_.steer_rad);
+  if (have_fix_) {
+    s.last_fix_pose = fix_pose_;
+    s.fix_age_us = now_us > fix_stamp_us_ ? now_us - fix_stamp_us_ : 0;
+  }
+  if (ever_[2]) s.odometry_age_us = now_us > rx_[2].last_valid_us ? now_us - rx_[2].last_valid_us : 0;
 
   for (int i = 0; i < kInputCount; ++i) fresh_[i] = rejected_[i] = false;
   return s;
@@ -161,6 +176,8 @@ void InputStage::clearValues() {
     rx_[i].timed_out = false;
     fresh_[i] = rejected_[i] = ever_[i] = false;
   }
+  half_[0] = half_[1] = false;
+  have_fix_ = false;
   pos_ = protocol::GnssPosition{};
   heading_ = protocol::GnssHeading{};
   odo_ = protocol::Odometry{};

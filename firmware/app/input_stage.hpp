@@ -18,7 +18,10 @@ inline constexpr int kInputCount = 3;
 
 // What one control period delivered.
 struct InputSnapshot {
-  bool gnss_fresh = false;        // position and heading accepted this period, both with a fix
+  // Position and heading accepted this period, both with a usable fix; or, when the two straddle
+  // the period boundary, one this period and the other in the previous one within a quarter
+  // period of it (a receiver sends them back to back; the ECU's wake-up can fall between them).
+  bool gnss_fresh = false;
   State gnss_pose = State::Zero();  // NaN unless gnss_fresh: the supervisor then dead-reckons
   bool odometry_fresh = false;    // an odometry frame was accepted this period
   lmpc::Odometry odometry;        // latest accepted; valid false once timed out or never seen
@@ -27,6 +30,11 @@ struct InputSnapshot {
   bool odometry_timeout = false;
   bool gnss_rejected = false;     // a GNSS frame failed its checks this period
   bool odometry_rejected = false;
+  // The latest complete fix (as gnss_pose when it was fresh) and how old it is (the later stamp
+  // of its two frames); UINT64_MAX: none yet. The lifecycle's Ready check uses these.
+  State last_fix_pose = State::Zero();
+  std::uint64_t fix_age_us = UINT64_MAX;
+  std::uint64_t odometry_age_us = UINT64_MAX;  // since the last accepted Odometry
 };
 
 // What one control period delivered of VehicleRequest (docs/integration.md). Engage and
@@ -76,6 +84,11 @@ class InputStage {
   bool fresh_[kInputCount] = {};
   bool rejected_[kInputCount] = {};
   bool ever_[kInputCount] = {};
+  bool half_[2] = {};             // an unpaired GNSS frame of the previous period (position, heading)
+  std::uint32_t pair_window_us_ = 0;
+  bool have_fix_ = false;
+  State fix_pose_ = State::Zero();
+  std::uint64_t fix_stamp_us_ = 0;
   protocol::GnssPosition pos_{};
   protocol::GnssHeading heading_{};
   protocol::Odometry odo_{};

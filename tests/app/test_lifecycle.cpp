@@ -428,6 +428,65 @@ TEST(AppLifecycle, ReleaseSendsTheReleasedStateAndNoCommand) {
   EXPECT_FALSE(b.loop->active());
 }
 
+TEST(AppLifecycle, PositionAndHeadingStraddlingThePeriodBoundaryAreOneFix) {
+  // Given a receiver whose position lands just before a wake-up and its heading just after
+  InputStage st(100);
+  FaultCounters c;
+  FrameSource src;
+  st.onFrame(src.position(1, 0, 99900), c);
+  InputSnapshot a = st.take(100000, false, c);
+  EXPECT_FALSE(a.gnss_fresh);
+  st.onFrame(src.heading(0, 100100), c);
+  st.onFrame(src.odometry(0, 0, 0, 100100), c);
+  // Then the next period has the fix (0.2 ms apart), once
+  InputSnapshot b = st.take(200000, false, c);
+  EXPECT_TRUE(b.gnss_fresh);
+  EXPECT_NEAR(b.gnss_pose(0), 1.0, 1e-9);
+  EXPECT_EQ(b.fix_age_us, 99900u);
+  EXPECT_FALSE(st.take(300000, false, c).gnss_fresh);
+  // A position and a heading a whole period apart are not one fix
+  st.onFrame(src.position(2, 0, 350000), c);
+  EXPECT_FALSE(st.take(400000, false, c).gnss_fresh);
+  st.onFrame(src.heading(0, 450000), c);
+  EXPECT_FALSE(st.take(500000, false, c).gnss_fresh);
+  EXPECT_EQ(st.take(500000, false, c).fix_age_us, 399900u);  // still the fix of t = 0.1 s
+}
+
+TEST(AppLifecycle, EngageInAPeriodWithoutAFreshFixEngagesWithTheNextFix) {
+  // Given a Ready loop, When the Engage edge comes in a period whose GNSS frames are late
+  LoopConfig cfg;
+  Bench b(cfg, 0.0);
+  sendRequests(b);
+  b.tick();
+  ASSERT_EQ(b.last.diag.state, EcuState::Ready);
+  b.send_gnss = false;
+  b.request.engage = true;
+  Decoded d = b.tick();
+  // Then still Ready (one missing fix), no command yet, the engagement pending
+  EXPECT_EQ(d.diag.state, EcuState::Ready);
+  EXPECT_FALSE(d.has_steer || d.has_speed);
+  EXPECT_EQ(d.diag.not_ready_reasons, 0);
+  // When the fix returns, Then it engages on it
+  b.send_gnss = true;
+  d = b.tick();
+  EXPECT_TRUE(d.has_steer && d.has_speed);
+  EXPECT_EQ(b.loop->counters().engage_refused, 0u);
+  // When GNSS stays away longer than the pending window, Then the edge is refused
+  Bench b2(cfg, 0.0);
+  sendRequests(b2);
+  b2.tick();
+  b2.send_gnss = false;
+  b2.request.engage = true;
+  for (int k = 0; k < 4; ++k) d = b2.tick();
+  EXPECT_FALSE(b2.loop->active());
+  EXPECT_EQ(b2.loop->counters().engage_refused, 1u);
+  EXPECT_EQ(d.diag.not_ready_reasons & nr::kGnss, nr::kGnss);
+  b2.send_gnss = true;
+  d = b2.tick();
+  EXPECT_FALSE(b2.loop->active());  // Engage is held now: a new edge is needed
+  EXPECT_EQ(d.diag.not_ready_reasons, nr::kEngageHeld);
+}
+
 TEST(AppLifecycle, RequestTimeoutIsThreePeriodsAtEitherControlPeriod) {
   EXPECT_EQ(InputStage(100).requestTimeoutMs(), 300u);
   EXPECT_EQ(InputStage(20).requestTimeoutMs(), 60u);

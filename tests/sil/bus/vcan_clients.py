@@ -17,8 +17,9 @@ faults   : tools/sil --suite faults over vcan0 (tests/sil/faults/check_faults.py
 lifecycle: periodic lmpc-ecu --rt against tools/vehicle-example (python-can, the DBC only, its own
            car): Standby without VehicleRequest, refused 30 m off and facing backwards with the
            reason bits, no command before Engage while Ready, none within one period after
-           DriverOverride, a lost request latches a stop that ResetSafeStop clears at a
-           standstill only, SIGTERM while driving: ramp, standstill, Released, exit 0.
+           DriverOverride, SpeedLimit caps the speed command, a lost request latches a stop
+           that ResetSafeStop clears at a standstill only, SIGTERM while driving: ramp,
+           standstill, Released, exit 0.
 replay   : a SIL run's candump log, inputs replayed with canplayer into a fresh lmpc-ecu, gives
            the recorded commands and status again (StepTime, the overrun flag and the CRC over
            them excepted: wall time).
@@ -545,7 +546,20 @@ def lifecycle(a, dec, path_csv, work):
     veh.wait_diag(lambda d: int(d["EcuState"]) == 6, 3)
     veh.request["Engage"] = 1
     eng2 = veh.wait_diag(lambda d: int(d["EcuState"]) == 2, 3)
-    time.sleep(2)
+    # SpeedLimit at run time: 1.5 m/s caps the reference; judged over the last second of 3.5 s.
+    v_lim0 = veh.car.v
+    veh.request["SpeedLimit"] = 1.5
+    time.sleep(3.5)
+    lim_diag = veh.diag
+    t_lim = time.time() - 1.0
+    with veh.lock:
+        capped = [e[2]["SpeedCmd"] for e in veh.log if e[1] == "SpeedCommand" and e[2] and e[0] > t_lim]
+    veh.request["SpeedLimit"] = 80
+    check(eng2 is not None and v_lim0 > 1.8 and lim_diag is not None and lim_diag["SpeedLimited"] == 1 and
+          len(capped) >= 5 and max(capped) <= 1.5 + 0.005,
+          f"lifecycle: SpeedLimit 1.5 m/s from {v_lim0:.2f} m/s: SpeedLimited, speed commands of the last second "
+          f"{min(capped, default=0):.2f}..{max(capped, default=0):.2f} m/s")
+    time.sleep(1)
     # A lost VehicleRequest (5 periods) while engaged: controlled stop, latched.
     veh.send_request = False
     time.sleep(0.5)
@@ -557,7 +571,7 @@ def lifecycle(a, dec, path_csv, work):
     time.sleep(0.5)
     still = veh.diag
     veh.request["ResetSafeStop"] = 0
-    check(eng2 is not None and stop is not None and v_reset > 0.3 and still is not None and nr(still) & 0x40 and
+    check(stop is not None and v_reset > 0.3 and still is not None and nr(still) & 0x40 and
           int(still["EcuState"]) == 3,
           f"lifecycle: VehicleRequest lost 0.5 s while engaged: SafeStop latched (bit 6); ResetSafeStop at "
           f"{v_reset:.2f} m/s refused (still {still and int(still['EcuState'])})")
