@@ -19,7 +19,7 @@ lifecycle: periodic lmpc-ecu --rt against tools/vehicle-example (python-can, the
            reason bits, no command before Engage while Ready, none within one period after
            DriverOverride, SpeedLimit caps the speed command, a lost request latches a stop
            that ResetSafeStop clears at a standstill only, SIGTERM while driving: ramp,
-           standstill, Released, exit 0.
+           standstill, Released, exit 0; wheels that never stop: the 3 s hold, Released, exit 6.
 replay   : a SIL run's candump log, inputs replayed with canplayer into a fresh lmpc-ecu, gives
            the recorded commands and status again (StepTime, the overrun flag and the CRC over
            them excepted: wall time).
@@ -634,6 +634,26 @@ def lifecycle(a, dec, path_csv, work):
         check_limits(s, f"lifecycle: engagement {i + 1}")
     bad = [e for e in log if e[1] is not None and e[1] != "tx" and e[2] is None]
     check(not bad, f"lifecycle: every frame from the ECU passed its CRC ({len(log)} logged)")
+
+    # SIGTERM with wheels that never report a standstill: the ramp, the 3 s hold, Released, exit 6.
+    ecu = Ecu(a.ecu, path_csv, ["--rt", "--speed-kmh", "15"], work, "lifecycle-hold")
+    veh = vx.Vehicle(a.dbc, IFACE, vx.Car(0.0, 0.0, 0.0))
+    veh.start()
+    veh.wait_diag(lambda d: int(d["EcuState"]) == 6, 10)
+    veh.request["Engage"] = 1
+    eng = veh.wait_diag(lambda d: int(d["EcuState"]) == 2, 3)
+    time.sleep(3)
+    veh.odometry_speed = 1.0
+    t0 = time.monotonic()
+    rc, counters, text = ecu.stop()
+    t_exit = time.monotonic() - t0
+    time.sleep(0.3)
+    veh.stop()
+    released = [e for e in veh.log if e[1] == "Heartbeat" and e[2] and int(e[2]["EcuState"]) == 7]
+    check(eng is not None and rc == 6 and released and 3.0 <= t_exit < 6.0 and
+          "no standstill measured within the hold time" in text,
+          f"lifecycle: SIGTERM while the wheels report 1 m/s: Released ({len(released)}), exit {rc} (6) "
+          f"{t_exit:.2f} s after the signal (the ramp and the 3 s hold)")
 
 
 def main():
