@@ -37,6 +37,8 @@ InputStage::InputStage(std::uint16_t control_period_ms) {
   timeout_ms_[0] = scaledTimeoutMs(protocol::kGnssPosition, control_period_ms);
   timeout_ms_[1] = scaledTimeoutMs(protocol::kGnssHeading, control_period_ms);
   timeout_ms_[2] = scaledTimeoutMs(protocol::kOdometry, control_period_ms);
+  req_timeout_ms_ = scaledTimeoutMs(protocol::kVehicleRequest, control_period_ms);
+  pair_window_us_ = static_cast<std::uint32_t>(control_period_ms) * 1000u / 4u;
 }
 
 void InputStage::onFrame(const hal::CanFrame& frame, FaultCounters& c) {
@@ -57,6 +59,25 @@ void InputStage::onFrame(const hal::CanFrame& frame, FaultCounters& c) {
     const auto d = protocol::decode<protocol::Odometry>(frame, rx_[i]);
     s = d.status;
     if (s == protocol::Status::Ok) odo_ = d.value;
+  } else if (frame.id == protocol::kVehicleRequest.id) {
+    const auto d = protocol::decode<protocol::VehicleRequest>(frame, req_rx_);
+    countRejection(d.status, c);
+    if (d.status != protocol::Status::Ok) {
+      req_rejected_ = true;
+      return;
+    }
+    const protocol::VehicleRequest& r = d.value;
+    if (!req_stale_) {  // edges only between frames of one unbroken sequence
+      if (r.engage && !req_prev_engage_) req_engage_rise_ = true;
+      if (r.reset_safe_stop && !req_prev_reset_) req_reset_rise_ = true;
+    }
+    if (r.driver_override) req_override_seen_ = true;
+    req_prev_engage_ = r.engage;
+    req_prev_reset_ = r.reset_safe_stop;
+    req_ = r;
+    req_ever_ = true;
+    req_stale_ = false;
+    return;
   }
   countRejection(s, c);
   if (i < 0) return;
@@ -83,13 +104,22 @@ InputSnapshot InputStage::take(std::uint64_t now_us, bool check_timeouts, FaultC
   s.gnss_rejected = rejected_[0] || rejected_[1];
   s.odometry_rejected = rejected_[2];
 
-  const bool gnss_arrived = fresh_[0] && fresh_[1];
+  // A pair: both this period, or straddling the boundary (each frame once).
+  const std::uint64_t tp = rx_[0].last_valid_us, th = rx_[1].last_valid_us;
+  const bool close = (tp > th ? tp - th : th - tp) <= pair_window_us_;
+  const bool straddle = ((fresh_[0] && !fresh_[1] && half_[1]) || (fresh_[1] && !fresh_[0] && half_[0])) && close;
+  const bool gnss_arrived = (fresh_[0] && fresh_[1]) || straddle;
+  half_[0] = fresh_[0] && !gnss_arrived;
+  half_[1] = fresh_[1] && !gnss_arrived;
   const bool gnss_fix = positionUsable(pos_) && heading_.quality != protocol::HeadingQuality::None;
   s.gnss_fresh = gnss_arrived && gnss_fix && !s.gnss_timeout;
   if (gnss_arrived && !gnss_fix) bump(c.gnss_no_fix);
   if (s.gnss_fresh) {
     s.gnss_pose = State(static_cast<Scalar>(pos_.x_m), static_cast<Scalar>(pos_.y_m),
                         static_cast<Scalar>(heading_.heading_rad));
+    have_fix_ = true;
+    fix_pose_ = s.gnss_pose;
+    fix_stamp_us_ = tp > th ? tp : th;
   } else {
     s.gnss_pose.setConstant(std::numeric_limits<Scalar>::quiet_NaN());
   }
@@ -99,8 +129,38 @@ InputSnapshot InputStage::take(std::uint64_t now_us, bool check_timeouts, FaultC
   s.odometry.wheel_speed_mps = static_cast<Scalar>(odo_.wheel_speed_mps);
   s.odometry.yaw_rate_rps = static_cast<Scalar>(odo_.yaw_rate_rps);
   s.measured_steer_rad = static_cast<Scalar>(odo_.steer_rad);
+  if (have_fix_) {
+    s.last_fix_pose = fix_pose_;
+    s.fix_age_us = now_us > fix_stamp_us_ ? now_us - fix_stamp_us_ : 0;
+  }
+  if (ever_[2]) s.odometry_age_us = now_us > rx_[2].last_valid_us ? now_us - rx_[2].last_valid_us : 0;
 
   for (int i = 0; i < kInputCount; ++i) fresh_[i] = rejected_[i] = false;
+  return s;
+}
+
+RequestSnapshot InputStage::takeRequest(std::uint64_t now_us) {
+  RequestSnapshot s;
+  s.ever = req_ever_;
+  s.rejected = req_rejected_;
+  if (req_ever_ && !req_stale_) {
+    const std::uint32_t before = req_rx_.timeouts;
+    if (protocol::checkTimeout(req_rx_, req_timeout_ms_, now_us) == protocol::Status::Timeout) {
+      req_stale_ = true;
+      s.timed_out_now = req_rx_.timeouts != before;
+      req_prev_engage_ = req_prev_reset_ = true;  // the next sequence arms nothing by itself
+      req_engage_rise_ = req_reset_rise_ = false;
+    }
+  }
+  s.present = req_ever_ && !req_stale_;
+  if (s.present) {
+    s.engage = req_.engage;
+    s.engage_rise = req_engage_rise_;
+    s.driver_override = req_.driver_override || req_override_seen_;
+    s.reset_rise = req_reset_rise_;
+    s.speed_limit_mps = static_cast<Scalar>(req_.speed_limit_mps);
+  }
+  req_rejected_ = req_engage_rise_ = req_reset_rise_ = req_override_seen_ = false;
   return s;
 }
 
@@ -116,6 +176,8 @@ void InputStage::clearValues() {
     rx_[i].timed_out = false;
     fresh_[i] = rejected_[i] = ever_[i] = false;
   }
+  half_[0] = half_[1] = false;
+  have_fix_ = false;
   pos_ = protocol::GnssPosition{};
   heading_ = protocol::GnssHeading{};
   odo_ = protocol::Odometry{};

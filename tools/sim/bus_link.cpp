@@ -28,8 +28,10 @@ namespace {
 
 constexpr std::uint32_t kReplyTimeout_us = 5000000;   // per step; TCG guests are slow, not that slow
 constexpr int kEcuStartTimeout_ms = 20000;
+// Everything the ECU sends, so that the log of a bus run is the log of a loopback run.
 constexpr std::uint32_t kOutputIds[] = {protocol::kSteeringCommand.id, protocol::kSpeedCommand.id,
-                                        protocol::kControllerStatus.id, protocol::kHeartbeat.id};
+                                        protocol::kControllerDiag.id, protocol::kControllerStatus.id,
+                                        protocol::kHeartbeat.id};
 
 std::uint64_t nowUs(clockid_t clock) {
   timespec ts{};
@@ -220,7 +222,7 @@ class SocketLink final : public Link {
       return std::string(b);
     };
     ecu_ = std::make_unique<EcuProcess>(std::vector<std::string>{
-        ecuBinary(), "--can", ifname_, "--path", csv_, "--lockstep", "--speed-kmh", num(spec.speed_kmh), "--period-ms",
+        ecuBinary(), "--can", ifname_, "--path", csv_, "--lockstep", "--auto-engage", "--speed-kmh", num(spec.speed_kmh), "--period-ms",
         std::to_string(spec.period_ms), "--controller", app::toString(modeOf(spec.controller)),
         "--reference-point-m", num(referencePoint_m(spec)), "--closed", toString(spec.closed), "--speed-profile",
         toString(spec.speed_profile), "--lat-accel-max", num(spec.lat_accel_max_mps2), "--accel-max",
@@ -313,6 +315,7 @@ class LoopbackLink final : public Link {
   LoopbackLink(const RunSpec& spec, const Polyline& path) : pair_(clock_), fault_(spec.fault) {
     path_ = std::make_unique<HostPath>();
     app::LoopConfig cfg = app::loopConfigFor(modeOf(spec.controller));
+    cfg.auto_engage = true;  // as lmpc-ecu --auto-engage
     cfg.mpc.reference_point_m = static_cast<Scalar>(referencePoint_m(spec));
     applyRouteLimits(spec, cfg.mpc);
     std::string error;

@@ -14,6 +14,12 @@ outages  : lmpc-ecu --lockstep driven by python-can; GNSS silent 0.5 s, 3 s and 
            the reaction of docs/can.md.
 faults   : tools/sil --suite faults over vcan0 (tests/sil/faults/check_faults.py --bus vcan0):
            the bus-level faults with lmpc-ecu as a process, equal to the loopback runs.
+lifecycle: periodic lmpc-ecu --rt against tools/vehicle-example (python-can, the DBC only, its own
+           car): Standby without VehicleRequest, refused 30 m off and facing backwards with the
+           reason bits, no command before Engage while Ready, none within one period after
+           DriverOverride, SpeedLimit caps the speed command, a lost request latches a stop
+           that ResetSafeStop clears at a standstill only, SIGTERM while driving: ramp,
+           standstill, Released, exit 0; wheels that never stop: the 3 s hold, Released, exit 6.
 replay   : a SIL run's candump log, inputs replayed with canplayer into a fresh lmpc-ecu, gives
            the recorded commands and status again (StepTime, the overrun flag and the CRC over
            them excepted: wall time).
@@ -199,7 +205,7 @@ def hexframe(can_id, data):
 # --- periodic mode, bad frames and fuzzing -------------------------------------------------------
 def periodic(a, dec, path_csv, work):
     v = 10 / 3.6
-    ecu = Ecu(a.ecu, path_csv, ["--speed-kmh", "10"], work, "periodic")
+    ecu = Ecu(a.ecu, path_csv, ["--auto-engage", "--speed-kmh", "10"], work, "periodic")
     cap_path = os.path.join(work, "periodic.candump")
     cap = subprocess.Popen(["candump", "-L", IFACE], stdout=open(cap_path, "w"))
     reader = Reader()
@@ -253,7 +259,14 @@ def periodic(a, dec, path_csv, work):
     # random lengths and data.
     subprocess.run(["cangen", IFACE, "-I", "i", "-L", "r", "-D", "r", "-g", "1", "-n", "300"], check=True)
     time.sleep(1.0)
-    rc, counters, text = ecu.stop()  # safe-stop ramp while still fed, then exit
+    # Two signals 0.3 s apart: the second does not cut the ramp (from 2.8 m/s at 2 m/s^2: 1.4 s),
+    # it only ends the 3 s wait for a standstill that never comes (the feeder's wheels keep
+    # turning).
+    t_sig = time.monotonic()
+    ecu.p.send_signal(signal.SIGTERM)
+    time.sleep(0.3)
+    rc, counters, text = ecu.stop()  # the second signal; safe-stop ramp while still fed, then exit
+    t_exit = time.monotonic() - t_sig
     state["run"] = False
     feeder.join()
     time.sleep(0.3)
@@ -261,7 +274,12 @@ def periodic(a, dec, path_csv, work):
     tx.shutdown()
     cap.send_signal(signal.SIGINT)
     cap.wait(5)
-    check(rc == 0, f"periodic: lmpc-ecu survived the injections and exited 0 on SIGTERM (exit {rc})")
+    # The feeder's wheel speed stays at 10 km/h: the ECU ramps its command to 0 and, the second
+    # signal having come, exits 6 at once instead of waiting the 3 s hold (docs/integration.md).
+    check(rc == 6 and "second stop signal" in text and "second signal, speed command 0" in text and
+          1.2 < t_exit < 3.5,
+          f"periodic: lmpc-ecu survived the injections; two SIGTERMs: exit {rc} (6: speed command 0, no standstill "
+          f"measured) {t_exit:.2f} s after the first (the 1.4 s ramp, not the 3 s hold)")
     print("     counters: " + " ".join(f"{k} {v}" for k, v in counters.items() if v), flush=True)
     check(counters.get("bad_crc", 0) >= 2, f"periodic: bad CRC counted ({counters.get('bad_crc')}; 1 cansend + cangen)")
     check(counters.get("out_of_range", 0) >= 4, f"periodic: counter 15 and 3 wheel speeds out of range counted "
@@ -270,10 +288,11 @@ def periodic(a, dec, path_csv, work):
           f"periodic: repeated and jumped counters counted (repeated {counters.get('counter_repeated')}, "
           f"jump {counters.get('counter_jump')})")
     check(counters.get("wrong_length", 0) >= 1, f"periodic: wrong length counted ({counters.get('wrong_length')})")
-    # 0x123 by cansend and cangen's 0x103..0x12B (41 ids) are inside the block; the rest is not.
-    check(counters.get("unknown_id", 0) >= 42,
+    # 0x123 by cansend and cangen's 0x104..0x12B (40 ids; 0x103 is VehicleRequest) are inside the
+    # block; the rest is not.
+    check(counters.get("unknown_id", 0) >= 41,
           f"periodic: unknown ids inside the receive block counted ({counters.get('unknown_id')}; 1 cansend + "
-          f"41 cangen ids), those outside dropped by the kernel's CAN_RAW filter")
+          f"40 cangen ids), those outside dropped by the kernel's CAN_RAW filter")
     check(counters.get("odometry_timeouts", -1) == 0, "periodic: no odometry timeout (fed at 10 Hz throughout)")
     steps = steps_of(reader.msgs, dec)
     flags = [int(s["FaultFlags"]) for s in steps]
@@ -293,7 +312,7 @@ def periodic(a, dec, path_csv, work):
 # --- lockstep: unplugged inputs and bus-off ------------------------------------------------------
 def lockstep(a, dec, path_csv, work, name, steps, send_ids, action=None):
     v = 30 / 3.6
-    ecu = Ecu(a.ecu, path_csv, ["--lockstep", "--speed-kmh", "30"], work, name)
+    ecu = Ecu(a.ecu, path_csv, ["--lockstep", "--auto-engage", "--speed-kmh", "30"], work, name)
     reader = Reader()
     tx = can.Bus(interface="socketcan", channel=IFACE)
     counters = {0x100: 0, 0x101: 0, 0x102: 0}
@@ -425,9 +444,9 @@ def replay(a, dec, path_csv, work):
     with open(ins, "w") as f:
         f.writelines(ln + "\n" for ln in lines if ln.split()[2][:3] in ("100", "101", "102", "1F0"))
     recorded = [ln.split()[2] for ln in lines if ln.split()[2][:3] not in ("100", "101", "102", "1F0")]
-    ecu = Ecu(a.ecu, path_csv, ["--lockstep", "--speed-kmh", "30"], work, "replay")
+    ecu = Ecu(a.ecu, path_csv, ["--lockstep", "--auto-engage", "--speed-kmh", "30"], work, "replay")
     cap_path = os.path.join(work, "replay.candump")
-    cap = subprocess.Popen(["candump", "-L", IFACE + ",200:7FE,300:7FE"], stdout=open(cap_path, "w"))
+    cap = subprocess.Popen(["candump", "-L", IFACE + ",200:7FE,300:7FC"], stdout=open(cap_path, "w"))
     time.sleep(0.3)
     subprocess.run(["canplayer", "-I", ins], check=True)
     time.sleep(1.0)
@@ -453,12 +472,196 @@ def replay(a, dec, path_csv, work):
                             f"{len(recorded)} output frames again ({len(got)} captured; StepTime and overrun flag excepted)")
 
 
+# --- lifecycle: a vehicle of its own, the DBC only, periodic lmpc-ecu --rt ----------------------
+def load_vehicle_example():
+    """tools/vehicle-example (no .py suffix) as a module: the documented vehicle side."""
+    import importlib.machinery
+    import importlib.util
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "..", "tools", "vehicle-example")
+    loader = importlib.machinery.SourceFileLoader("vehicle_example", path)
+    spec = importlib.util.spec_from_loader("vehicle_example", loader)
+    mod = importlib.util.module_from_spec(spec)
+    loader.exec_module(mod)
+    return mod
+
+
+def lifecycle(a, dec, path_csv, work):
+    """Standby without VehicleRequest; refused 30 m off and facing backwards; Ready without a
+    command until Engage; DriverOverride stops the commands within one period; a lost request is a
+    latched stop that ResetSafeStop clears at a standstill only; SIGTERM while driving ramps to
+    standstill, sends Released and exits 0. Judged by the frames' kernel stamps, not wall time."""
+    vx = load_vehicle_example()
+    ecu = Ecu(a.ecu, path_csv, ["--rt", "--speed-kmh", "15", "--route-id", "9"], work, "lifecycle")
+    veh = vx.Vehicle(a.dbc, IFACE, vx.Car(30.0, 30.0, 0.0))  # 30 m left of the path
+    nr = lambda d: int(d["NotReadyReasons"])  # noqa: E731
+    veh.send_request = False
+    veh.start()
+    d0 = veh.wait_diag(lambda d: nr(d) & 0x10 and int(d["EcuState"]) == 1, 10)
+    check(d0 is not None, f"lifecycle: without VehicleRequest Standby with NotReadyReasons bit 4 ({d0})")
+    veh.send_request = True
+    time.sleep(0.5)
+    veh.request["Engage"] = 1  # an edge (0 -> 1) while 30 m off: refused
+    time.sleep(0.5)
+    off = veh.wait_diag(lambda d: nr(d) & 0x04, 3)
+    check(off is not None and not nr(off) & 0x08 and abs(off["LateralError"] - 30.0) < 0.1 and off["RouteId"] == 9,
+          f"lifecycle: 30 m off the path: NotReadyReasons bit 2 (not 3), LateralError 30 m on the bus ({off})")
+    veh.request["Engage"] = 0
+    veh.car.place(30.0, 0.0, math.pi)  # on the path, facing backwards
+    time.sleep(0.5)
+    veh.request["Engage"] = 1
+    time.sleep(0.5)
+    back = veh.wait_diag(lambda d: nr(d) & 0x08, 3)
+    check(back is not None and not nr(back) & 0x04 and abs(abs(back["HeadingError"]) - math.pi) < 0.01,
+          f"lifecycle: facing backwards on the path: NotReadyReasons bit 3 (not 2), HeadingError pi ({back})")
+    veh.request["Engage"] = 0
+    veh.car.place(0.0, 0.0, 0.0)  # on the path, along it, at rest
+    ready = veh.wait_diag(lambda d: int(d["EcuState"]) == 6 and nr(d) == 0, 3)
+    time.sleep(1.5)  # Ready, Engage 0: no command may come
+    t_engage = time.time()
+    veh.request["Engage"] = 1
+    eng = veh.wait_diag(lambda d: int(d["EcuState"]) == 2, 3)
+    with veh.lock:
+        early = [e for e in veh.log if e[1] in ("SteeringCommand", "SpeedCommand") and e[0] < t_engage]
+    check(ready is not None and eng is not None and not early,
+          f"lifecycle: Ready with Engage 0 for 1.5 s and no command frame before Engage ({len(early)} early); "
+          f"Active after the edge")
+    time.sleep(6)  # driving
+    v_drive = veh.car.v
+    veh.request["DriverOverride"] = 1
+    veh.car.driver_v = veh.car.v  # the driver holds the speed
+    t_ov, deadline = None, time.monotonic() + 2
+    while t_ov is None and time.monotonic() < deadline:  # the first request that carried it
+        time.sleep(0.02)
+        with veh.lock:
+            t_ov = next((e[0] for e in veh.log if e[1] == "tx" and e[2]["DriverOverride"] == 1), None)
+    ov = veh.wait_diag(lambda d: nr(d) & 0x20 and int(d["EcuState"]) == 1, 3)
+    time.sleep(1.0)
+    with veh.lock:
+        after = [e[0] - t_ov for e in veh.log if e[1] in ("SteeringCommand", "SpeedCommand") and e[0] > t_ov]
+    check(ov is not None and v_drive > 1.0 and len(after) <= 2 and all(dt <= T for dt in after),
+          f"lifecycle: DriverOverride at {v_drive:.1f} m/s: Standby with bit 5, command frames after it "
+          f"{[round(x, 3) for x in after]} s (at most the step in progress, within one period)")
+    veh.request["DriverOverride"] = 0
+    veh.request["Engage"] = 0
+    veh.wait_diag(lambda d: int(d["EcuState"]) == 6, 3)
+    veh.request["Engage"] = 1
+    eng2 = veh.wait_diag(lambda d: int(d["EcuState"]) == 2, 3)
+    # SpeedLimit at run time: 1.5 m/s caps the reference; judged over the last second of 3.5 s.
+    v_lim0 = veh.car.v
+    veh.request["SpeedLimit"] = 1.5
+    time.sleep(3.5)
+    lim_diag = veh.diag
+    t_lim = time.time() - 1.0
+    with veh.lock:
+        capped = [e[2]["SpeedCmd"] for e in veh.log if e[1] == "SpeedCommand" and e[2] and e[0] > t_lim]
+    veh.request["SpeedLimit"] = 80
+    check(eng2 is not None and v_lim0 > 1.8 and lim_diag is not None and lim_diag["SpeedLimited"] == 1 and
+          len(capped) >= 5 and max(capped) <= 1.5 + 0.005,
+          f"lifecycle: SpeedLimit 1.5 m/s from {v_lim0:.2f} m/s: SpeedLimited, speed commands of the last second "
+          f"{min(capped, default=0):.2f}..{max(capped, default=0):.2f} m/s")
+    time.sleep(1)
+    # A lost VehicleRequest (5 periods) while engaged: controlled stop, latched.
+    veh.send_request = False
+    time.sleep(0.5)
+    veh.send_request = True
+    stop = veh.wait_diag(lambda d: int(d["EcuState"]) == 3 and nr(d) & 0x40, 3)
+    time.sleep(0.3)
+    v_reset = veh.car.v
+    veh.request["ResetSafeStop"] = 1  # while moving: refused
+    time.sleep(0.5)
+    still = veh.diag
+    veh.request["ResetSafeStop"] = 0
+    check(stop is not None and v_reset > 0.3 and still is not None and nr(still) & 0x40 and
+          int(still["EcuState"]) == 3,
+          f"lifecycle: VehicleRequest lost 0.5 s while engaged: SafeStop latched (bit 6); ResetSafeStop at "
+          f"{v_reset:.2f} m/s refused (still {still and int(still['EcuState'])})")
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and (veh.car.v > 0.02 or veh.car.v_cmd > 0):
+        time.sleep(0.1)
+    time.sleep(0.3)
+    veh.request["ResetSafeStop"] = 1  # at a standstill: clears the latch
+    cleared = veh.wait_diag(lambda d: not nr(d) & 0x40, 3)
+    veh.request["ResetSafeStop"] = 0
+    check(cleared is not None and int(cleared["EcuState"]) in (1, 6),
+          f"lifecycle: ResetSafeStop at a standstill ({veh.car.v:.3f} m/s) cleared the latch ({cleared})")
+    veh.request["Engage"] = 0
+    veh.wait_diag(lambda d: int(d["EcuState"]) == 6, 3)
+    veh.request["Engage"] = 1
+    eng3 = veh.wait_diag(lambda d: int(d["EcuState"]) == 2, 3)
+    time.sleep(4)
+    v_term = veh.car.v
+    t_term = time.time()
+    rc, counters, text = ecu.stop()  # SIGTERM while driving; the vehicle keeps following
+    time.sleep(0.5)
+    veh.stop()
+    with veh.lock:
+        log = list(veh.log)
+    speeds = [e[2]["SpeedCmd"] for e in log if e[1] == "SpeedCommand" and e[2] and e[0] > t_term]
+    released = [e[0] for e in log if e[1] == "Heartbeat" and e[2] and int(e[2]["EcuState"]) == 7]
+    last_cmd = max((e[0] for e in log if e[1] in ("SteeringCommand", "SpeedCommand")), default=0)
+    check(eng3 is not None and v_term > 0.5 and rc == 0 and speeds and speeds[-1] == 0 and
+          all(b <= a_ + 1e-9 for a_, b in zip(speeds, speeds[1:])) and len(released) == 1 and released[0] > last_cmd,
+          f"lifecycle: SIGTERM at {v_term:.2f} m/s: speed command ramped {speeds[:1]} -> {speeds[-1:]} without rising, "
+          f"then Heartbeat Released ({len(released)}), then exit {rc} (0: standstill)")
+    print("     counters: " + " ".join(f"{k} {v}" for k, v in counters.items() if v), flush=True)
+    check(counters.get("engage_refused", 0) >= 2 and counters.get("driver_overrides") == 1 and
+          counters.get("request_timeouts") == 1 and counters.get("reset_refused", 0) >= 1 and
+          counters.get("safe_stop_resets") == 1 and "VehicleRequest lost while engaged" in text,
+          "lifecycle: counted: engage_refused >= 2, driver_overrides 1, request_timeouts 1, reset_refused >= 1, "
+          "safe_stop_resets 1; the cause logged")
+    # Every command inside the limits, per engagement (a new one starts from the measurements).
+    segments, cur, prev_t = [], [], None
+    for e in log:
+        if e[1] == "SpeedCommand" and e[2]:
+            if prev_t is not None and e[0] - prev_t > 0.25:
+                segments.append(cur)
+                cur = []
+            cur.append({"speed": e[2]["SpeedCmd"]})
+            prev_t = e[0]
+        elif e[1] == "SteeringCommand" and e[2] and cur is not None:
+            cur.append({"steer": e[2]["SteerAngleCmd"]})
+    segments.append(cur)
+    sets = []
+    for seg in segments:
+        s, pend = [], {}
+        for x in seg:
+            pend.update(x)
+            if "speed" in pend and "steer" in pend:
+                s.append(pend)
+                pend = {}
+        sets.append(s)
+    for i, s in enumerate(sets):
+        check_limits(s, f"lifecycle: engagement {i + 1}")
+    bad = [e for e in log if e[1] is not None and e[1] != "tx" and e[2] is None]
+    check(not bad, f"lifecycle: every frame from the ECU passed its CRC ({len(log)} logged)")
+
+    # SIGTERM with wheels that never report a standstill: the ramp, the 3 s hold, Released, exit 6.
+    ecu = Ecu(a.ecu, path_csv, ["--rt", "--speed-kmh", "15"], work, "lifecycle-hold")
+    veh = vx.Vehicle(a.dbc, IFACE, vx.Car(0.0, 0.0, 0.0))
+    veh.start()
+    veh.wait_diag(lambda d: int(d["EcuState"]) == 6, 10)
+    veh.request["Engage"] = 1
+    eng = veh.wait_diag(lambda d: int(d["EcuState"]) == 2, 3)
+    time.sleep(3)
+    veh.odometry_speed = 1.0
+    t0 = time.monotonic()
+    rc, counters, text = ecu.stop()
+    t_exit = time.monotonic() - t0
+    time.sleep(0.3)
+    veh.stop()
+    released = [e for e in veh.log if e[1] == "Heartbeat" and e[2] and int(e[2]["EcuState"]) == 7]
+    check(eng is not None and rc == 6 and released and 3.0 <= t_exit < 6.0 and
+          "no standstill measured within the hold time" in text,
+          f"lifecycle: SIGTERM while the wheels report 1 m/s: Released ({len(released)}), exit {rc} (6) "
+          f"{t_exit:.2f} s after the signal (the ramp and the 3 s hold)")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--ecu", required=True)
     ap.add_argument("--sim", required=True)
     ap.add_argument("--dbc", required=True)
-    ap.add_argument("--only", default="equality,periodic,outages,replay,faults")
+    ap.add_argument("--only", default="equality,periodic,outages,replay,faults,lifecycle")
     ap.add_argument("--log-dir", help="keep the paper suite's candump log here")
     a = ap.parse_args()
     dec = Decoder(a.dbc)
@@ -471,7 +674,7 @@ def main():
         for part in a.only.split(","):
             t0 = time.monotonic()
             {"equality": equality, "periodic": periodic, "outages": outages, "replay": replay,
-             "faults": faults}[part](a, dec, path_csv, work)
+             "faults": faults, "lifecycle": lifecycle}[part](a, dec, path_csv, work)
             print(f"     {part}: {time.monotonic() - t0:.1f} s", flush=True)
     print(f"{results.count(True)} passed, {results.count(False)} failed")
     return 0 if results and all(results) else 1
