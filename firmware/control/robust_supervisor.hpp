@@ -61,8 +61,9 @@ class RobustSupervisor {
   // meas: GNSS pose chi_meas(k); prev: the estimate this supervisor returned last step;
   // u_in: input applied over the last period; odo: odometry of the last period; ref: the
   // reference point of eq. 22 for PredictionModel::Linearized without odometry (or nullptr).
-  SupervisorVerdict update(const State& meas_in, const State& prev, const Input& u_in, const Odometry& odo,
-                           Scalar period_s, const LinearizationPoint* ref);
+  // Kept out of line: the Cortex-M7 timing (tools/timing/m7_icount.py) starts at its entry.
+  [[gnu::noinline]] inline SupervisorVerdict update(const State& meas_in, const State& prev, const Input& u_in,
+                                                    const Odometry& odo, Scalar period_s, const LinearizationPoint* ref);
 
  private:
   struct Motion {  // what the prediction assumes over this period
@@ -622,7 +623,7 @@ inline void RobustSupervisor::carryAnchor(const StepContext& c, const Decision& 
   }
 }
 
-inline SupervisorVerdict RobustSupervisor::update(const State& meas_in, const State& prev, const Input& u_in,
+SupervisorVerdict RobustSupervisor::update(const State& meas_in, const State& prev, const Input& u_in,
                                                   const Odometry& odo, Scalar period_s, const LinearizationPoint* ref) {
   StepContext c;
   c.meas_ok = allFinite(meas_in.data(), kNx);

@@ -10,7 +10,7 @@ also advances while QEMU waits on the host (gdbstub round trips, semihosting out
 ever adds time; with sleep=off QEMU jumps the clock to the timer's deadline at every stop, which
 makes the timer useless. So measure_min() runs the replay several times and keeps each step's
 minimum, an upper bound of the true count that tightens with the number of runs. A step is measured
-from the entry of DriftSupervisor::step to the return of LtvMpc::step, which brackets the
+from the entry of RobustSupervisor::update to the return of LtvMpc::step, which brackets the
 inlined Lmpc::step (supervisor, adaptation, MPC) of firmware/m7/replay.cpp; the loop's own
 bookkeeping and the printing of the command are outside. The ELF is not changed.
 """
@@ -99,7 +99,7 @@ def measure(elf, qemu="qemu-system-arm", nm="arm-none-eabi-nm", objdump="arm-non
             timeout_s=300):
     """Returns dict: steps (per-step instruction counts), total (instructions from reset to the
     last step's end), output (semihosting console text)."""
-    sup = symbol(elf, nm, "_ZN4lmpc15DriftSupervisor4step")
+    sup = symbol(elf, nm, "_ZN4lmpc16RobustSupervisor6update")
     sizes = subprocess.run([nm, "-S", elf], capture_output=True, text=True, check=True).stdout
     mpc = next(int(l.split()[0], 16) for l in sizes.splitlines()
                if len(l.split()) == 4 and l.split()[3].startswith("_ZN4lmpc6LtvMpcINS_7MpcDims") and "4stepI" in l)
