@@ -369,7 +369,7 @@ inline void RobustSupervisor::updateInnovationTests(const State& meas, const Sta
   const Scalar ex = meas(kX) - pred_from_last(kX), ey = meas(kY) - pred_from_last(kY);
   const Scalar e[3] = {c * ex + s * ey, -s * ex + c * ey, wrapAngle(meas(kPhi) - pred_from_last(kPhi))};
   const Scalar v = std::fabs(m.speed_mps);
-  const Scalar k[3] = {(p.cusum_slack_mps + p.cusum_identified_sigmas * speedScaleSigma() * v) * t_s,
+  const Scalar k[3] = {(p.cusum_along_slack_mps + p.cusum_identified_sigmas * speedScaleSigma() * v) * t_s,
                        (p.cusum_slack_mps + (slipAllow(m) - p.slip_base_rad) * v) * t_s, p.cusum_yaw_slack_rps * t_s};
   const Scalar h[3] = {p.cusum_threshold_m, p.cusum_threshold_m, p.cusum_yaw_threshold_rad};
   for (int i = 0; i < 3; ++i) {  // clamp at 2h: recovery after a drift stops is bounded

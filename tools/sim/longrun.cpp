@@ -264,6 +264,10 @@ int main(int argc, char** argv) {
   double max_lat_m = 0, sum_lat2 = 0, dist_m = 0;
   int lat_samples = 0;
   std::vector<double> lat_abs;
+  // Standing still, not in a safe stop, off the road: a car the controller does not move.
+  int stuck_steps = 0, stuck_runs = 0;
+  bool stuck_prev = false;
+  double stuck_worst_m = 0;
   const auto violation = [&](int k, const char* what, double v) {
     if (violations++ < 10) std::fprintf(stderr, "lmpc_longrun: step %d: %s (%.9g)\n", k, what, v);
   };
@@ -345,6 +349,11 @@ int main(int argc, char** argv) {
         sum_lat2 += e * e;
         lat_abs.push_back(e);
         ++lat_samples;
+        const bool stuck = truth.speed_mps < 0.05 && out.command(kV) == 0 && e > 0.5 && !loop->routeComplete();
+        stuck_steps += stuck;
+        stuck_runs += stuck && !stuck_prev;
+        stuck_prev = stuck;
+        if (stuck) stuck_worst_m = std::max(stuck_worst_m, e);
       }
     } else if (got_steer || got_speed) {
       violation(k, "command frames while not active", 0);
@@ -396,6 +405,8 @@ int main(int argc, char** argv) {
               "restart %d\n", stops_in_drift, stops_in_outage, stops_after_restart);
   std::printf("tracking (truth against the road, driving): lateral max %.3f m, rms %.3f m, p99 %.3f m\n", max_lat_m,
               lat_samples > 0 ? std::sqrt(sum_lat2 / lat_samples) : 0.0, lat_p99);
+  std::printf("standing still off the road (> 0.5 m, not latched, speed command 0): %d times, %.1f s, "
+              "up to %.3f m\n", stuck_runs, stuck_steps * kT_s, stuck_worst_m);
   std::printf("memory: VmRSS after setup %ld kB, after first window %ld kB, end %ld kB, VmHWM %ld kB\n", rss_start_kb,
               rss_after_first_kb, rss_end_kb, hwm_kb);
   std::printf("step time, first %.0f s: median %.1f us, mean %.1f us, p99 %.1f us, max %.1f us\n", opt.window_s,
