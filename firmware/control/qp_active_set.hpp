@@ -16,36 +16,73 @@ class ActiveSetFactor {
   using MatNN = Eigen::Matrix<Scalar, N, N>;
 
   // H = L L' (lower triangle of H read), then J = L^-T, no active constraint. R holds L
-  // meanwhile; it is overwritten by the first add. False if H is not numerically SPD.
-  // Cholesky of h + shift I (shift 0: h itself).
+  // meanwhile; it is overwritten by the first add. False if H is not numerically SPD (a
+  // non-positive or non-finite pivot: any non-finite value in L's row i reaches pivot i, so a
+  // true return means L and the lower triangle of H are finite). J is not checked here: see
+  // jFinite(). Cholesky of h + shift I (shift 0: h itself).
   bool factorize(const MatNN& h, Scalar shift = 0) {
     // Hand-written on purpose: Eigen's LLT and triangular solve on a 30x30 block go through
     // the blocked kernels, which link malloc into the bare-metal image (tools/memcheck).
-    MatNN& l = r_;
+    // Column-major throughout: blocks of kBlock consecutive rows of one column are accumulated
+    // in registers over all the columns before it (loads only, contiguous, vectorized), in the
+    // textbook order of operations (each entry sums its terms in the same order, so the
+    // rounding of the row-wise loops).
+    Scalar* const l = r_.data();
     for (int j = 0; j < N; ++j) {
-      Scalar pivot = h(j, j) + shift;
-      for (int k = 0; k < j; ++k) pivot -= l(j, k) * l(j, k);
+      // Left-looking: column j of L = (h(j:N, j) - sum_k l(j, k) l(j:N, k)) / l(j, j).
+      Scalar* const lj = l + j * N;
+      const Scalar* const hj = h.data() + j * N;
+      for (int i0 = j; i0 < N; i0 += kBlock)
+        forBlock(N - i0, [&](auto b) { choleskyBlock<decltype(b)::value>(l, j, i0, hj, lj, i0 == j ? shift : Scalar(0)); });
+      const Scalar pivot = lj[j];
       if (!(pivot > 0) || !std::isfinite(pivot)) return false;
       const Scalar l_jj = std::sqrt(pivot);
-      l(j, j) = l_jj;
-      for (int i = j + 1; i < N; ++i) {
-        Scalar s = h(i, j);
-        for (int k = 0; k < j; ++k) s -= l(i, k) * l(j, k);
-        l(i, j) = s / l_jj;
-      }
+      lj[j] = l_jj;
+      for (int i = j + 1; i < N; ++i) lj[i] /= l_jj;
     }
-    // Column c of L^-1 by forward substitution L y = e_c; J = L^-T takes it as row c.
-    j_.setZero();
-    for (int c = 0; c < N; ++c) {
-      j_(c, c) = 1 / l(c, c);
-      for (int i = c + 1; i < N; ++i) {
-        Scalar s = 0;
-        for (int k = c; k < i; ++k) s -= l(i, k) * j_(c, k);
-        j_(c, i) = s / l(i, i);
-      }
+    // J = L^-T is upper triangular: L' J = I gives column i of J from the columns before it,
+    // J(0:i, i) = -(sum_k l(i, k) J(0:i, k)) / l(i, i), J(i, i) = 1 / l(i, i). Each entry sums
+    // in the order of the forward substitution L y = e_c (terms of the zeros below J's diagonal
+    // inside a block add nothing).
+    Scalar* const jm = j_.data();
+    for (int i = 0; i < N; ++i) {
+      Scalar* const ji = jm + i * N;
+      const Scalar l_ii = l[i + i * N];
+      for (int c0 = 0; c0 < i; c0 += kBlock)
+        forBlock(i - c0, [&](auto b) { inverseBlock<decltype(b)::value>(l, jm, i, c0, l_ii, ji); });
+      ji[i] = 1 / l_ii;
+      for (int c = i + 1; c < N; ++c) ji[c] = 0;
     }
     q_ = 0;
-    return j_.allFinite();
+    return true;
+  }
+
+  // Every entry of J finite. After a successful factorize() only a non-finite J can make
+  // the unconstrained minimizer -J J' f of finite f non-finite (J(c, c) > 0 multiplies every
+  // column's contribution), so callers check that vector and ask this only when it fails.
+  bool jFinite() const { return allFiniteFast(j_.data(), N * N); }
+
+  // Unconstrained minimizer x = -H^-1 f = -J J' f right after factorize(): J is upper
+  // triangular then, so only its upper triangle is read. tmp is scratch.
+  void unconstrainedMinimizer(const VecN& f, VecN& tmp, VecN& x) const {
+    for (int c = 0; c < N; ++c) tmp(c) = j_.col(c).head(c + 1).dot(f.head(c + 1));
+    x.setZero();
+    for (int c = 0; c < N; ++c) x.head(c + 1) -= tmp(c) * j_.col(c).head(c + 1);
+  }
+
+  // Finiteness of n values in one sweep: v * 0 is 0 for a finite v and NaN otherwise; four
+  // independent sums so that the loop vectorizes without reassociating anything.
+  static bool allFiniteFast(const Scalar* v, int n) {
+    Scalar s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+    int i = 0;
+    for (; i + 4 <= n; i += 4) {
+      s0 += v[i] * 0;
+      s1 += v[i + 1] * 0;
+      s2 += v[i + 2] * 0;
+      s3 += v[i + 3] * 0;
+    }
+    for (; i < n; ++i) s0 += v[i] * 0;
+    return (s0 + s1) + (s2 + s3) == 0;
   }
 
   int active() const { return q_; }
@@ -128,6 +165,55 @@ class ActiveSetFactor {
   }
 
  private:
+  static constexpr int kBlock = 8;  // rows held in registers by the factorization's blocks
+
+  template <int B>
+  struct BlockSize {
+    static constexpr int value = B;
+  };
+  // f(BlockSize<min(n, kBlock)>) with the size known at compile time (n >= 1).
+  template <class F>
+  static void forBlock(int n, F&& f) {
+    switch (n < kBlock ? n : kBlock) {
+      case 1: f(BlockSize<1>{}); break;
+      case 2: f(BlockSize<2>{}); break;
+      case 3: f(BlockSize<3>{}); break;
+      case 4: f(BlockSize<4>{}); break;
+      case 5: f(BlockSize<5>{}); break;
+      case 6: f(BlockSize<6>{}); break;
+      case 7: f(BlockSize<7>{}); break;
+      default: f(BlockSize<kBlock>{}); break;
+    }
+  }
+  static_assert(kBlock == 8, "forBlock dispatches 1..8");
+
+  // Rows i0..i0+B-1 of column j of L before the division by l(j, j): h(i, j) (plus `add`
+  // on the first row) minus l(i, k) l(j, k) for k = 0..j-1 in that order.
+  template <int B>
+  static void choleskyBlock(const Scalar* l, int j, int i0, const Scalar* hj, Scalar* lj, Scalar add) {
+    Scalar acc[B];
+    for (int t = 0; t < B; ++t) acc[t] = hj[i0 + t];
+    acc[0] += add;
+    for (int k = 0; k < j; ++k) {
+      const Scalar m = l[j + k * N];
+      const Scalar* lk = l + k * N + i0;
+      for (int t = 0; t < B; ++t) acc[t] -= lk[t] * m;
+    }
+    for (int t = 0; t < B; ++t) lj[i0 + t] = acc[t];
+  }
+
+  // Rows c0..c0+B-1 of column i of J: -(sum over k = c0..i-1 of l(i, k) J(c, k)) / l(i, i).
+  template <int B>
+  static void inverseBlock(const Scalar* l, const Scalar* jm, int i, int c0, Scalar l_ii, Scalar* ji) {
+    Scalar acc[B] = {};
+    for (int k = c0; k < i; ++k) {
+      const Scalar m = l[i + k * N];
+      const Scalar* jk = jm + k * N + c0;
+      for (int t = 0; t < B; ++t) acc[t] -= m * jk[t];
+    }
+    for (int t = 0; t < B; ++t) ji[c0 + t] = acc[t] / l_ii;
+  }
+
   // Rotation [c s; -s c] mapping (a, b) to (h, 0); false when b is already zero.
   static bool givens(Scalar a, Scalar b, Scalar& c, Scalar& s) {
     if (b == 0) return false;

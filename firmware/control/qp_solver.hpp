@@ -90,11 +90,29 @@ class QpSolver {
   static constexpr int kLower = 1;   // active as n'x >= b with n = a, b = lower bound
   static constexpr int kUpper = -1;  // active as n'x >= b with n = -a, b = -upper bound
 
-  static bool isValid(const QpProblem<N, M>& p) {
-    bool ok = p.H.allFinite() && p.f.allFinite() && p.A.allFinite();
-    ok = ok && p.lb.allFinite() && p.ub.allFinite() && p.lbA.allFinite() && p.ubA.allFinite();
-    ok = ok && (p.lb.array() <= p.ub.array()).all() && (p.lbA.array() <= p.ubA.array()).all();
-    return ok;
+  // Finite data and consistent bounds, each value read once: the vectors, then A column by
+  // column with the row norms of the violation scaling (rows of A are strided) in the same pass,
+  // and H (all of it: a non-finite entry in the triangle the solver does not read is still
+  // corrupt data).
+  bool isValid(const QpProblem<N, M>& p) {
+    using F = ActiveSetFactor<N>;
+    bool ok = F::allFiniteFast(p.f.data(), N) && F::allFiniteFast(p.lb.data(), N) &&
+              F::allFiniteFast(p.ub.data(), N) && F::allFiniteFast(p.lbA.data(), M) &&
+              F::allFiniteFast(p.ubA.data(), M);
+    for (int i = 0; i < N; ++i) ok &= p.lb(i) <= p.ub(i);
+    for (int i = 0; i < M; ++i) ok &= p.lbA(i) <= p.ubA(i);
+    if (!ok) return false;
+    VecM sq = VecM::Zero(), nonfinite = VecM::Zero();
+    for (int k = 0; k < N; ++k) {
+      const Scalar* a = &p.A(0, k);
+      for (int i = 0; i < M; ++i) {
+        sq(i) += a[i] * a[i];
+        nonfinite(i) += a[i] * 0;  // NaN once any entry of row i is not finite
+      }
+    }
+    if (!F::allFiniteFast(nonfinite.data(), M)) return false;
+    row_norm_ = sq.cwiseSqrt();
+    return F::allFiniteFast(p.H.data(), N * N);
   }
 
   void setNan() {
@@ -128,25 +146,30 @@ class QpSolver {
 
   QpStatus run(const QpProblem<N, M>& p) {
     shift_ = 0;
-    if (!factor_.factorize(p.H)) {
+    if (!factorizeAndMinimize(p, 0)) {
       // Rounding can make a positive definite H look indefinite: in single precision the MPC's
       // QPs have cond(H) x eps ~ 1 (docs/qp.md "Float"). One retry on H + shift I, the shift of
       // the size of that rounding (N eps max|H_ii|: 2.7 at the MPC's 1.5e6 in float, 1e-8 in
       // double). A truly indefinite H stays indefinite and is reported.
       const Scalar shift = static_cast<Scalar>(N) * std::numeric_limits<Scalar>::epsilon() *
                            p.H.diagonal().cwiseAbs().maxCoeff();
-      if (!(shift > 0) || !std::isfinite(shift) || !factor_.factorize(p.H, shift)) return QpStatus::NumericalFailure;
+      if (!(shift > 0) || !std::isfinite(shift) || !factorizeAndMinimize(p, shift)) return QpStatus::NumericalFailure;
       shift_ = shift;
     }
-    // Unconstrained minimizer x = -H^-1 f = -J J' f.
-    tmp_.noalias() = factor_.j().transpose() * p.f;
-    x_unc_.noalias() = -(factor_.j() * tmp_);
     x_ = x_unc_;
-    for (int i = 0; i < M; ++i) row_norm_(i) = p.A.row(i).norm();
     is_active_.fill(0);
     const QpStatus warm = warmStart(p);
     if (warm != QpStatus::Solved) return finish(warm);
     return finish(dualIterations(p));
+  }
+
+  // H + shift I = L L', J = L^-T and the unconstrained minimizer x_unc = -J J' f. False when the
+  // Cholesky factorization fails or J is not finite (checked only when x_unc is not: see
+  // ActiveSetFactor::jFinite).
+  bool factorizeAndMinimize(const QpProblem<N, M>& p, Scalar shift) {
+    if (!factor_.factorize(p.H, shift)) return false;
+    factor_.unconstrainedMinimizer(p.f, tmp_, x_unc_);
+    return ActiveSetFactor<N>::allFiniteFast(x_unc_.data(), N) || factor_.jFinite();
   }
 
   // Adds the remembered constraints as equalities, then drops wrong-sign multipliers one at a
