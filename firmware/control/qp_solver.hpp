@@ -91,8 +91,8 @@ class QpSolver {
   static constexpr int kUpper = -1;  // active as n'x >= b with n = -a, b = -upper bound
 
   // Finite data and consistent bounds, each value read once: the vectors, then A column by
-  // column with the row norms of the violation scaling (rows of A are strided) in the same pass,
-  // and H (all of it: a non-finite entry in the triangle the solver does not read is still
+  // column in the pass that gives the row norms of the violation scaling (rows of A are
+  // strided), and H (all of it: a non-finite entry in the triangle the solver does not read is still
   // corrupt data).
   bool isValid(const QpProblem<N, M>& p) {
     using F = ActiveSetFactor<N>;
@@ -102,15 +102,14 @@ class QpSolver {
     for (int i = 0; i < N; ++i) ok &= p.lb(i) <= p.ub(i);
     for (int i = 0; i < M; ++i) ok &= p.lbA(i) <= p.ubA(i);
     if (!ok) return false;
-    VecM sq = VecM::Zero(), nonfinite = VecM::Zero();
+    // Squared row norms: finite only if A is (a non-finite sum is a non-finite entry, or a
+    // finite one above sqrt(max): told apart by the exact sweep, taken only then).
+    VecM sq = VecM::Zero();
     for (int k = 0; k < N; ++k) {
       const Scalar* a = &p.A(0, k);
-      for (int i = 0; i < M; ++i) {
-        sq(i) += a[i] * a[i];
-        nonfinite(i) += a[i] * 0;  // NaN once any entry of row i is not finite
-      }
+      for (int i = 0; i < M; ++i) sq(i) += a[i] * a[i];
     }
-    if (!F::allFiniteFast(nonfinite.data(), M)) return false;
+    if (!F::allFiniteFast(sq.data(), M) && !F::allFiniteFast(p.A.data(), M * N)) return false;
     row_norm_ = sq.cwiseSqrt();
     return F::allFiniteFast(p.H.data(), N * N);
   }
@@ -172,39 +171,56 @@ class QpSolver {
     return ActiveSetFactor<N>::allFiniteFast(x_unc_.data(), N) || factor_.jFinite();
   }
 
-  // Adds the remembered constraints as equalities, then drops wrong-sign multipliers one at a
-  // time until the equality-constrained minimizer is dual feasible. Solved here means "go on".
+  // Adds the remembered constraints that the current point violates (equalities always) as
+  // equalities, then drops wrong-sign multipliers one at a time until the equality-constrained
+  // minimizer is dual feasible; again from that point with the remembered constraints not yet
+  // tried, until no more is violated. Solved here means "go on". A remembered constraint that
+  // holds is left to the dual iterations: where the set moved (the shifted set is the wrong
+  // one, docs/qp.md "Warm start") adding it costs an add and a drop, and the cold start
+  // spends nothing on it.
   QpStatus warmStart(const QpProblem<N, M>& p) {
-    for (int k = 0; k < warm_count_; ++k) {
-      const int id = warm_id_[k];
-      const int side = warm_side_[k];
-      projectNormal(p, id, side, d_);
-      const int q = factor_.active();
-      const Scalar d2_sq = d_.tail(N - q).squaredNorm();
-      if (!(d2_sq > kDepTol * kDepTol * d_.squaredNorm())) continue;  // dependent: skip
-      factor_.add(d_);
-      active_id_[q] = id;
-      active_side_[q] = static_cast<std::int8_t>(side);
-      is_active_[id] = static_cast<std::int8_t>(side);
-    }
-    while (factor_.active() > 0) {
-      equalityMinimizer(p);
-      int worst = -1;
-      Scalar worst_u = 0;
-      const Scalar u_tol = kFeasTol * (1 + u_.head(factor_.active()).cwiseAbs().maxCoeff());
-      for (int k = 0; k < factor_.active(); ++k) {
-        if (isEquality(p, active_id_[k])) continue;
-        if (u_(k) < -u_tol && u_(k) < worst_u) {
-          worst_u = u_(k);
-          worst = k;
+    bool tried[N] = {};
+    for (;;) {
+      bool added = false;
+      for (int k = 0; k < warm_count_; ++k) {
+        if (tried[k]) continue;
+        const int id = warm_id_[k];
+        const int side = warm_side_[k];
+        if (!isEquality(p, id)) {
+          const Scalar b = rhsOf(p, id, side);
+          if (!(b - normalDot(p, id, side, x_) > kFeasTol * (1 + std::abs(b)))) continue;
         }
+        tried[k] = true;
+        projectNormal(p, id, side, d_);
+        const int q = factor_.active();
+        const Scalar d2_sq = d_.tail(N - q).squaredNorm();
+        if (!(d2_sq > kDepTol * kDepTol * d_.squaredNorm())) continue;  // dependent: skip
+        factor_.add(d_);
+        active_id_[q] = id;
+        active_side_[q] = static_cast<std::int8_t>(side);
+        is_active_[id] = static_cast<std::int8_t>(side);
+        added = true;
       }
-      if (worst < 0) break;
-      if (iterations_ >= MaxIter) return QpStatus::MaxIterations;
-      dropActive(worst);
-      ++iterations_;
+      if (!added) break;
+      while (factor_.active() > 0) {
+        equalityMinimizer(p);
+        int worst = -1;
+        Scalar worst_u = 0;
+        const Scalar u_tol = kFeasTol * (1 + u_.head(factor_.active()).cwiseAbs().maxCoeff());
+        for (int k = 0; k < factor_.active(); ++k) {
+          if (isEquality(p, active_id_[k])) continue;
+          if (u_(k) < -u_tol && u_(k) < worst_u) {
+            worst_u = u_(k);
+            worst = k;
+          }
+        }
+        if (worst < 0) break;
+        if (iterations_ >= MaxIter) return QpStatus::MaxIterations;
+        dropActive(worst);
+        ++iterations_;
+      }
+      if (factor_.active() == 0) x_ = x_unc_;  // every remembered constraint was dropped
     }
-    if (factor_.active() == 0) x_ = x_unc_;  // every remembered constraint was dropped
     for (int k = 0; k < factor_.active(); ++k)
       if (!isEquality(p, active_id_[k])) u_(k) = u_(k) > 0 ? u_(k) : 0;
     return QpStatus::Solved;

@@ -295,7 +295,7 @@ TEST(QpSolver, GivenShiftThenRememberedIndicesMoveAndTailIsForgotten) {
   EXPECT_EQ(s.warmStartSize(), 0);
 }
 
-TEST(QpSolver, GivenWrongWarmStartThenDropsItAndStillSolves) {
+TEST(QpSolver, GivenWrongWarmStartThenItIsNotAddedAndCostsWhatColdDoes) {
   QpProblem<4, 1> p;
   p.H.setIdentity();
   p.f << -5, 0, 0, 5;
@@ -306,9 +306,37 @@ TEST(QpSolver, GivenWrongWarmStartThenDropsItAndStillSolves) {
   p.ubA << 1;
   QpSolver<4, 1, 20> s;
   ASSERT_EQ(s.solve(p), QpStatus::Solved);
-  p.f = -p.f;  // both remembered sides are now wrong
+  p.f = -p.f;  // both remembered sides are now wrong: the unconstrained minimizer meets them
   ASSERT_EQ(s.solve(p), QpStatus::Solved);
-  EXPECT_EQ(s.iterations(), 4);  // two drops, two adds
+  EXPECT_EQ(s.iterations(), 2);  // nothing added from the warm start, two adds as cold
+  EXPECT_LE(test::kktResiduals(p, s).worst(), kKktTol);
+  QpSolver<4, 1, 20> cold;
+  ASSERT_EQ(cold.solve(p), QpStatus::Solved);
+  EXPECT_EQ(cold.iterations(), 2);
+  EXPECT_LE((s.x() - cold.x()).cwiseAbs().maxCoeff(), kSingle ? 1e-6 : 1e-12);
+}
+
+TEST(QpSolver, GivenRememberedConstraintViolatedButNotActiveThenWarmStartDropsIt) {
+  // min 0.5 |x - c|^2  s.t.  x0 <= 1.5 (bound), x0 + x1 <= 1 (row).
+  QpProblem<2, 1> p;
+  p.H.setIdentity();
+  p.lb.setConstant(-10);
+  p.ub << 1.5, 10;
+  p.A << 1, 1;
+  p.lbA << -10;
+  p.ubA << 1;
+  p.f << -3, 0;  // c = (3, 0): both active, x = (1.5, -0.5)
+  QpSolver<2, 1, 20> s;
+  ASSERT_EQ(s.solve(p), QpStatus::Solved);
+  ASSERT_EQ(s.warmStartSize(), 2);
+  // c = (2, 2): x_unc violates both remembered constraints, but only the row is active at
+  // x = (0.5, 0.5); together as equalities the bound's multiplier is negative: one drop.
+  p.f << -2, -2;
+  ASSERT_EQ(s.solve(p), QpStatus::Solved);
+  EXPECT_EQ(s.iterations(), 1);
+  EXPECT_EQ(s.activeCount(), 1);
+  EXPECT_NEAR(s.x()(0), 0.5, kSingle ? 1e-6 : 1e-12);
+  EXPECT_NEAR(s.x()(1), 0.5, kSingle ? 1e-6 : 1e-12);
   EXPECT_LE(test::kktResiduals(p, s).worst(), kKktTol);
 }
 
