@@ -327,12 +327,22 @@ class LtvMpc {
         s_d[c1] = d_keep * s_d[c1] + d_in;
       }
       // Output eta(i+1) = chi_err(i+1); only the first `cols` columns of Theta_i are nonzero.
-      // The inner loop runs down a column of H, contiguous in memory.
-      for (int c2 = 0; c2 < cols; ++c2) {
+      // The inner loop runs down two columns of H at once (contiguous in memory, the
+      // sensitivities loaded once for both); each entry is the same expression as one at a time.
+      for (int c2 = 0; c2 < cols; c2 += 2) {
         const Scalar w0 = q[0] * s_x[c2], w1 = q[1] * s_y[c2], w2 = q[2] * s_p[c2];
         qp_.f(c2) += w0 * e_chi(0) + w1 * e_chi(1) + w2 * e_chi(2);
         Scalar* h_col = &qp_.H(0, c2);
-        for (int c1 = c2; c1 < cols; ++c1) h_col[c1] += w0 * s_x[c1] + w1 * s_y[c1] + w2 * s_p[c1];
+        h_col[c2] += w0 * s_x[c2] + w1 * s_y[c2] + w2 * s_p[c2];
+        const int c3 = c2 + 1;  // cols is even: kNu columns per input step
+        const Scalar v0 = q[0] * s_x[c3], v1 = q[1] * s_y[c3], v2 = q[2] * s_p[c3];
+        qp_.f(c3) += v0 * e_chi(0) + v1 * e_chi(1) + v2 * e_chi(2);
+        Scalar* h_next = &qp_.H(0, c3);
+        for (int c1 = c3; c1 < cols; ++c1) {
+          const Scalar sx = s_x[c1], sy = s_y[c1], sp = s_p[c1];
+          h_col[c1] += w0 * sx + w1 * sy + w2 * sp;
+          h_next[c1] += v0 * sx + v1 * sy + v2 * sp;
+        }
       }
     }
     for (int i = 0; i < Nc; ++i) {

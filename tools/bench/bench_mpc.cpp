@@ -1,7 +1,8 @@
 // The whole MPC step (reference sampling, linearization, condensing, QP, projection) and the
 // QP alone, on a closed loop of the controller's own (identified) model along the sine at 50 km/h with the
 // paper's +10 m drift for 1 s in every 10 s (so bounds become active). Per-step wall time is
-// reported as median / p99 / max counters.   lmpc_bench --benchmark_filter=Mpc
+// reported as median / p99 / max counters, with the phases condense (step - QP), factorize and
+// iterations (QP - factorize) as medians.   lmpc_bench --benchmark_filter=Mpc
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -86,7 +87,10 @@ void BM_MpcStep(benchmark::State& state) {
   LaggedCar car;
   car.c = corr;
   lmpc::Input u(v, 0);
-  std::vector<double> step_us, qp_us;
+  auto factor = std::make_unique<lmpc::ActiveSetFactor<Mpc::N>>();
+  // condense = step - qp (everything of LtvMpc::step but its QP), factorize = the QP's
+  // H = L L' and J = L^-T alone (on a scratch factor), iterations = qp - factorize.
+  std::vector<double> step_us, qp_us, condense_us, factorize_us, iterations_us;
   double max_dev = 0;
   int iters_max = 0;
   int k = 0;
@@ -115,8 +119,15 @@ void BM_MpcStep(benchmark::State& state) {
     qp_copy->solve(mpc->problem());
     const auto t3 = std::chrono::steady_clock::now();
     benchmark::DoNotOptimize(qp_copy->x().data());
+    const bool factor_ok = factor->factorize(mpc->problem().H);
+    const auto t4 = std::chrono::steady_clock::now();
+    benchmark::DoNotOptimize(factor_ok);
+    benchmark::DoNotOptimize(factor->j().data());
     step_us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
     qp_us.push_back(std::chrono::duration<double, std::micro>(t3 - t2).count());
+    condense_us.push_back(step_us.back() - qp_us.back());
+    factorize_us.push_back(std::chrono::duration<double, std::micro>(t4 - t3).count());
+    iterations_us.push_back(qp_us.back() - factorize_us.back());
     u = r.u;
     car.step(u, lmpc::PaperDims::kPeriod_s);
     if (k % 900 < 50)  // before the first drift of each drive: the loop tracks
@@ -130,6 +141,10 @@ void BM_MpcStep(benchmark::State& state) {
   state.counters["qp_median_us"] = quantile(qp_us, 0.5);
   state.counters["qp_p99_us"] = quantile(qp_us, 0.99);
   state.counters["qp_max_us"] = quantile(qp_us, 1.0);
+  state.counters["condense_median_us"] = quantile(condense_us, 0.5);
+  state.counters["factorize_median_us"] = quantile(factorize_us, 0.5);
+  state.counters["iterations_median_us"] = quantile(iterations_us, 0.5);
+  state.counters["iterations_p99_us"] = quantile(iterations_us, 0.99);
   state.counters["bytes"] = sizeof(Mpc);
   state.counters["max_dev_m"] = max_dev;  // vertical distance to the sine: the loop tracks
   state.counters["qp_iter_max"] = iters_max;

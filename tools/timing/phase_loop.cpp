@@ -21,16 +21,16 @@
 #if defined(LMPC_HAVE_CALLGRIND)
 #include <valgrind/callgrind.h>
 #define LMPC_COLLECT_TOGGLE() CALLGRIND_TOGGLE_COLLECT
-#define LMPC_DUMP_STEP() CALLGRIND_DUMP_STATS
+#define LMPC_DUMP_PART(name) CALLGRIND_DUMP_STATS_AT(name)
 #else
 #define LMPC_COLLECT_TOGGLE() ((void)0)
-#define LMPC_DUMP_STEP() ((void)0)
+#define LMPC_DUMP_PART(name) ((void)0)
 #endif
 
 namespace lmpc::timing {
 
 const char* phaseName(int phase) {
-  static const char* const kNames[kPhaseCount] = {"decode", "supervisor", "condense", "qp", "safety", "encode"};
+  static const char* const kNames[kPhaseCount] = {"decode", "supervisor", "condense", "qp", "factorize", "iterations", "safety", "encode"};
   return phase >= 0 && phase < kPhaseCount ? kNames[phase] : "?";
 }
 
@@ -111,6 +111,7 @@ class PhasedController {
     else adaptation_.updateYawResponse(nan, nan, nan, Dims::kPeriod_s);
     const Clock::time_point t2 = Clock::now();
     LMPC_COLLECT_TOGGLE();
+    if (dumps) LMPC_DUMP_PART("pre");
     *qp_copy_ = mpc_.solver();  // the warm start the step will see
     LMPC_COLLECT_TOGGLE();
     const Clock::time_point t3 = Clock::now();
@@ -118,10 +119,14 @@ class PhasedController {
                                        odo_ok ? odo.yaw_rate_rps : nan);
     const Clock::time_point t4 = Clock::now();
     LMPC_COLLECT_TOGGLE();
+    if (dumps) LMPC_DUMP_PART("mpc");
     if (!first_) qp_copy_->shiftWarmStart(kNu);
+    LMPC_COLLECT_TOGGLE();
     const Clock::time_point t5 = Clock::now();
     qp_copy_->solve(mpc_.problem());
     const Clock::time_point t6 = Clock::now();
+    LMPC_COLLECT_TOGGLE();
+    if (dumps) LMPC_DUMP_PART("qp");
     keep(qp_copy_->x());
     first_ = false;
     LMPC_COLLECT_TOGGLE();
@@ -145,11 +150,21 @@ class PhasedController {
     if (heartbeat) hb_counter_ = protocol::nextCounter(hb_counter_);
     const Clock::time_point t9 = Clock::now();
     LMPC_COLLECT_TOGGLE();
-    if (dumps) LMPC_DUMP_STEP();
+    if (dumps) LMPC_DUMP_PART("post");
+    // The factorization alone, on a scratch factor, outside the step.
+    LMPC_COLLECT_TOGGLE();
+    const Clock::time_point t10 = Clock::now();
+    keep(factor_.factorize(mpc_.problem().H));
+    const Clock::time_point t11 = Clock::now();
+    LMPC_COLLECT_TOGGLE();
+    if (dumps) LMPC_DUMP_PART("factorize");
+    keep(factor_.j());
 
     t.phase_us[kDecode] = us(t0, t1);
     t.phase_us[kSupervisor] = us(t1, t2);
     t.phase_us[kQp] = us(t5, t6);
+    t.phase_us[kFactorize] = us(t10, t11);
+    t.phase_us[kIterations] = std::max(0.0, t.phase_us[kQp] - t.phase_us[kFactorize]);
     t.phase_us[kCondense] = std::max(0.0, us(t3, t4) - t.phase_us[kQp]);
     t.phase_us[kSafety] = us(t7, t8);
     t.phase_us[kEncode] = us(t8, t9);
@@ -176,6 +191,7 @@ class PhasedController {
   DriftSupervisor supervisor_;
   ModelAdaptation adaptation_;
   std::unique_ptr<typename Mpc::Solver> qp_copy_;
+  ActiveSetFactor<Mpc::N> factor_;
   app::SafetyLimits limits_ = app::kDefaultSafetyLimits;
   protocol::E2eReceiver rx_[3];
   std::uint8_t tx_counter_ = 0, hb_counter_ = 0;

@@ -10,7 +10,7 @@
 
 namespace lmpc::timing {
 
-enum Phase : int { kDecode, kSupervisor, kCondense, kQp, kSafety, kEncode, kPhaseCount };
+enum Phase : int { kDecode, kSupervisor, kCondense, kQp, kFactorize, kIterations, kSafety, kEncode, kPhaseCount };
 const char* phaseName(int phase);
 
 struct StepTiming {
@@ -30,9 +30,13 @@ struct TimedRun {
 // supervisor = DriftSupervisor::update and the model adaptation (the plain MPC: adaptation only);
 // condense = LtvMpc::step minus its QP (projection, reference, linearization, condensing,
 // bounds, first move); qp = the same QP re-solved from the same warm start on a copy of the
-// solver (LtvMpc does not expose its own split); safety = app::limitCommand; encode = the
-// steering, speed, status (and every 1 s heartbeat) frames. Under callgrind, instructions are
-// collected over exactly these phases with the QP counted once, one dump per step.
+// solver (LtvMpc does not expose its own split); factorize = ActiveSetFactor::factorize of the
+// step's H on a scratch factor (the part of every QP that does not depend on the active set);
+// iterations = qp minus factorize (unconstrained minimizer, warm start, GI iterations,
+// multipliers); safety = app::limitCommand; encode = the steering, speed, status (and every
+// 1 s heartbeat) frames. Under callgrind, instructions are collected over exactly the step's
+// phases with the QP counted once, in the dumps "pre" (decode, supervisor), "mpc" (LtvMpc::step)
+// and "post" (safety, encode) per step, followed by "qp" (the re-solve) and "factorize".
 bool runTimed(const sim::RunSpec& spec, bool callgrind_dumps, TimedRun& out, std::string& error);
 
 }  // namespace lmpc::timing
