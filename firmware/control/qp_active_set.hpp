@@ -60,7 +60,7 @@ class ActiveSetFactor {
   // Every entry of J finite. After a successful factorize() only a non-finite J can make
   // the unconstrained minimizer -J J' f of finite f non-finite (J(c, c) > 0 multiplies every
   // column's contribution), so callers check that vector and ask this only when it fails.
-  bool jFinite() const { return allFiniteFast(j_.data(), N * N); }
+  bool jFinite() const { return allFiniteFast<N * N>(j_.data()); }
 
   // Unconstrained minimizer x = -H^-1 f = -J J' f right after factorize(): J is upper
   // triangular then, so only its upper triangle is read. tmp is scratch.
@@ -72,16 +72,17 @@ class ActiveSetFactor {
 
   // Finiteness of n values in one sweep: v * 0 is 0 for a finite v and NaN otherwise; four
   // independent sums so that the loop vectorizes without reassociating anything.
-  static bool allFiniteFast(const Scalar* v, int n) {
+  template <int Count>
+  static bool allFiniteFast(const Scalar* v) {
+    constexpr int kQuads = Count / 4 * 4;
     Scalar s0 = 0, s1 = 0, s2 = 0, s3 = 0;
-    int i = 0;
-    for (; i + 4 <= n; i += 4) {
+    for (int i = 0; i < kQuads; i += 4) {
       s0 += v[i] * 0;
       s1 += v[i + 1] * 0;
       s2 += v[i + 2] * 0;
       s3 += v[i + 3] * 0;
     }
-    for (; i < n; ++i) s0 += v[i] * 0;
+    for (int i = kQuads; i < Count; ++i) s0 += v[i] * 0;
     return (s0 + s1) + (s2 + s3) == 0;
   }
 

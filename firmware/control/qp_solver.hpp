@@ -96,9 +96,9 @@ class QpSolver {
   // corrupt data).
   bool isValid(const QpProblem<N, M>& p) {
     using F = ActiveSetFactor<N>;
-    bool ok = F::allFiniteFast(p.f.data(), N) && F::allFiniteFast(p.lb.data(), N) &&
-              F::allFiniteFast(p.ub.data(), N) && F::allFiniteFast(p.lbA.data(), M) &&
-              F::allFiniteFast(p.ubA.data(), M);
+    bool ok = F::template allFiniteFast<N>(p.f.data()) && F::template allFiniteFast<N>(p.lb.data()) &&
+              F::template allFiniteFast<N>(p.ub.data()) && F::template allFiniteFast<M>(p.lbA.data()) &&
+              F::template allFiniteFast<M>(p.ubA.data());
     for (int i = 0; i < N; ++i) ok &= p.lb(i) <= p.ub(i);
     for (int i = 0; i < M; ++i) ok &= p.lbA(i) <= p.ubA(i);
     if (!ok) return false;
@@ -109,9 +109,9 @@ class QpSolver {
       const Scalar* a = &p.A(0, k);
       for (int i = 0; i < M; ++i) sq(i) += a[i] * a[i];
     }
-    if (!F::allFiniteFast(sq.data(), M) && !F::allFiniteFast(p.A.data(), M * N)) return false;
+    if (!F::template allFiniteFast<M>(sq.data()) && !F::template allFiniteFast<M * N>(p.A.data())) return false;
     row_norm_ = sq.cwiseSqrt();
-    return F::allFiniteFast(p.H.data(), N * N);
+    return F::template allFiniteFast<N * N>(p.H.data());
   }
 
   void setNan() {
@@ -168,7 +168,7 @@ class QpSolver {
   bool factorizeAndMinimize(const QpProblem<N, M>& p, Scalar shift) {
     if (!factor_.factorize(p.H, shift)) return false;
     factor_.unconstrainedMinimizer(p.f, tmp_, x_unc_);
-    return ActiveSetFactor<N>::allFiniteFast(x_unc_.data(), N) || factor_.jFinite();
+    return ActiveSetFactor<N>::template allFiniteFast<N>(x_unc_.data()) || factor_.jFinite();
   }
 
   // Adds the remembered constraints that the current point violates (equalities always) as
