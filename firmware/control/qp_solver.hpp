@@ -89,6 +89,10 @@ class QpSolver {
  private:
   static constexpr int kLower = 1;   // active as n'x >= b with n = a, b = lower bound
   static constexpr int kUpper = -1;  // active as n'x >= b with n = -a, b = -upper bound
+  // Remembered sets up to this size are filtered by violation (warmStart); larger ones are added
+  // whole, as the shifted set of a large active set is mostly right (the drift steps: lmpc_bench
+  // MpcStep QP p99 61 us with every set filtered, 46 us with this rule; docs/qp.md).
+  static constexpr int kWarmFilterMax = 4;
 
   // Finite data and consistent bounds, each value read once: the vectors, then A column by
   // column in the pass that gives the row norms of the violation scaling (rows of A are
@@ -171,14 +175,15 @@ class QpSolver {
     return ActiveSetFactor<N>::template allFiniteFast<N>(x_unc_.data()) || factor_.jFinite();
   }
 
-  // Adds the remembered constraints that the current point violates (equalities always) as
-  // equalities, then drops wrong-sign multipliers one at a time until the equality-constrained
-  // minimizer is dual feasible; again from that point with the remembered constraints not yet
-  // tried, until no more is violated. Solved here means "go on". A remembered constraint that
+  // Adds the remembered constraints that the current point violates (equalities always; a set
+  // of more than kWarmFilterMax: all of them) as equalities, then drops wrong-sign multipliers
+  // one at a time until the equality-constrained minimizer is dual feasible; again from that
+  // point with the remembered constraints not yet tried, until no more is violated. Solved here means "go on". A remembered constraint that
   // holds is left to the dual iterations: where the set moved (the shifted set is the wrong
   // one, docs/qp.md "Warm start") adding it costs an add and a drop, and the cold start
   // spends nothing on it.
   QpStatus warmStart(const QpProblem<N, M>& p) {
+    const bool filter = warm_count_ <= kWarmFilterMax;
     bool tried[N] = {};
     for (;;) {
       bool added = false;
@@ -186,7 +191,7 @@ class QpSolver {
         if (tried[k]) continue;
         const int id = warm_id_[k];
         const int side = warm_side_[k];
-        if (!isEquality(p, id)) {
+        if (filter && !isEquality(p, id)) {
           const Scalar b = rhsOf(p, id, side);
           if (!(b - normalDot(p, id, side, x_) > kFeasTol * (1 + std::abs(b)))) continue;
         }
