@@ -89,12 +89,33 @@ class QpSolver {
  private:
   static constexpr int kLower = 1;   // active as n'x >= b with n = a, b = lower bound
   static constexpr int kUpper = -1;  // active as n'x >= b with n = -a, b = -upper bound
+  // Remembered sets up to this size are filtered by violation (warmStart); larger ones are added
+  // whole, as the shifted set of a large active set is mostly right (the drift steps: lmpc_bench
+  // MpcStep QP p99 61 us with every set filtered, 46 us with this rule; docs/qp.md).
+  static constexpr int kWarmFilterMax = 4;
 
-  static bool isValid(const QpProblem<N, M>& p) {
-    bool ok = p.H.allFinite() && p.f.allFinite() && p.A.allFinite();
-    ok = ok && p.lb.allFinite() && p.ub.allFinite() && p.lbA.allFinite() && p.ubA.allFinite();
-    ok = ok && (p.lb.array() <= p.ub.array()).all() && (p.lbA.array() <= p.ubA.array()).all();
-    return ok;
+  // Finite data and consistent bounds, each value read once: the vectors, then A column by
+  // column in the pass that gives the row norms of the violation scaling (rows of A are
+  // strided), and H (all of it: a non-finite entry in the triangle the solver does not read is still
+  // corrupt data).
+  bool isValid(const QpProblem<N, M>& p) {
+    using F = ActiveSetFactor<N>;
+    bool ok = F::template allFiniteFast<N>(p.f.data()) && F::template allFiniteFast<N>(p.lb.data()) &&
+              F::template allFiniteFast<N>(p.ub.data()) && F::template allFiniteFast<M>(p.lbA.data()) &&
+              F::template allFiniteFast<M>(p.ubA.data());
+    for (int i = 0; i < N; ++i) ok &= p.lb(i) <= p.ub(i);
+    for (int i = 0; i < M; ++i) ok &= p.lbA(i) <= p.ubA(i);
+    if (!ok) return false;
+    // Squared row norms: finite only if A is (a non-finite sum is a non-finite entry, or a
+    // finite one above sqrt(max): told apart by the exact sweep, taken only then).
+    VecM sq = VecM::Zero();
+    for (int k = 0; k < N; ++k) {
+      const Scalar* a = &p.A(0, k);
+      for (int i = 0; i < M; ++i) sq(i) += a[i] * a[i];
+    }
+    if (!F::template allFiniteFast<M>(sq.data()) && !F::template allFiniteFast<M * N>(p.A.data())) return false;
+    row_norm_ = sq.cwiseSqrt();
+    return F::template allFiniteFast<N * N>(p.H.data());
   }
 
   void setNan() {
@@ -128,60 +149,83 @@ class QpSolver {
 
   QpStatus run(const QpProblem<N, M>& p) {
     shift_ = 0;
-    if (!factor_.factorize(p.H)) {
+    if (!factorizeAndMinimize(p, 0)) {
       // Rounding can make a positive definite H look indefinite: in single precision the MPC's
       // QPs have cond(H) x eps ~ 1 (docs/qp.md "Float"). One retry on H + shift I, the shift of
       // the size of that rounding (N eps max|H_ii|: 2.7 at the MPC's 1.5e6 in float, 1e-8 in
       // double). A truly indefinite H stays indefinite and is reported.
       const Scalar shift = static_cast<Scalar>(N) * std::numeric_limits<Scalar>::epsilon() *
                            p.H.diagonal().cwiseAbs().maxCoeff();
-      if (!(shift > 0) || !std::isfinite(shift) || !factor_.factorize(p.H, shift)) return QpStatus::NumericalFailure;
+      if (!(shift > 0) || !std::isfinite(shift) || !factorizeAndMinimize(p, shift)) return QpStatus::NumericalFailure;
       shift_ = shift;
     }
-    // Unconstrained minimizer x = -H^-1 f = -J J' f.
-    tmp_.noalias() = factor_.j().transpose() * p.f;
-    x_unc_.noalias() = -(factor_.j() * tmp_);
     x_ = x_unc_;
-    for (int i = 0; i < M; ++i) row_norm_(i) = p.A.row(i).norm();
     is_active_.fill(0);
     const QpStatus warm = warmStart(p);
     if (warm != QpStatus::Solved) return finish(warm);
     return finish(dualIterations(p));
   }
 
-  // Adds the remembered constraints as equalities, then drops wrong-sign multipliers one at a
-  // time until the equality-constrained minimizer is dual feasible. Solved here means "go on".
+  // H + shift I = L L', J = L^-T and the unconstrained minimizer x_unc = -J J' f. False when the
+  // Cholesky factorization fails or J is not finite (checked only when x_unc is not: see
+  // ActiveSetFactor::jFinite).
+  bool factorizeAndMinimize(const QpProblem<N, M>& p, Scalar shift) {
+    if (!factor_.factorize(p.H, shift)) return false;
+    factor_.unconstrainedMinimizer(p.f, tmp_, x_unc_);
+    return ActiveSetFactor<N>::template allFiniteFast<N>(x_unc_.data()) || factor_.jFinite();
+  }
+
+  // Adds the remembered constraints that the current point violates (equalities always; a set
+  // of more than kWarmFilterMax: all of them) as equalities, then drops wrong-sign multipliers
+  // one at a time until the equality-constrained minimizer is dual feasible; again from that
+  // point with the remembered constraints not yet tried, until no more is violated. Solved here means "go on". A remembered constraint that
+  // holds is left to the dual iterations: where the set moved (the shifted set is the wrong
+  // one, docs/qp.md "Warm start") adding it costs an add and a drop, and the cold start
+  // spends nothing on it.
   QpStatus warmStart(const QpProblem<N, M>& p) {
-    for (int k = 0; k < warm_count_; ++k) {
-      const int id = warm_id_[k];
-      const int side = warm_side_[k];
-      projectNormal(p, id, side, d_);
-      const int q = factor_.active();
-      const Scalar d2_sq = d_.tail(N - q).squaredNorm();
-      if (!(d2_sq > kDepTol * kDepTol * d_.squaredNorm())) continue;  // dependent: skip
-      factor_.add(d_);
-      active_id_[q] = id;
-      active_side_[q] = static_cast<std::int8_t>(side);
-      is_active_[id] = static_cast<std::int8_t>(side);
-    }
-    while (factor_.active() > 0) {
-      equalityMinimizer(p);
-      int worst = -1;
-      Scalar worst_u = 0;
-      const Scalar u_tol = kFeasTol * (1 + u_.head(factor_.active()).cwiseAbs().maxCoeff());
-      for (int k = 0; k < factor_.active(); ++k) {
-        if (isEquality(p, active_id_[k])) continue;
-        if (u_(k) < -u_tol && u_(k) < worst_u) {
-          worst_u = u_(k);
-          worst = k;
+    const bool filter = warm_count_ <= kWarmFilterMax;
+    bool tried[N] = {};
+    for (;;) {
+      bool added = false;
+      for (int k = 0; k < warm_count_; ++k) {
+        if (tried[k]) continue;
+        const int id = warm_id_[k];
+        const int side = warm_side_[k];
+        if (filter && !isEquality(p, id)) {
+          const Scalar b = rhsOf(p, id, side);
+          if (!(b - normalDot(p, id, side, x_) > kFeasTol * (1 + std::abs(b)))) continue;
         }
+        tried[k] = true;
+        projectNormal(p, id, side, d_);
+        const int q = factor_.active();
+        const Scalar d2_sq = d_.tail(N - q).squaredNorm();
+        if (!(d2_sq > kDepTol * kDepTol * d_.squaredNorm())) continue;  // dependent: skip
+        factor_.add(d_);
+        active_id_[q] = id;
+        active_side_[q] = static_cast<std::int8_t>(side);
+        is_active_[id] = static_cast<std::int8_t>(side);
+        added = true;
       }
-      if (worst < 0) break;
-      if (iterations_ >= MaxIter) return QpStatus::MaxIterations;
-      dropActive(worst);
-      ++iterations_;
+      if (!added) break;
+      while (factor_.active() > 0) {
+        equalityMinimizer(p);
+        int worst = -1;
+        Scalar worst_u = 0;
+        const Scalar u_tol = kFeasTol * (1 + u_.head(factor_.active()).cwiseAbs().maxCoeff());
+        for (int k = 0; k < factor_.active(); ++k) {
+          if (isEquality(p, active_id_[k])) continue;
+          if (u_(k) < -u_tol && u_(k) < worst_u) {
+            worst_u = u_(k);
+            worst = k;
+          }
+        }
+        if (worst < 0) break;
+        if (iterations_ >= MaxIter) return QpStatus::MaxIterations;
+        dropActive(worst);
+        ++iterations_;
+      }
+      if (factor_.active() == 0) x_ = x_unc_;  // every remembered constraint was dropped
     }
-    if (factor_.active() == 0) x_ = x_unc_;  // every remembered constraint was dropped
     for (int k = 0; k < factor_.active(); ++k)
       if (!isEquality(p, active_id_[k])) u_(k) = u_(k) > 0 ? u_(k) : 0;
     return QpStatus::Solved;
