@@ -99,12 +99,12 @@ struct SupervisorParams {
   Scalar cusum_identified_sigmas = 3;
 
   // Slow-drift CUSUM on the step-to-step innovation (Robust, needs odometry).
-  // Across the track: 0.1 m/s. At 0.02 m/s the steering oscillation of the dynamic plant at
-  // 60 km/h on straights (+-0.05 rad at 10 Hz) left the two-gain slip model by more than its
-  // residual bound and the lateral CUSUM false-alarmed on every generated circuit (thousands of
-  // flags in 60 two-lap runs). Along the track the floor is 0.02 m/s plus the identified scale.
+  // Floors across and along the track: 0.1 m/s each. At 0.02 m/s the steering oscillation of
+  // the dynamic plant at 60 km/h on straights (+-0.05 rad at 10 Hz) false-alarmed on the generated
+  // circuits (thousands of flags and safe stops in 60 two-lap runs), across and, alone, along the
+  // track. Along it the speed-proportional part is 3 sigma of the identified scale (was 1 %).
   Scalar cusum_slack_mps = static_cast<Scalar>(0.1);
-  Scalar cusum_along_slack_mps = static_cast<Scalar>(0.02);
+  Scalar cusum_along_slack_mps = static_cast<Scalar>(0.1);
   Scalar cusum_threshold_m = static_cast<Scalar>(0.2);
   Scalar cusum_yaw_slack_rps = degToRad(static_cast<Scalar>(1));
   Scalar cusum_yaw_threshold_rad = degToRad(static_cast<Scalar>(2));

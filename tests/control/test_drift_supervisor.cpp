@@ -913,9 +913,11 @@ RampOnStraight runRampOnStraight(Scalar odo_scale, Scalar drift_start_s, Scalar 
 
 TEST(RobustSupervisorSlowDrift, WheelSpeedScaleIsIdentifiedAndAlongTrackRampsAreCaught) {
   // A 2 % tyre-radius error: identified to 0.3 % within 30 s, no false alarm meanwhile, and a
-  // 0.1 m/s ramp along the track (0.7 % of the speed) flagged before 1.0 m.
+  // 0.2 m/s ramp along the track (1.3 % of the speed) flagged before 1.0 m: the slack is
+  // cusum_along_slack_mps + 3 sigma of the identified scale times the speed, where a fixed 1 %
+  // allowance (0.1 + 0.15 m/s at 15 m/s) would never see it.
   for (std::uint32_t seed = 1; seed <= 5; ++seed) {
-    const RampOnStraight o = runRampOnStraight(static_cast<Scalar>(1 / 1.02), 30, static_cast<Scalar>(0.1), 0, seed);
+    const RampOnStraight o = runRampOnStraight(static_cast<Scalar>(1 / 1.02), 30, static_cast<Scalar>(0.2), 0, seed);
     EXPECT_EQ(o.flags_before, 0) << seed;
     EXPECT_NEAR(o.scale_after_s, 1.02, 0.003) << seed;
     std::printf("seed %u: scale %.5f, flagged at %.3f m\n", seed, static_cast<double>(o.scale_after_s), static_cast<double>(o.offset_at_flag_m));

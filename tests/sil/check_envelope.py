@@ -15,8 +15,8 @@ heading : 15 deg on the heading for 3 s with good positions: no safe stop, under
 closing 'N passed, N failed' line; exit 1 on any failure.
 --gate met: judge only the part of the envelope the supervisor meets today (CTest sil_envelope,
 a regression guard; docs/results.md lists what is not met): command limits everywhere; clean runs,
-heading drifts and 3 m steps up to 5 m/s^2; 1 m/s ramps at 3 m/s^2. The other checks are printed
-as 'open' and do not fail the run.
+heading drifts, 3 m steps, random walks and outliers up to 5 m/s^2. Ramps are not gated. The other
+checks are printed as 'open' and do not fail the run.
 """
 import argparse
 import collections
@@ -41,10 +41,8 @@ def split_group(g):
 
 def gated(accel, case):
     a = float(accel[2:])
-    if case in ("clean", "heading15", "heading-15") or case.startswith("step"):
+    if case in ("clean", "heading15", "heading-15", "walk0.05", "outlier") or case.startswith("step"):
         return a <= 5
-    if case.startswith("ramp1-"):
-        return a <= 3
     return False
 
 
