@@ -17,6 +17,27 @@ struct LmpcStepResult {
   // (verdict.estimate is the same pose at the rear axle, the model's point)
 };
 
+// The fix moved from the antenna (point_m ahead of the rear axle) to the rear axle along the body
+// axis. The robust supervisor judges position and heading apart (docs/supervisor.md, "Channels"),
+// so with its last estimate given (robust_estimate, else nullptr: the plain move), a fix whose
+// heading disagrees with that estimate carried on by the yaw rate by more than
+// lever_arm_heading_tol_rad is moved along the predicted heading instead: its wrong heading must
+// not move its position (15 deg over a 1.3 m lever arm: 0.34 m). It keeps its own heading.
+inline State fixAtRearAxle(const State& meas_point, Scalar point_m, const State* robust_estimate, const Odometry& odo,
+                           const Input& u_prev, const KinematicBicycle& model, const SupervisorParams& p,
+                           Scalar period_s) {
+  const State moved = rearAxleFromPoint(meas_point, point_m);
+  if (robust_estimate == nullptr || point_m == 0 || !allFinite(meas_point.data(), kNx)) return moved;
+  const Scalar r = odometryUsable(odo) ? odo.yaw_rate_rps : model.yawRate(u_prev);
+  const Scalar phi_pred = (*robust_estimate)(kPhi) + (std::isfinite(r) ? r : Scalar(0)) * period_s;
+  if (!(std::fabs(wrapAngle(meas_point(kPhi) - phi_pred)) > p.lever_arm_heading_tol_rad)) return moved;
+  State q = meas_point;
+  q(kPhi) = phi_pred;
+  State out = rearAxleFromPoint(q, point_m);
+  out(kPhi) = meas_point(kPhi);
+  return out;
+}
+
 template <class Dims, int MaxQpIterations = 100>
 class Lmpc {
  public:
@@ -98,25 +119,10 @@ class Lmpc {
  private:
   Scalar referencePoint_m() const { return mpc_.config().reference_point_m; }  // the antenna's place
 
-  // The fix moved from the antenna to the rear axle along the body axis. The robust supervisor
-  // judges position and heading apart (docs/supervisor.md, "Channels"), so a fix whose heading
-  // disagrees with the last estimate carried on by the yaw rate by more than
-  // lever_arm_heading_tol_rad is moved along the predicted heading instead: its wrong heading
-  // must not move its position (15 deg over a 1.3 m lever arm: 0.34 m). It keeps its heading.
   State measuredRearAxle(const State& meas_point, const Odometry& odo, const Input& u_prev) const {
-    const State moved = rearAxleFromPoint(meas_point, referencePoint_m());
-    const SupervisorParams& p = supervisor_.params();
-    if (!supervised_ || p.mode != SupervisorMode::Robust || !have_estimate_ || referencePoint_m() == 0 ||
-        !allFinite(meas_point.data(), kNx))
-      return moved;
-    const Scalar r = odometryUsable(odo) ? odo.yaw_rate_rps : supervisor_.estimator().model().yawRate(u_prev);
-    const Scalar phi_pred = estimate_(kPhi) + (std::isfinite(r) ? r : Scalar(0)) * kPeriod_s;
-    if (!(std::fabs(wrapAngle(meas_point(kPhi) - phi_pred)) > p.lever_arm_heading_tol_rad)) return moved;
-    State q = meas_point;
-    q(kPhi) = phi_pred;
-    State out = rearAxleFromPoint(q, referencePoint_m());
-    out(kPhi) = meas_point(kPhi);
-    return out;
+    const bool robust = supervised_ && supervisor_.params().mode == SupervisorMode::Robust && have_estimate_;
+    return fixAtRearAxle(meas_point, referencePoint_m(), robust ? &estimate_ : nullptr, odo, u_prev,
+                         supervisor_.estimator().model(), supervisor_.params(), kPeriod_s);
   }
 
   Mpc mpc_;

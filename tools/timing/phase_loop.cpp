@@ -8,6 +8,7 @@
 
 #include "app/safety_limits.hpp"
 #include "control/drift_supervisor.hpp"
+#include "control/lmpc.hpp"
 #include "control/ltv_mpc.hpp"
 #include "control/model_adaptation.hpp"
 #include "protocol/messages.hpp"
@@ -82,11 +83,14 @@ class PhasedController {
     // The loop's numbers are the raw measurement (as tools/sim in-process), so the closed loop is
     // the SIL's; the decoded values are checked against it instead (quantization only).
     const State meas_point(raw_gnss.x_m, raw_gnss.y_m, raw_gnss.heading_rad);
-    const State meas = rearAxleFromPoint(meas_point, mpc_.config().reference_point_m);  // as Lmpc::step
     Odometry odo;
     odo.wheel_speed_mps = raw_odo.wheel_speed_mps;
     odo.yaw_rate_rps = raw_odo.yaw_rate_rps;
     odo.valid = odo_msg.status == protocol::Status::Ok;
+    const bool robust = supervised_ && supervisor_.params().mode == SupervisorMode::Robust;
+    const State meas = fixAtRearAxle(meas_point, mpc_.config().reference_point_m, robust ? &estimate_ : nullptr, odo,
+                                     u_prev, supervisor_.estimator().model(), supervisor_.params(),
+                                     Dims::kPeriod_s);  // as Lmpc::step
     decode_ok = pos.status == protocol::Status::Ok && head.status == protocol::Status::Ok && odo.valid &&
                 std::abs(pos.value.x_m - meas_point(kX)) < 0.01 &&
                 std::abs(head.value.heading_rad - meas_point(kPhi)) < 0.01;
