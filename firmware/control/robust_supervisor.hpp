@@ -1,6 +1,7 @@
 // The product's localization drift supervisor: the paper's checks (Section 3.1) made robust
 // with odometry, noise floors, a widening gate, slow-drift tests, re-acquisition and a
-// dead-reckoning budget (docs/supervisor.md, deviations 1-15). An explicit state machine:
+// dead-reckoning budget, identified slacks and separate position and heading channels
+// (docs/supervisor.md, deviations 1-17, "States"). The position channel's state machine:
 //
 //   Trusting ------ fix fails a check ------------------------> DeadReckoning
 //       ^            (CUSUM alarm: start from the anchor track)      |   ^
@@ -8,8 +9,10 @@
 //       +---- fix inside the un-widened gate --------------------+   v   |
 //       +---- reacquire_count consistent plausible fixes ---- Reacquiring
 //
-// transitions() is the one place that changes the state. The safe-stop request is a latch
-// beside the state: it is set when dead reckoning reaches its budget and cleared by reset().
+// Beside it the heading channel (Measured / Predicted: a fix whose position agrees keeps it while
+// its heading is replaced). transitions() is the one place that changes either. The safe-stop
+// request is a latch beside both: set when dead reckoning or a predicted heading reaches its
+// budget, cleared by reset().
 // Pure math: time comes in as period_s, state lives in the object, nothing is allocated.
 #pragma once
 
