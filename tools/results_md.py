@@ -125,3 +125,21 @@ if os.path.exists(env_path):
         fa = str(c["false_alarms"]) if case == "clean" else "-"
         P(f"| {route} | {accel[2:]} | {case} | {c['runs']} | {fa} | {c['misses']} | {c['safe_stops']} | "
           f"{c.get('max_road_m', 0):.3f} | {'-' if ex is None else f'{ex:+.3f}'} |")
+
+
+# Speed changes: tests/sil/check_speed.py's summary (one rule, used by CTest too).
+speed_path = os.path.join(d, "speed.json")
+if os.path.exists(speed_path):
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(
+        "check_speed", os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests", "sil", "check_speed.py"))
+    cs = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(cs)
+    speed_runs = json.load(open(speed_path))["runs"]
+    P("\n## Speed changes: from rest and through 30->50, 30->60, 50->30 km/h on a curve (docs/deviations.md)\n")
+    P("`tools/sil --suite speed`, judged by `tests/sil/check_speed.py`: the product (`lmpc`) on plant (2) with")
+    P("GNSS and odometry noise, its speed loop lagging by 0.4 or 0.8 s (drive 3, brake 6 m/s^2), an arc of")
+    P("R 60 m and a 3.5 m lane change 40 m ahead, the speed in the route file changing at the curve, the")
+    P("change at the MPC's 0.5 m/s^2, to a stop at the route's end. Road error: the true CG against the")
+    P("route's dense polyline while more than 1 m before its end; the gap: where the car came to rest.\n")
+    P(cs.table(cs.summarize(speed_runs)))

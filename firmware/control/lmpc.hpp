@@ -111,8 +111,9 @@ class Lmpc {
     const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
     if (odo_ok) adaptation_.updateYawResponse(odo.wheel_speed_mps, odo.yaw_rate_rps, steer_actual_rad, kPeriod_s);
     else adaptation_.updateYawResponse(nan, nan, nan, kPeriod_s);
+    adaptation_.updateSpeedResponse(odo_ok ? odo.wheel_speed_mps : nan, u_prev(kV), kPeriod_s);
     r.mpc = mpc_.step(path, estimate_, u_prev, v_ref_mps, adaptation_.correction(), steer_actual_rad,
-                      odo_ok ? odo.yaw_rate_rps : nan);
+                      odo_ok ? odo.yaw_rate_rps : nan, odo_ok ? odo.wheel_speed_mps : nan);
     return r;
   }
 

@@ -25,7 +25,8 @@ struct MpcStepResult {
   PathSample ref;  // reference point of the current instant
   Scalar v_ref_mps = 0;  // reference speed of the current instant (profile, cap and ramp)
   // Along the route: arc length driven (laps included; a lap's seam does not reset it), whole
-  // laps, and the end of an open route reached at a standstill (the caller latches it).
+  // laps, and the end of an open route reached at a standstill (held: from then on the speed
+  // command is 0 until reset(); the caller latches it too).
   Scalar progress_m = 0;
   int laps = 0;
   bool route_end = false;
@@ -62,9 +63,14 @@ class LtvMpc {
     solver_.resetWarmStart();
     plan_.setZero();
     have_plan_ = false;
+    at_route_end_ = false;
+    speed_pred_mps_ = std::numeric_limits<Scalar>::quiet_NaN();
   }
   // The next step searches the whole path (heading-aware) instead of around the last point.
-  void forgetRouteProgress() { hint_segment_ = -1; }
+  void forgetRouteProgress() {
+    hint_segment_ = -1;
+    at_route_end_ = false;
+  }
 
   const MpcConfig& config() const { return cfg_; }
   const Problem& problem() const { return qp_; }
@@ -78,18 +84,22 @@ class LtvMpc {
   // profile under it, reached from u_prev within the acceleration bounds); corr adapts the model
   // to the car (zero: the paper's kinematic model).
   // steer_meas_rad: the measured road-wheel angle (NaN: unknown, taken as u_prev's);
-  // yaw_rate_meas_rps: the odometry yaw rate (NaN: unknown, taken as the angle's steady state).
+  // yaw_rate_meas_rps: the odometry yaw rate (NaN: unknown, taken as the angle's steady state);
+  // speed_meas_mps: the odometry speed (NaN: unknown, the last step's prediction of it).
   template <class PathT>
   const MpcStepResult& step(const PathT& path, const State& chi_meas, const Input& u_prev, Scalar v_cap_mps,
                             const ModelCorrection& corr = ModelCorrection{},
                             Scalar steer_meas_rad = std::numeric_limits<Scalar>::quiet_NaN(),
-                            Scalar yaw_rate_meas_rps = std::numeric_limits<Scalar>::quiet_NaN()) {
+                            Scalar yaw_rate_meas_rps = std::numeric_limits<Scalar>::quiet_NaN(),
+                            Scalar speed_meas_mps = std::numeric_limits<Scalar>::quiet_NaN()) {
     MpcStepResult& r = result_;
     r = MpcStepResult{};
-    setLags(corr, u_prev, steer_meas_rad, yaw_rate_meas_rps);
+    r.route_end = at_route_end_;
+    setLags(corr, u_prev, steer_meas_rad, yaw_rate_meas_rps, speed_meas_mps);
+    const Scalar speed_now_mps = speed_state_mps_;
     State chi = chi_meas;
     if (cfg_.delay_compensation_s > 0) {
-      if (lag_on_ || yaw_on_) chi = predictThroughLags(chi_meas, u_prev, corr, cfg_.delay_compensation_s);
+      if (lag_on_ || yaw_on_ || spd_on_) chi = predictThroughLags(chi_meas, u_prev, corr, cfg_.delay_compensation_s);
       else chi = KinematicBicycle{cfg_.wheelbase_m}.rk4Step(chi_meas, u_prev, cfg_.delay_compensation_s);
     }
     const bool finite_in = allFinite(chi.data(), kNx) && allFinite(u_prev.data(), kNu) && std::isfinite(v_cap_mps);
@@ -100,7 +110,7 @@ class LtvMpc {
       hint_segment_ = r.projection.segment;
       trackProgress(path, u_prev, r);
     }
-    sampleReference(path, r.projection.s_m, finite_in ? v_cap_mps : Scalar(0), u_prev, corr);
+    sampleReference(path, r.projection.s_m, finite_in && !r.route_end ? v_cap_mps : Scalar(0), u_prev, corr);
     r.ref = ref_[0];
     r.v_ref_mps = vref_[0];
     r.heading_err_rad = wrapAngle(chi(kPhi) - refState(0)(kPhi));
@@ -123,16 +133,31 @@ class LtvMpc {
     }
     have_plan_ = true;
     applyFirstMove(u_prev, r);
+    predictNextSpeed(speed_now_mps, u_prev, r.u);
     return r;
   }
+
+  // The speed the car is predicted to drive at the next step (the speed state's start when the
+  // next step has no measured speed).
+  Scalar predictedSpeed_mps() const { return speed_pred_mps_; }
 
  private:
   // The lag states of the prediction. Steering (lag_on_): the measured angle relaxes towards the
   // command with tau; over one period of a held command u it moves delta -> u + (delta - u) a, and
   // its mean is u + (delta - u) c, a = exp(-T / tau), c = tau (1 - a) / T. Yaw (yaw_on_): the yaw
   // rate relaxes towards r_ss = v tan(delta) / wheelbase_eff with tau_r in the same way (b, c_r).
-  void setLags(const ModelCorrection& corr, const Input& u_prev, Scalar steer_meas_rad, Scalar yaw_rate_meas_rps) {
-    const Scalar tau = corr.steer_lag_s, tau_r = corr.yaw_lag_s;
+  // Speed (spd_on_): the car's speed relaxes towards the speed command with tau_v (a_v, c_v).
+  void setLags(const ModelCorrection& corr, const Input& u_prev, Scalar steer_meas_rad, Scalar yaw_rate_meas_rps,
+               Scalar speed_meas_mps) {
+    const Scalar tau = corr.steer_lag_s, tau_r = corr.yaw_lag_s, tau_v = corr.speed_lag_s;
+    spd_on_ = cfg_.model_speed_lag && std::isfinite(tau_v) && tau_v > 0;
+    spd_tau_s_ = spd_on_ ? tau_v : Scalar(0);
+    spd_a_ = spd_on_ ? std::exp(-kPeriod_s / tau_v) : Scalar(0);
+    spd_c_ = spd_on_ ? tau_v * (1 - spd_a_) / kPeriod_s : Scalar(0);
+    const Scalar v_cmd = std::isfinite(u_prev(kV)) ? u_prev(kV) : Scalar(0);
+    if (!spd_on_) speed_state_mps_ = v_cmd;
+    else if (std::isfinite(speed_meas_mps)) speed_state_mps_ = speed_meas_mps;
+    else speed_state_mps_ = std::isfinite(speed_pred_mps_) ? speed_pred_mps_ : v_cmd;
     lag_on_ = cfg_.model_steer_lag && std::isfinite(tau) && tau > 0;
     yaw_on_ = cfg_.model_yaw_lag && std::isfinite(tau_r) && tau_r > 0;
     lag_tau_s_ = lag_on_ ? tau : Scalar(0);
@@ -142,36 +167,52 @@ class LtvMpc {
     yaw_b_ = yaw_on_ ? std::exp(-kPeriod_s / tau_r) : Scalar(0);
     yaw_c_ = yaw_on_ ? tau_r * (1 - yaw_b_) / kPeriod_s : Scalar(0);
     steer_state_rad_ = lag_on_ && std::isfinite(steer_meas_rad) ? steer_meas_rad : u_prev(kDelta);
-    const Scalar v = std::isfinite(u_prev(kV)) ? u_prev(kV) : Scalar(0);  // the speed commanded
+    const Scalar v = speed_state_mps_;  // the speed commanded, or the car's with the speed lag
     lag_wheelbase_m_ = corr.wheelbaseAt(cfg_.wheelbase_m, v);
     yaw_state_rps_ = std::isfinite(yaw_rate_meas_rps)
                          ? yaw_rate_meas_rps
-                         : u_prev(kV) * std::tan(steer_state_rad_) / lag_wheelbase_m_;
+                         : v * std::tan(steer_state_rad_) / lag_wheelbase_m_;
+  }
+
+  // The next step's speed state: the car's speed relaxing towards u_prev over the delay
+  // compensation and towards the new command for the rest of the period.
+  void predictNextSpeed(Scalar speed_now_mps, const Input& u_prev, const Input& u_new) {
+    if (!spd_on_ || !std::isfinite(speed_now_mps)) {
+      speed_pred_mps_ = std::numeric_limits<Scalar>::quiet_NaN();
+      return;
+    }
+    const Scalar dc = clamp(cfg_.delay_compensation_s, 0, kPeriod_s);
+    const Scalar v_old = std::isfinite(u_prev(kV)) ? u_prev(kV) : speed_now_mps;
+    const Scalar v_mid = v_old + (speed_now_mps - v_old) * std::exp(-dc / spd_tau_s_);
+    speed_pred_mps_ = u_new(kV) + (v_mid - u_new(kV)) * std::exp(-(kPeriod_s - dc) / spd_tau_s_);
   }
 
   // Delay compensation through the lags: the pose dt ahead under u_prev with the road-wheel
   // angle and the yaw rate relaxing as the model says (RK4), and the lag states at that instant.
   State predictThroughLags(const State& chi, const Input& u_prev, const ModelCorrection& corr, Scalar dt_s) {
-    const Scalar l = lag_wheelbase_m_, u_d = u_prev(kDelta), v = u_prev(kV);
-    using Vec5 = Eigen::Matrix<Scalar, 5, 1>;
-    auto f = [&](const Vec5& z) {
+    const Scalar l = lag_wheelbase_m_, u_d = u_prev(kDelta), u_v = u_prev(kV);
+    using Vec6 = Eigen::Matrix<Scalar, 6, 1>;
+    auto f = [&](const Vec6& z) {
+      const Scalar v = spd_on_ ? z(5) : u_v;
       const Scalar delta = lag_on_ ? z(3) : u_d;
       const Scalar r_ss = v * std::tan(delta) / l;
       const Scalar yaw_rate = yaw_on_ ? z(4) : r_ss;
       const Scalar slip = -corr.slip_gain_s2pm * v * yaw_rate;
-      Vec5 d;
+      Vec6 d;
       d << v * std::cos(z(2) + slip), v * std::sin(z(2) + slip), yaw_rate,
-          lag_on_ ? (u_d - z(3)) / lag_tau_s_ : Scalar(0), yaw_on_ ? (r_ss - z(4)) / yaw_tau_s_ : Scalar(0);
+          lag_on_ ? (u_d - z(3)) / lag_tau_s_ : Scalar(0), yaw_on_ ? (r_ss - z(4)) / yaw_tau_s_ : Scalar(0),
+          spd_on_ ? (u_v - z(5)) / spd_tau_s_ : Scalar(0);
       return d;
     };
-    Vec5 z;
-    z << chi(kX), chi(kY), chi(kPhi), steer_state_rad_, yaw_state_rps_;
-    const Vec5 k1 = f(z);
-    const Vec5 k2 = f(z + (dt_s / 2) * k1);
-    const Vec5 k3 = f(z + (dt_s / 2) * k2);
-    const Vec5 k4 = f(z + dt_s * k3);
+    Vec6 z;
+    z << chi(kX), chi(kY), chi(kPhi), steer_state_rad_, yaw_state_rps_, speed_state_mps_;
+    const Vec6 k1 = f(z);
+    const Vec6 k2 = f(z + (dt_s / 2) * k1);
+    const Vec6 k3 = f(z + (dt_s / 2) * k2);
+    const Vec6 k4 = f(z + dt_s * k3);
     z += (dt_s / 6) * (k1 + 2 * k2 + 2 * k3 + k4);
     if (lag_on_) steer_state_rad_ = u_d + (steer_state_rad_ - u_d) * std::exp(-dt_s / lag_tau_s_);
+    if (spd_on_) speed_state_mps_ = u_v + (speed_state_mps_ - u_v) * std::exp(-dt_s / spd_tau_s_);
     yaw_state_rps_ = z(4);
     return State(z(0), z(1), wrapAngle(z(2)));
   }
@@ -188,27 +229,37 @@ class LtvMpc {
     have_s_ = true;
     r.laps = laps_;
     r.progress_m = static_cast<Scalar>(laps_) * len + s;
-    r.route_end = !path.closed() && len - s <= kRouteEndReach_m && std::abs(u_prev(kV)) <= kStandstill_mps;
+    r.route_end = at_route_end_ ||
+                  (!path.closed() && len - s <= kRouteEndReach_m && std::abs(u_prev(kV)) <= kStandstill_mps);
+    at_route_end_ = r.route_end;
   }
 
   // The reference of each horizon step: the route's speed profile under v_cap, reached from the
   // speed commanded last (u_prev) within the speed increment bounds, so the reference is one the
-  // car can follow; each sample lies the reference's own distance further along the route.
+  // car can follow; each sample lies the reference's own distance further along the route. With
+  // the speed lag (spd_on_) the car's speed follows that command from its measured speed, the
+  // samples lie the distance it drives, and the command asks for the profile's speed one lag
+  // ahead (a car that needs tau_v to reach a speed is asked for it tau_v early).
   template <class PathT>
   void sampleReference(const PathT& path, Scalar s0_m, Scalar v_cap_mps, const Input& u_prev,
                        const ModelCorrection& corr) {
     const Scalar up = cfg_.accel_max_mps2 * kPeriod_s, down = cfg_.decel_max_mps2 * kPeriod_s;
     Scalar v_prev = std::isfinite(u_prev(kV)) ? u_prev(kV) : Scalar(0);
     Scalar s = s0_m;
+    Scalar w = speed_state_mps_;  // the car's speed at step i (spd_on_)
     const Scalar a = cfg_.reference_point_m;
     for (int i = 0; i <= Np; ++i) {
       ref_[i] = path.sampleAt(s);
-      const Scalar want = std::min(ref_[i].speed_mps, v_cap_mps);
+      const Scalar profile = spd_on_ ? path.sampleAt(s + std::max(w, Scalar(0)) * spd_tau_s_).speed_mps
+                                     : ref_[i].speed_mps;
+      const Scalar want = std::min(profile, v_cap_mps);
       vref_[i] = clamp(want, v_prev - down, v_prev + up);
       if (vref_[i] < 0) vref_[i] = 0;
       v_prev = vref_[i];
-      s += vref_[i] * kPeriod_s;
-      if (i == 0) wheelbase_eff_m_ = corr.wheelbaseAt(cfg_.wheelbase_m, vref_[0]);
+      vdrive_[i] = spd_on_ ? vref_[i] + (w - vref_[i]) * spd_c_ : vref_[i];
+      w = spd_on_ ? vref_[i] + (w - vref_[i]) * spd_a_ : vref_[i];
+      s += vdrive_[i] * kPeriod_s;
+      if (i == 0) wheelbase_eff_m_ = corr.wheelbaseAt(cfg_.wheelbase_m, vdrive_[0]);
       // The path is the reference point's. On an arc of radius R the rear axle runs on radius
       // sqrt(R^2 - a^2), and the body axis points beta = asin(a kappa) inside the point's course.
       Scalar beta = 0;
@@ -218,7 +269,7 @@ class LtvMpc {
       }
       // A slipping car keeps its course, not its heading, on the path; an understeering one
       // needs more steering than atan(L kappa).
-      slip_[i] = corr.slipAt(vref_[i], ref_[i].curvature_1pm);
+      slip_[i] = corr.slipAt(vdrive_[i], ref_[i].curvature_1pm);
       ref_[i].steer_rad = std::atan(wheelbase_eff_m_ * ref_[i].curvature_1pm);
       if (a != 0) {
         ref_[i].heading_rad = wrapAngle(ref_[i].heading_rad - beta);  // the rear axle's course
@@ -231,6 +282,9 @@ class LtvMpc {
 
   State refState(int i) const { return State(ref_[i].x_m, ref_[i].y_m, ref_[i].heading_rad - slip_[i]); }
   Input refInput(int i) const { return Input(vref_[i], ref_[i].steer_rad); }
+  // The input the model is linearized at: the speed the car drives over period i (the command
+  // without the speed lag).
+  Input linInput(int i) const { return Input(vdrive_[i], ref_[i].steer_rad); }
   KinematicBicycle modelAt(int i) const { return KinematicBicycle{wheelbase_eff_m_, slip_[i]}; }
 
   // eqs. 25-35 with the affine terms of a time-varying reference:
@@ -245,7 +299,7 @@ class LtvMpc {
     // itself (1 in every speed column / steering column of the steps so far), so it is not stored,
     // and at step i only the first kNu * min(i + 1, Nc) columns can be nonzero.
     static_assert(kNx == 3 && kNu == 2 && kV == 0 && kDelta == 1, "written out for chi = [x, y, phi], u = [v, delta]");
-    Scalar s_x[N] = {}, s_y[N] = {}, s_p[N] = {}, s_d[N] = {}, s_r[N] = {};
+    Scalar s_x[N] = {}, s_y[N] = {}, s_p[N] = {}, s_d[N] = {}, s_r[N] = {}, s_s[N] = {};
     qp_.H.setZero();
     qp_.f.setZero();
     const Scalar q[kNx] = {cfg_.q_x, cfg_.q_y, cfg_.q_phi};
@@ -254,22 +308,25 @@ class LtvMpc {
     // Steering actuator state (lag_on_): error of the road-wheel angle against the reference angle.
     Scalar e_d = lag_on_ ? steer_state_rad_ - ref_[0].steer_rad : Scalar(0);
     // Yaw state (yaw_on_): error of the yaw rate against the reference's v_ref kappa.
-    Scalar e_r = yaw_on_ ? yaw_state_rps_ - vref_[0] * ref_[0].curvature_1pm : Scalar(0);
+    Scalar e_r = yaw_on_ ? yaw_state_rps_ - vdrive_[0] * ref_[0].curvature_1pm : Scalar(0);
+    // Speed state (spd_on_): error of the car's speed against the speed the reference drives; it
+    // starts at 0 (the reference starts from the measured speed).
+    Scalar e_s = 0;
     const bool midpoint = cfg_.discretization == Discretization::Midpoint;
     for (int i = 0; i < Np; ++i) {
       const int lin = cfg_.linearization == Linearization::SinglePoint ? 0 : i;
       // Residual of the reference under the model: zero on a straight at constant speed.
       const State xr = refState(i);
-      const Input ur = refInput(i);
+      const Input ur = linInput(i);
       State xr_dot;
       // Midpoint: positions advance along the period's mean heading, phi + beta + dphi / 2 (exact
       // on an arc), instead of the heading at its start: Euler's error ((v T)^2 / 2R per step,
       // outwards) would otherwise sit in d and be "corrected" by steering inside the path.
       modelAt(i).linearize(xr, ur, kPeriod_s, a_k, b_k, xr_dot, midpoint ? Scalar(0.5) : Scalar(0));  // eqs. 6-9
-      if (lin != i) modelAt(lin).discretize(refState(lin), refInput(lin), kPeriod_s, a_k, b_k);
+      if (lin != i) modelAt(lin).discretize(refState(lin), linInput(lin), kPeriod_s, a_k, b_k);
       State d = xr + kPeriod_s * xr_dot - refState(i + 1);
       d(kPhi) = wrapAngle(d(kPhi));
-      const Input du_ref = ur - refInput(i + 1);
+      const Input du_ref = refInput(i) - refInput(i + 1);
 
       // Lag states (zero coefficients without them). Mean road-wheel angle of the period:
       // (1 - c) u + c delta; the angle moves delta -> a delta + (1 - a) u. Heading increment:
@@ -282,12 +339,22 @@ class LtvMpc {
       const Scalar cu = 1 - lag_c_;                        // mean angle per command (per delta: lag_c_)
       if (lags) b_k(kPhi, kDelta) = gh * cu;
       const Scalar k_pd = gh * lag_c_, k_pr = kPeriod_s * yaw_c_;  // heading per angle / yaw-rate state
+      // Speed lag: the positions and the heading move with the period's mean speed,
+      // (1 - c_v) u + c_v v; the speed moves v -> a_v v + (1 - a_v) u.
+      const Scalar bv_x = b_k(kX, kV), bv_y = b_k(kY, kV), bv_p = b_k(kPhi, kV);
+      if (spd_on_) b_k.col(kV) *= 1 - spd_c_;
       const Scalar e_phi_old = e_chi(kPhi);
       e_chi = (a_k * e_chi + b_k * e_zeta + d).eval();
+      if (spd_on_) {
+        e_chi(kX) += bv_x * spd_c_ * e_s;
+        e_chi(kY) += bv_y * spd_c_ * e_s;
+        e_chi(kPhi) += bv_p * spd_c_ * e_s;
+        e_s = spd_a_ * e_s + (1 - spd_a_) * e_zeta(kV);
+      }
       if (lags) {
         e_chi(kPhi) += k_pd * e_d + k_pr * e_r;
         if (yaw_on_) {
-          const Scalar dr_ref = vref_[i] * ref_[i].curvature_1pm - vref_[i + 1] * ref_[i + 1].curvature_1pm;
+          const Scalar dr_ref = vdrive_[i] * ref_[i].curvature_1pm - vdrive_[i + 1] * ref_[i + 1].curvature_1pm;
           e_r = yaw_b_ * e_r + gr * (cu * e_zeta(kDelta) + lag_c_ * e_d) + dr_ref;
         }
         if (lag_on_)
@@ -306,16 +373,20 @@ class LtvMpc {
       const Scalar r_keep = yaw_on_ ? yaw_b_ : Scalar(0), d_keep = lag_on_ ? lag_a_ : Scalar(0);
       const Scalar r_in = yaw_on_ ? gr * cu : Scalar(0), r_from_d = yaw_on_ ? gr * lag_c_ : Scalar(0);
       const Scalar d_in = lag_on_ ? 1 - lag_a_ : Scalar(0);
+      const Scalar s_keep = spd_on_ ? spd_a_ : Scalar(0), s_in = spd_on_ ? 1 - spd_a_ : Scalar(0);
+      const Scalar sv_c = spd_on_ ? spd_c_ : Scalar(0);
       const int cols = kNu * (i + 1 < Nc ? i + 1 : Nc);
       for (int c = 0; c < cols; c += kNu) {
         // speed column: d zeta_v = 1, d zeta_delta = 0
         const Scalar p0 = s_p[c];
-        const Scalar p1 = p0 + b_pv + k_pd * s_d[c] + k_pr * s_r[c];
-        s_x[c] += a_xp * p0 + b_xv + hx * (p1 - p0);
-        s_y[c] += a_yp * p0 + b_yv + hy * (p1 - p0);
+        const Scalar ms = sv_c * s_s[c];  // the speed state's share of the period's mean speed
+        const Scalar p1 = p0 + b_pv + bv_p * ms + k_pd * s_d[c] + k_pr * s_r[c];
+        s_x[c] += a_xp * p0 + b_xv + bv_x * ms + hx * (p1 - p0);
+        s_y[c] += a_yp * p0 + b_yv + bv_y * ms + hy * (p1 - p0);
         s_p[c] = p1;
         s_r[c] = r_keep * s_r[c] + r_from_d * s_d[c];
         s_d[c] = d_keep * s_d[c];
+        s_s[c] = s_keep * s_s[c] + s_in;
         // steering column: d zeta_v = 0, d zeta_delta = 1
         const int c1 = c + 1;
         const Scalar q0 = s_p[c1];
@@ -406,6 +477,10 @@ class LtvMpc {
       u(k) = clamp(u(k), u_min(k), u_max(k));
       du(k) = d;
     }
+    if (r.route_end) {  // at rest at the route's end: hold (0 is reachable, |u_prev| <= kStandstill_mps)
+      u(kV) = clamp(0, std::max(u_min(kV), std::isfinite(u_prev(kV)) ? u_prev(kV) + du_min(kV) : u_min(kV)), u_max(kV));
+      du(kV) = u(kV) - (std::isfinite(u_prev(kV)) ? u_prev(kV) : Scalar(0));
+    }
     r.u = u;
     r.du = du;
   }
@@ -417,9 +492,11 @@ class LtvMpc {
   bool have_plan_ = false;
   int hint_segment_ = -1;
   PathSample ref_[Np + 1];
-  Scalar vref_[Np + 1] = {};  // reference speed per horizon step
+  Scalar vref_[Np + 1] = {};  // reference speed command per horizon step
+  Scalar vdrive_[Np + 1] = {};  // the speed the reference drives over each period (vref_ without the speed lag)
   Scalar slip_[Np + 1] = {};
   int laps_ = 0;
+  bool at_route_end_ = false;  // an open route's end reached at rest (trackProgress)
   Scalar last_s_ = 0;
   bool have_s_ = false;
   Scalar wheelbase_eff_m_;
@@ -428,6 +505,10 @@ class LtvMpc {
   Scalar lag_tau_s_ = 0, lag_a_ = 0, lag_c_ = 0;
   Scalar yaw_tau_s_ = 0, yaw_b_ = 0, yaw_c_ = 0;
   Scalar steer_state_rad_ = 0, yaw_state_rps_ = 0;
+  bool spd_on_ = false;
+  Scalar spd_tau_s_ = 0, spd_a_ = 0, spd_c_ = 0;
+  Scalar speed_state_mps_ = 0;
+  Scalar speed_pred_mps_ = std::numeric_limits<Scalar>::quiet_NaN();  // predictNextSpeed()
   Scalar lag_wheelbase_m_ = 0;
   MpcStepResult result_;
 };

@@ -10,6 +10,8 @@
 // and the car's yaw response as a first-order lag behind its steady-state yaw rate
 // r_ss = v tan(delta) / wheelbase_eff, from the odometry yaw rate and the measured angle:
 //   r(k+1) - r_ss(k) = b (r(k) - r_ss(k)),  b = exp(-T / tau_r)
+// and the speed loop's first-order lag from the commanded against the odometry speed:
+//   v(k+1) - u(k) = a_v (v(k) - u(k)),  a_v = exp(-T / tau_v)
 // docs/deviations.md has the measured effect of each.
 #pragma once
 
@@ -42,6 +44,12 @@ struct AdaptationParams {
   Scalar yaw_lag_min_error_rps = static_cast<Scalar>(0.01);  // 3 sigma of a MEMS yaw-rate sensor
   // Pseudo-samples at 0.01 rad/s of yaw rate minus its steady state saying "no lag".
   Scalar yaw_lag_prior_weight = 1;
+  // Speed loop lag: identified from the speed command and the odometry speed. Samples closer to
+  // the command than 3 sigma of the wheel speed (0.05 m/s) are noise, not lag, and are skipped.
+  bool speed_lag = true;
+  Scalar speed_lag_max_s = 2;
+  Scalar speed_lag_min_error_mps = static_cast<Scalar>(0.15);
+  Scalar speed_lag_prior_weight = 1;  // pseudo-samples at 0.01 m/s saying "no lag"
 };
 
 // What the MPC and the estimator use this step.
@@ -50,6 +58,7 @@ struct ModelCorrection {
   Scalar understeer_s2pm = 0;  // K
   Scalar steer_lag_s = 0;      // tau of the steering actuator (0: follows the command at once)
   Scalar yaw_lag_s = 0;        // tau_r of the yaw rate behind v tan(delta) / wheelbase_eff (0: at once)
+  Scalar speed_lag_s = 0;      // tau_v of the car's speed behind the speed command (0: at once)
   Scalar wheelbaseAt(Scalar wheelbase_m, Scalar v_mps) const { return wheelbase_m + understeer_s2pm * v_mps * v_mps; }
   // Rear-axle sideslip of a car driving curvature kappa at speed v.
   Scalar slipAt(Scalar v_mps, Scalar kappa_1pm) const { return -slip_gain_s2pm * v_mps * v_mps * kappa_1pm; }
@@ -81,6 +90,33 @@ class ModelAdaptation {
     }
     prev_steer_ = steer_meas_rad;
     have_prev_steer_ = true;
+  }
+
+  // One period of the speed loop: speed_meas_mps is the odometry speed now, speed_cmd_mps the
+  // command held over the period that just ended. As updateSteering, but the wheel speed is noisy
+  // (0.05 m/s against a lag of 0.2 m/s at 0.5 m/s^2) and least squares on a noisy regressor
+  // underestimates the lag: the previous period's x, whose noise is independent of this one's,
+  // is the instrument (a = sum z y / sum z x).
+  void updateSpeedResponse(Scalar speed_meas_mps, Scalar speed_cmd_mps, Scalar period_s) {
+    if (!p_.enabled || !p_.speed_lag) return;
+    if (!std::isfinite(speed_meas_mps) || !std::isfinite(speed_cmd_mps) || !std::isfinite(period_s) ||
+        period_s <= 0) {
+      have_prev_speed_ = have_speed_instrument_ = false;
+      return;
+    }
+    if (have_prev_speed_) {
+      const Scalar x = prev_speed_ - speed_cmd_mps, y = speed_meas_mps - speed_cmd_mps;
+      if (have_speed_instrument_ && std::abs(speed_instrument_) > p_.speed_lag_min_error_mps) {
+        const Scalar lambda = std::exp(-period_s / p_.forgetting_time_s);
+        szx_v_ = lambda * szx_v_ + speed_instrument_ * x;
+        szy_v_ = lambda * szy_v_ + speed_instrument_ * y;
+      }
+      c_.speed_lag_s = lagOf(szx_v_, szy_v_, p_.speed_lag_prior_weight, p_.speed_lag_max_s, period_s);
+      speed_instrument_ = x;
+      have_speed_instrument_ = true;
+    }
+    prev_speed_ = speed_meas_mps;
+    have_prev_speed_ = true;
   }
 
   // One period of the yaw response: odometry speed and yaw rate and the measured road-wheel
@@ -175,6 +211,9 @@ class ModelAdaptation {
   Scalar sxx_r_ = 0, sxy_r_ = 0;  // and for the yaw response
   Scalar prev_yaw_speed_ = 0, prev_yaw_rate_ = 0, prev_yaw_steer_ = 0;
   bool have_prev_yaw_ = false;
+  Scalar szx_v_ = 0, szy_v_ = 0;  // instrumental sums of the speed loop (z x, z y)
+  Scalar prev_speed_ = 0, speed_instrument_ = 0;
+  bool have_prev_speed_ = false, have_speed_instrument_ = false;
   State prev_ = State::Zero();
   bool have_prev_ = false;
 };

@@ -59,6 +59,11 @@ struct MpcConfig {
   // identified online, ModelCorrection::yaw_lag_s) from the odometry yaw rate. false: the yaw
   // rate follows the angle at once (the kinematic model).
   bool model_yaw_lag = false;
+  // Predict the car's speed as a first-order lag behind the speed command (time constant
+  // identified online, ModelCorrection::speed_lag_s) from the odometry speed; the reference
+  // drives that speed and its command leads the route's profile by the lag. false: the car drives
+  // the commanded speed at once (the paper's model, in which the speed is an input).
+  bool model_speed_lag = false;
   // Distance of the vehicle's reference point ahead of the rear axle (m, >= 0): the point whose
   // pose GNSS reports (antenna lever arm, installation data) and that is kept on the path. The
   // model's state is the rear axle; the measurement is moved there, and each reference sample
@@ -81,6 +86,7 @@ inline MpcConfig productMpcConfig() {
   c.delay_compensation_s = static_cast<Scalar>(0.05);
   c.model_steer_lag = true;
   c.model_yaw_lag = true;
+  c.model_speed_lag = true;
   c.discretization = Discretization::Midpoint;
   // Braking as the safety table allows (app::SafetyLimits::decel_max_mps2), above any route's
   // comfortable profile: a car that lags its speed command can still meet the profile, and stop

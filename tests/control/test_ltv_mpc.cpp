@@ -43,6 +43,21 @@ std::unique_ptr<Path> sinePath() {
   return p;
 }
 
+// A straight open route of length_m driven at v_mps that ramps to a stop at its end.
+std::unique_ptr<Path> straightPathWithStop(Scalar length_m, Scalar v_mps, Scalar decel_mps2) {
+  std::vector<Scalar> x, y;
+  for (Scalar px = 0; px <= length_m; px += Scalar(0.5)) {
+    x.push_back(px);
+    y.push_back(0);
+  }
+  RouteOptions o;
+  o.cruise_mps = v_mps;
+  o.decel_max_mps2 = decel_mps2;
+  auto p = std::make_unique<Path>();
+  EXPECT_EQ(test::loadPath(*p, x.data(), y.data(), static_cast<int>(x.size()), Scalar(2.6), o), PathStatus::Ok);
+  return p;
+}
+
 struct Rollout {
   Scalar cost;              // 0.5 sum chi_err' Q chi_err + 0.5 sum du' R du
   std::vector<State> err;   // chi_err(1..Np)
@@ -238,29 +253,43 @@ TEST(LtvMpc, DelayCompensationPredictsThePoseAhead) {
 
 namespace {
 
-// The product's error model (midpoint positions, steering-actuator and yaw-rate lag states)
-// written out step by step with absolute inputs, independently of the condensing recursion.
+// The product's error model (midpoint positions, steering-actuator, yaw-rate and, with
+// corr.speed_lag_s > 0, speed lag states) written out step by step with absolute inputs,
+// independently of the condensing recursion. With the speed lag the car's speed starts at
+// speed_meas and relaxes towards the command; the model is linearized at the speed the reference
+// command gives the car (its period mean), and the errors move with the mean speed error.
 Rollout rolloutLagged(const Path& path, const MpcConfig& cfg, const ModelCorrection& corr, const State& chi,
                       const Input& u_prev, Scalar steer_meas, Scalar yaw_meas, const test::RefSequence& rs,
-                      const Eigen::Matrix<Scalar, kN, 1>& du) {
+                      const Eigen::Matrix<Scalar, kN, 1>& du, Scalar speed_meas = 0) {
   const Scalar l = cfg.wheelbase_m;
   const Scalar a = std::exp(-kT / corr.steer_lag_s), c = corr.steer_lag_s * (1 - a) / kT;
   const Scalar b = std::exp(-kT / corr.yaw_lag_s), cr = corr.yaw_lag_s * (1 - b) / kT;
+  const bool spd = corr.speed_lag_s > 0;
+  const Scalar av = spd ? std::exp(-kT / corr.speed_lag_s) : 0, cv = spd ? corr.speed_lag_s * (1 - av) / kT : 0;
+  std::vector<Scalar> drive(rs.v_mps.size());  // the car's mean speed per period under the reference command
+  Scalar w = speed_meas;
+  for (std::size_t i = 0; i < drive.size(); ++i) {
+    drive[i] = spd ? rs.v_mps[i] + (w - rs.v_mps[i]) * cv : rs.v_mps[i];
+    w = rs.v_mps[i] + (w - rs.v_mps[i]) * av;
+  }
+  Scalar e_s = 0;  // the car's speed minus the reference's
   auto ref = [&](int i) { return path.sampleAt(rs.s_m[i]); };
   Rollout out{0, {}};
   const PathSample r0 = ref(0);
   State e = chi - State(r0.x_m, r0.y_m, r0.heading_rad);
   e(kPhi) = wrapAngle(e(kPhi));
-  Scalar e_d = steer_meas - r0.steer_rad, e_r = yaw_meas - rs.v_mps[0] * r0.curvature_1pm;
+  Scalar e_d = steer_meas - r0.steer_rad, e_r = yaw_meas - drive[0] * r0.curvature_1pm;
   Input u = u_prev;
   for (int i = 0; i < PaperDims::Np; ++i) {
     if (i < PaperDims::Nc) u += du.segment<kNu>(kNu * i);
     const PathSample ri = ref(i), rn = ref(i + 1);
-    const Scalar v_ref = rs.v_mps[i], v_next = rs.v_mps[i + 1];
+    const Scalar v_ref = drive[i], v_next = drive[i + 1];
     const Scalar cd = std::cos(ri.steer_rad), g = kT * v_ref / (l * cd * cd);
     const Scalar yaw_r = v_ref * std::tan(ri.steer_rad) / l;
     const Scalar th = ri.heading_rad + kT * yaw_r / 2;  // mean heading of the period
-    const Scalar ev = u(kV) - v_ref, eu = u(kDelta) - ri.steer_rad;
+    const Scalar ev_cmd = u(kV) - rs.v_mps[i], eu = u(kDelta) - ri.steer_rad;
+    const Scalar ev = spd ? (1 - cv) * ev_cmd + cv * e_s : ev_cmd;  // the period's mean speed error
+    e_s = av * e_s + (1 - av) * ev_cmd;
     const Scalar mean_angle = (1 - c) * eu + c * e_d;
     const Scalar d_phi = wrapAngle(ri.heading_rad + kT * yaw_r - rn.heading_rad);
     const Scalar e_phi = e(kPhi) + kT * std::tan(ri.steer_rad) / l * ev + (1 - cr) * g * mean_angle +
@@ -315,6 +344,81 @@ TEST(LtvMpc, LaggedMidpointQpEqualsTheRolledOutCost) {
       EXPECT_NEAR(condensed, direct, (sizeof(Scalar) == 8 ? 1e-9 : 2e-3) * (1 + std::abs(direct)));
     }
   }
+}
+
+// The same with the speed lag: the car starts at a measured speed away from the command, and the
+// reference samples lie the distance its speed drives.
+TEST(LtvMpc, SpeedLaggedQpEqualsTheRolledOutCost) {
+  auto path = sinePath();
+  MpcConfig cfg = productMpcConfig();
+  cfg.delay_compensation_s = 0;  // the rollout starts from the pose and speed as given
+  ModelCorrection corr;
+  corr.steer_lag_s = Scalar(0.05);
+  corr.yaw_lag_s = Scalar(0.08);
+  corr.speed_lag_s = Scalar(0.4);
+  std::mt19937 rng(12);
+  std::uniform_real_distribution<double> uni(-1, 1);
+  for (int trial = 0; trial < 20; ++trial) {
+    Mpc mpc(cfg);
+    const Scalar px = static_cast<Scalar>(20 + 150 * (uni(rng) + 1));
+    const State chi(px + Scalar(0.3 * uni(rng)), 4 * std::sin(2 * kPi * px / 80) + Scalar(0.5 * uni(rng)),
+                    std::atan(4 * 2 * kPi / 80 * std::cos(2 * kPi * px / 80)) + Scalar(0.1 * uni(rng)));
+    const Input u_prev(Scalar(8 + 5 * (uni(rng) + 1)), Scalar(0.1 * uni(rng)));
+    const Scalar steer = u_prev(kDelta) + Scalar(0.05 * uni(rng)), yaw = Scalar(0.3 * uni(rng));
+    const Scalar speed = u_prev(kV) + Scalar(2 * uni(rng));
+    const Scalar v_ref = Scalar(8.33 + 3 * (uni(rng) + 1));
+    mpc.step(*path, chi, u_prev, v_ref, corr, steer, yaw, speed);
+    const auto& qp = mpc.problem();
+    const test::RefSequence rs = test::referenceOf(mpc);
+    // The samples: 0.4 s of lag from the measured speed towards the reference command.
+    const Scalar av = std::exp(-kT / corr.speed_lag_s), cv = corr.speed_lag_s * (1 - av) / kT;
+    Scalar w = speed;
+    for (int i = 0; i < PaperDims::Np; ++i) {
+      const Scalar mean = rs.v_mps[i] + (w - rs.v_mps[i]) * cv;
+      EXPECT_NEAR(rs.s_m[i + 1] - rs.s_m[i], mean * kT, 1e-4) << "step " << i;
+      w = rs.v_mps[i] + (w - rs.v_mps[i]) * av;
+    }
+    const Eigen::Matrix<Scalar, kN, 1> zero = Eigen::Matrix<Scalar, kN, 1>::Zero();
+    const Scalar j0 = rolloutLagged(*path, cfg, corr, chi, u_prev, steer, yaw, rs, zero, speed).cost;
+    for (int k = 0; k < 5; ++k) {
+      Eigen::Matrix<Scalar, kN, 1> z;
+      for (int i = 0; i < kN; ++i) z(i) = Scalar(0.05 * uni(rng));
+      const Scalar direct = rolloutLagged(*path, cfg, corr, chi, u_prev, steer, yaw, rs, z, speed).cost - j0;
+      const Scalar condensed = Scalar(0.5) * z.dot(qp.H * z) + qp.f.dot(z);
+      EXPECT_NEAR(condensed, direct, (sizeof(Scalar) == 8 ? 1e-9 : 2e-3) * (1 + std::abs(direct)));
+    }
+  }
+}
+
+// A car whose speed lags the command by 0.4 s, braking to a stop at the end of an open route:
+// told the lag, the MPC asks for the stop one lag early and the car stops at the route's end;
+// without it the car overruns the end by about v tau.
+TEST(LtvMpc, ModelledSpeedLagStopsALaggingCarAtTheRouteEnd) {
+  const Scalar tau_v = Scalar(0.4), v0 = 10;
+  auto overrun = [&](bool lag) {
+    MpcConfig cfg = productMpcConfig();
+    cfg.model_speed_lag = lag;
+    cfg.delay_compensation_s = 0;
+    auto path = straightPathWithStop(120, v0, cfg.decel_max_mps2);
+    Mpc mpc(cfg);
+    ModelCorrection corr;
+    corr.speed_lag_s = tau_v;
+    State x(0, 0, 0);
+    Scalar v = v0;
+    Input u(v0, 0);
+    for (int k = 0; k < 400; ++k) {
+      u = mpc.step(*path, x, u, v0, corr, 0, 0, v).u;
+      for (int j = 0; j < 100; ++j) {
+        const Scalar h = kT / 100;
+        x(kX) += h * v;
+        v = relax(v, u(kV), tau_v, h);
+      }
+    }
+    return x(kX) - path->length_m();
+  };
+  const Scalar with = overrun(true), without = overrun(false);
+  EXPECT_LT(std::abs(with), 0.3) << "with the lag modelled the car stops " << with << " m past the end";
+  EXPECT_GT(without, 1.0) << "without it " << without << " m past the end";
 }
 
 // With vanishing lags the lag states follow the command at once: the QP is the lag-free one.

@@ -2,6 +2,8 @@
 // without excitation or trust, and ignores non-finite data.
 #include <gtest/gtest.h>
 
+#include <random>
+
 #include "control/model_adaptation.hpp"
 
 #include <limits>
@@ -110,6 +112,38 @@ TEST(ModelAdaptation, NoSteeringLagWhenTheAngleFollowsTheCommand) {
   still.updateSteering(0, nan, Scalar(0.1));
   still.updateSteering(0, 0, -1);
   EXPECT_TRUE(std::isfinite(still.correction().steer_lag_s));
+}
+
+// A speed loop that lags its command by tau_v, driven through speed changes at the MPC's
+// acceleration bounds (0.5 up, 2 m/s^2 down) with wheel-speed noise of 0.05 m/s and long
+// cruises between them: the lag is identified within 10 %; cruising on noise alone identifies none.
+TEST(ModelAdaptation, IdentifiesTheSpeedLagThroughSpeedChangesWithNoise) {
+  std::mt19937 rng(5);
+  std::normal_distribution<double> noise(0, 0.05);
+  for (Scalar period : {Scalar(0.1), Scalar(0.02)}) {
+    for (Scalar tau : {Scalar(0.4), Scalar(0.8)}) {
+      ModelAdaptation a(2.6);
+      Scalar v = Scalar(8.33), u_held = v;
+      for (int k = 0; k < static_cast<int>(120 / period); ++k) {
+        a.updateSpeedResponse(v + Scalar(noise(rng)), u_held, period);
+        const Scalar t = period * k;
+        const Scalar phase = std::fmod(t, Scalar(40));  // 15 s cruise, 11 s up, 4 s cruise, 3 s down, cruise
+        const Scalar rate = phase > 15 && phase < 26 ? Scalar(0.5) : (phase > 30 && phase < 32.75 ? Scalar(-2) : 0);
+        u_held += rate * period;
+        v = relaxTo(v, u_held, tau, period);
+      }
+      EXPECT_NEAR(a.correction().speed_lag_s, tau, tau * 0.1) << "T " << period << " tau " << tau;
+    }
+    ModelAdaptation cruise(2.6);
+    for (int k = 0; k < static_cast<int>(600 / period); ++k)
+      cruise.updateSpeedResponse(Scalar(13.9) + Scalar(noise(rng)), Scalar(13.9), period);
+    EXPECT_LT(cruise.correction().speed_lag_s, 0.05) << "T " << period;
+  }
+  ModelAdaptation junk(2.6);
+  const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
+  for (int k = 0; k < 50; ++k) junk.updateSpeedResponse(k % 2 ? Scalar(1e6) : nan, Scalar(k % 3), Scalar(0.1));
+  EXPECT_TRUE(std::isfinite(junk.correction().speed_lag_s));
+  EXPECT_LE(junk.correction().speed_lag_s, AdaptationParams{}.speed_lag_max_s + Scalar(1e-3));
 }
 
 TEST(ModelAdaptation, SteeringLagIsBounded) {

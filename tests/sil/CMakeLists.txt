@@ -34,6 +34,13 @@ add_test(NAME sil_envelope COMMAND ${LMPC_SIL_PYTHON3} ${CMAKE_CURRENT_SOURCE_DI
          --sim $<TARGET_FILE:lmpc_sim> --seeds 2 --gate met)
 set_tests_properties(sil_envelope PROPERTIES LABELS sil TIMEOUT 1200)
 
+# Speed changes (docs/results.md "Speed changes"): from rest and 30->50, 30->60, 50->30 km/h on an
+# arc and a lane change, speed loops lagging 0.4 and 0.8 s, 1 noise seed here (the suite's 3 are
+# the documented run), and one case over the loopback bus equal to the in-process run.
+add_test(NAME sil_speed COMMAND ${LMPC_SIL_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/check_speed.py
+         --sim $<TARGET_FILE:lmpc_sim> --seeds 1)
+set_tests_properties(sil_speed PROPERTIES LABELS sil TIMEOUT 600)
+
 # SIL over CAN: loopback equality (sil) and the vcan0 checks (vcan suite).
 include(${CMAKE_CURRENT_SOURCE_DIR}/bus/bus.cmake)
 

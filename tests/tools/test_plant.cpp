@@ -205,21 +205,38 @@ TEST(Plant, SteeringLagReaches63PercentAtTau) {
   }
 }
 
+// A step small enough for the powertrain (1 m/s over tau 0.5 s: 2 m/s^2 at most).
 TEST(Plant, SpeedLagReaches63PercentAtTauWithoutOvershoot) {
   KinematicPlant kin;
   DynamicPlant dyn;
   for (Plant* plant : std::vector<Plant*>{&kin, &dyn}) {
     plant->reset(startAt(0, 0, 0, 10.0));
     const double tau_s = plant->params().speed_lag_s;
-    hold(*plant, {15.0, 0.0}, tau_s, 0.05);
-    EXPECT_NEAR(plant->pose().speed_mps, 10.0 + 5.0 * (1 - std::exp(-1.0)), 1e-9);
+    hold(*plant, {11.0, 0.0}, tau_s, 0.05);
+    EXPECT_NEAR(plant->pose().speed_mps, 10.0 + 1.0 * (1 - std::exp(-1.0)), 1e-9);
     double last_mps = plant->pose().speed_mps;
     for (int i = 0; i < 100; ++i) {
-      ASSERT_TRUE(plant->step({15.0, 0.0}, 0.1));
+      ASSERT_TRUE(plant->step({11.0, 0.0}, 0.1));
       EXPECT_GE(plant->pose().speed_mps, last_mps);
-      EXPECT_LE(plant->pose().speed_mps, 15.0);
+      EXPECT_LE(plant->pose().speed_mps, 11.0);
       last_mps = plant->pose().speed_mps;
     }
+  }
+}
+
+// A large step: the speed loop accelerates at the powertrain's limit and brakes at the brakes',
+// until the lag's own rate falls below them.
+TEST(Plant, SpeedLoopIsBoundedByTheDriveAndBrakeLimits) {
+  KinematicPlant kin;
+  DynamicPlant dyn;
+  for (Plant* plant : std::vector<Plant*>{&kin, &dyn}) {
+    const VehicleParams& p = plant->params();
+    plant->reset(startAt(0, 0, 0, 10.0));
+    hold(*plant, {20.0, 0.0}, 1.0, 0.05);  // (20 - v) / 0.5 > 3 while v < 18.5: 3 m/s^2 throughout
+    EXPECT_NEAR(plant->pose().speed_mps, 10.0 + p.drive_limit_mps2 * 1.0, 1e-6);
+    plant->reset(startAt(0, 0, 0, 20.0));
+    hold(*plant, {0.0, 0.0}, 1.0, 0.05);  // v / 0.5 > 6 while v > 3
+    EXPECT_NEAR(plant->pose().speed_mps, 20.0 - p.brake_limit_mps2 * 1.0, 1e-6);
   }
 }
 

@@ -77,7 +77,9 @@ class MpcController final : public SimController {
     adaptation_.update(chi, true, odo.wheel_speed_mps, odo.yaw_rate_rps, odo.steer_rad, Dims::kPeriod_s);
     adaptation_.updateSteering(odo.steer_rad, u_prev_(kDelta), Dims::kPeriod_s);
     adaptation_.updateYawResponse(odo.wheel_speed_mps, odo.yaw_rate_rps, odo.steer_rad, Dims::kPeriod_s);
-    last_ = mpc_.step(*path_, chi, u_prev_, v_ref_, adaptation_.correction(), odo.steer_rad, odo.yaw_rate_rps);
+    adaptation_.updateSpeedResponse(odo.wheel_speed_mps, u_prev_(kV), Dims::kPeriod_s);
+    last_ = mpc_.step(*path_, chi, u_prev_, v_ref_, adaptation_.correction(), odo.steer_rad, odo.yaw_rate_rps,
+                      odo.wheel_speed_mps);
 
     u_prev_ = last_.u;
     ControlOut o;
@@ -236,11 +238,12 @@ bool makeController(const RunSpec& spec, const Polyline& poly, std::unique_ptr<S
     else if (name == "understeer") understeer = value != 0;
     else if (name == "steer_lag") cfg.model_steer_lag = value != 0;
     else if (name == "yaw_lag") cfg.model_yaw_lag = value != 0;
+    else if (name == "speed_lag") cfg.model_speed_lag = value != 0;
     else if (name == "midpoint") cfg.discretization = value != 0 ? Discretization::Midpoint : Discretization::Euler;
     else if (name == "point") cfg.reference_point_m = value;  // the controller's idea of the antenna's place
     else {
       error = "--tune: unknown parameter '" + name +
-              "' (q_pos, q_phi, r_dv, r_ddelta, delay, understeer, steer_lag, yaw_lag, midpoint, point)";
+              "' (q_pos, q_phi, r_dv, r_ddelta, delay, understeer, steer_lag, yaw_lag, speed_lag, midpoint, point)";
       return false;
     }
   }

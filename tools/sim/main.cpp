@@ -23,7 +23,8 @@ using namespace lmpc::sim;
 namespace {
 
 const char* kUsage =
-    "usage: tools/sil [--suite paper|noise|drifts|core|qp|faults|routes|envelope] [--path dlc|sine|FILE.csv] [--speed-kmh V]\n"
+    "usage: tools/sil [--suite paper|noise|drifts|core|qp|faults|routes|envelope|speed] [--path dlc|sine|FILE.csv]\n"
+    "                 [--speed-kmh V] [--start-speed-kmh V] [--plant-speed-lag-s TAU]\n"
     "                 [--controller mpc|lmpc|lmpc-paper] [--plant kinematic|dynamic] [--duration S]\n"
     "                 [--ref-point cg|rear-axle] [--closed auto|yes|no] [--laps N]\n"
     "                 [--speed-profile const|curvature|file] [--lat-accel-max A] [--accel-max A]\n"
@@ -46,7 +47,9 @@ const char* kUsage =
     "(v <= sqrt(A_lat / |kappa|) under --speed-kmh) or file (the route's third column), with\n"
     "--accel-max (m/s^2, default 0.5, at most 0.5) and --decel-max (default 0.5, at most 2); an open\n"
     "route ends at a standstill at its last point. e_lat and road_err are taken against the file's\n"
-    "own polyline by the harness (--road: against another file, e.g. the true road densely).\n";
+    "own polyline by the harness (--road: against another file, e.g. the true road densely).\n"
+    "--start-speed-kmh: the car's speed at the start (default: the route's there; 0: from rest);\n"
+    "--plant-speed-lag-s: the simulated speed loop's time constant (default 0.5 s; docs/plant.md).\n";
 
 [[noreturn]] void fail(const std::string& msg) {
   std::cerr << "tools/sil: " << msg << "\n";
@@ -83,10 +86,18 @@ Options parse(int argc, char** argv) {
       std::exit(0);
     } else if (a == "--suite") {
       o.suite = value();
-      if (!isSuite(o.suite)) fail("--suite: unknown suite '" + o.suite + "' (paper, noise, drifts, core, qp, faults, routes)");
+      if (!isSuite(o.suite))
+        fail("--suite: unknown suite '" + o.suite + "' (paper, noise, drifts, core, qp, faults, routes, envelope, speed)");
     } else if (a == "--path") {
       o.spec.path = value();
       o.single = true;
+    } else if (a == "--start-speed-kmh") {
+      o.spec.start_speed_kmh = parseNumber(a, value());
+      if (o.spec.start_speed_kmh < 0 || o.spec.start_speed_kmh > 108) fail("--start-speed-kmh: must be in [0, 108]");
+      o.single = true;
+    } else if (a == "--plant-speed-lag-s") {
+      o.spec.plant_speed_lag_s = parseNumber(a, value());
+      if (o.spec.plant_speed_lag_s < 0.01 || o.spec.plant_speed_lag_s > 3) fail("--plant-speed-lag-s: must be in [0.01, 3]");
     } else if (a == "--speed-kmh") {
       o.spec.speed_kmh = parseNumber(a, value());
       if (o.spec.speed_kmh <= 0 || o.spec.speed_kmh > 108) fail("--speed-kmh: must be in (0, 108]");

@@ -43,6 +43,11 @@ double lagRate(double setpoint, double actual, double tau_s, bool lags) {
   return lags ? (setpoint - actual) / tau_s : 0.0;
 }
 
+// The speed loop: a first-order lag whose acceleration the powertrain and the brakes bound.
+double speedRate(double setpoint, double actual, const VehicleParams& p, bool lags) {
+  return std::clamp(lagRate(setpoint, actual, p.speed_lag_s, lags), -p.brake_limit_mps2, p.drive_limit_mps2);
+}
+
 }  // namespace
 
 PacejkaTire PacejkaTire::fromStiffness(double cornering_stiffness_npr, double mu, double fz_n, double c,
@@ -120,7 +125,7 @@ KinematicPlant::StateVec KinematicPlant::derivative(const StateVec& s) const {
   d[kKx] = s[kKv] * std::cos(s[kKyaw]);                          // eq. 3
   d[kKy] = s[kKv] * std::sin(s[kKyaw]);                          // eq. 3
   d[kKyaw] = s[kKv] * std::tan(s[kKdelta]) / params_.wheelbase_m();  // eq. 3
-  d[kKv] = lagRate(setpoint_.speed_mps, s[kKv], params_.speed_lag_s, lags);
+  d[kKv] = speedRate(setpoint_.speed_mps, s[kKv], params_, lags);
   d[kKdelta] = lagRate(setpoint_.steer_rad, s[kKdelta], params_.steer_lag_s, lags);
   return d;
 }
@@ -203,7 +208,7 @@ DynamicPlant::StateVec DynamicPlant::derivative(const StateVec& s) const {
   d[kDy] = vx * std::sin(psi) + vy * std::cos(psi);
   d[kDpsi] = r;
   // The speed loop is closed around vx and absorbs r*vy and the front tire's drag component.
-  d[kDvx] = lagRate(setpoint_.speed_mps, vx, p.speed_lag_s, lags);
+  d[kDvx] = speedRate(setpoint_.speed_mps, vx, p, lags);
   d[kDdelta] = lagRate(setpoint_.steer_rad, delta, p.steer_lag_s, lags);
 
   const double w = dynamicWeight(vx);

@@ -24,6 +24,8 @@ struct VehicleParams {
   double pacejka_e = 0.0;                       // magic-formula curvature factor
   double steer_lag_s = 0.05;                    // steering actuator first-order time constant
   double speed_lag_s = 0.5;                     // speed loop first-order time constant
+  double drive_limit_mps2 = 3.0;                // the powertrain's acceleration limit
+  double brake_limit_mps2 = 6.0;                // the brakes' deceleration limit (the speed loop's)
   double steer_limit_rad = 25.0 * kDegToRad;    // physical road-wheel stop
 
   double wheelbase_m() const { return lf_m + lr_m; }

@@ -52,7 +52,9 @@ void writeMetrics(std::ostream& os, const RunMetrics& m) {
      << ",\"max_abs_road_err_after_drift_1s_m\":"
      << (m.max_abs_road_err_after_drift_1s_m ? num(*m.max_abs_road_err_after_drift_1s_m) : "null")
      << ",\"step_time_max_us\":" << num(m.step_time_max_us)
-     << ",\"max_abs_road_err_m\":" << num(m.max_abs_road_err_m) << ",\"progress_m\":" << num(m.progress_m)
+     << ",\"max_abs_road_err_m\":" << num(m.max_abs_road_err_m)
+     << ",\"max_abs_road_err_before_end_m\":" << num(m.max_abs_road_err_before_end_m)
+     << ",\"progress_m\":" << num(m.progress_m)
      << ",\"laps\":" << m.laps << ",\"closed_route\":" << (m.closed_route ? "true" : "false")
      << ",\"route_length_m\":" << num(m.route_length_m)
      << ",\"route_completed\":" << (m.route_completed ? "true" : "false") << ",\"end_gap_m\":" << num(m.end_gap_m)

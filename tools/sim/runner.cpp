@@ -74,6 +74,8 @@ void finishMetrics(const RunSpec& spec, const std::vector<DriftSegment>& drift, 
     const StepLog& s = r.log[k];
     const double lat = std::abs(s.e_lat_m);
     m.max_abs_road_err_m = std::max(m.max_abs_road_err_m, s.road_err_m);
+    if (m.closed_route || s.progress_m < m.route_length_m - 1)
+      m.max_abs_road_err_before_end_m = std::max(m.max_abs_road_err_before_end_m, s.road_err_m);
     m.route_end_reported = m.route_end_reported || s.route_end;
     if (s.t_s >= spec.window_t0_s - eps && s.t_s <= spec.window_t1_s + eps) {
       sum += lat;
@@ -123,6 +125,7 @@ bool scenarioStart(const RunSpec& spec, const MpcConfig& cfg, const Polyline& ct
     st = {p.x_m, p.y_m, p.heading_rad, p.curvature_1pm};
     v_start = std::min(v_start, static_cast<double>(p.speed_mps));
   }
+  if (spec.start_speed_kmh >= 0) v_start = spec.start_speed_kmh / 3.6;
   const VehicleParams vp;
   const double steer0 = std::atan(vp.wheelbase_m() * st.curvature_1pm);
   out = TruePose{};
@@ -162,6 +165,7 @@ bool runScenario(const RunSpec& spec, RunResult& out, std::string& error, QpDump
   if (!makeController(spec, ctrl_poly, ctrl, error)) return false;
 
   VehicleParams vp;
+  if (spec.plant_speed_lag_s > 0) vp.speed_lag_s = spec.plant_speed_lag_s;
   std::unique_ptr<Plant> plant;
   PlantOptions po;
   po.reference_point_m = referencePoint_m(spec);

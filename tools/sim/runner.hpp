@@ -47,6 +47,10 @@ struct RunSpec {
   SpeedProfile speed_profile = SpeedProfile::Constant;
   double lat_accel_max_mps2 = 4, accel_max_mps2 = 0.5, decel_max_mps2 = 0.5;
   double laps = 0;  // > 0: the run ends when the car has driven this many laps (road progress)
+  // The car's speed at the start (km/h; < 0: the route's speed there) and the plant's speed-loop
+  // time constant (s; < 0: VehicleParams' default).
+  double start_speed_kmh = -1;
+  double plant_speed_lag_s = -1;
   // Suites: the group a run belongs to (checks compare within it), the noise seeds per case
   // (0: the suite's default) and where generated route files go (empty: a new temp directory).
   std::string group;
@@ -111,6 +115,9 @@ struct RunMetrics {
   double step_time_max_us = 0;
   // Against the road (sim/road_metric.hpp), never the controller's projection.
   double max_abs_road_err_m = 0;
+  // The same while the car is more than 1 m before an open route's end (the tracking on the way;
+  // end_gap_m is how it stopped). A closed route: max_abs_road_err_m.
+  double max_abs_road_err_before_end_m = 0;
   double progress_m = 0;
   int laps = 0;
   bool closed_route = false;

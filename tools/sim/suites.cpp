@@ -224,11 +224,91 @@ std::vector<RunSpec> envelopeSuite(const RunSpec& base) {
   return out;
 }
 
+// docs/results.md "Speed changes": an arc and a lane change with the curve 40 m ahead, driven
+// from rest and through speed changes that fall on the curve, by cars whose speed loops lag by
+// 0.4 and 0.8 s, with sensor noise. The route files carry the speed (x, y, v) as a planner's do.
+struct SpeedCase {
+  const char* name;
+  double start_kmh, v0_kmh, v1_kmh;  // start speed, the profile's speed before and after the change
+};
+constexpr SpeedCase kSpeedCases[] = {
+    {"standstill", 0, 30, 30}, {"30-50", 30, 30, 50}, {"30-60", 30, 30, 60}, {"50-30", 50, 50, 30}};
+constexpr double kSpeedPlantLags_s[] = {0.4, 0.8};
+constexpr int kSpeedSeeds = 3;
+constexpr double kCurveStart_m = 40;
+constexpr double kPiD = 3.14159265358979323846;
+
+// Straight to x = 0, then the shape; points every 0.5 m; the speed steps from v0 to v1 at the curve.
+bool writeSpeedRoute(const std::string& file, bool arc, double v0_mps, double v1_mps, double spacing_m, int decimals) {
+  std::FILE* f = std::fopen(file.c_str(), "w");
+  if (f == nullptr) return false;
+  std::fprintf(f, "x_m,y_m,v_mps\n");
+  const double radius = 60, sweep = 120 * kPiD / 180, lane = 3.5, change = 50;
+  const double end_m = arc ? kCurveStart_m + radius * sweep + 120 : kCurveStart_m + change + 200;
+  for (double s = 0; s <= end_m + 1e-9; s += spacing_m) {
+    const double d = s - kCurveStart_m;
+    double x = d, y = 0;
+    if (arc && d > 0) {
+      const double th = std::min(d / radius, sweep);
+      x = radius * std::sin(th), y = radius * (1 - std::cos(th));
+      if (d > radius * sweep) {
+        x += (d - radius * sweep) * std::cos(sweep);
+        y += (d - radius * sweep) * std::sin(sweep);
+      }
+    } else if (!arc && d > 0) {
+      y = d < change ? lane * (1 - std::cos(kPiD * d / change)) / 2 : lane;  // x is arc length enough
+    }
+    std::fprintf(f, "%.*f,%.*f,%.3f\n", decimals, x, decimals, y, d < 0 ? v0_mps : v1_mps);
+  }
+  return std::fclose(f) == 0;
+}
+
+std::vector<RunSpec> speedSuite(const RunSpec& base) {
+  std::vector<RunSpec> out;
+  const std::string dir = routeDir(base);
+  if (dir.empty()) return out;
+  if (base.route_dir.empty()) std::fprintf(stderr, "tools/sil: --suite speed: route files in %s\n", dir.c_str());
+  RunSpec s = base;
+  s.controller = ControllerKind::Lmpc;
+  s.plant = PlantKind::Dynamic;
+  s.ref_point = RefPoint::Cg;
+  s.drift = "none";
+  s.noise = true;
+  s.speed_profile = SpeedProfile::File;
+  s.speed_kmh = 108;  // the cruise cap: the file's speeds rule
+  s.decel_max_mps2 = 2;
+  const int seeds = base.seeds > 0 ? base.seeds : kSpeedSeeds;
+  for (bool arc : {true, false}) {
+    for (const SpeedCase& c : kSpeedCases) {
+      const std::string stem = dir + "/speed-" + (arc ? "arc-" : "lane-") + c.name;
+      const std::string f = stem + ".csv", road = stem + "-truth.csv";
+      if (!writeSpeedRoute(f, arc, c.v0_kmh / 3.6, c.v1_kmh / 3.6, 0.5, 3) ||
+          !writeSpeedRoute(road, arc, c.v0_kmh / 3.6, c.v1_kmh / 3.6, 0.1, 6)) {
+        std::fprintf(stderr, "tools/sil: --suite speed: cannot write %s\n", f.c_str());
+        return {};
+      }
+      for (double lag : kSpeedPlantLags_s) {
+        for (int seed = 1; seed <= seeds; ++seed) {
+          s.group = std::string(arc ? "arc " : "lane ") + c.name + " lag " + fmt(lag);
+          s.path = f;
+          s.road_path = road;
+          s.start_speed_kmh = c.start_kmh;
+          s.plant_speed_lag_s = lag;
+          s.duration_s = 60;
+          s.seed = static_cast<std::uint64_t>(seed);
+          out.push_back(s);
+        }
+      }
+    }
+  }
+  return out;
+}
+
 }  // namespace
 
 bool isSuite(const std::string& name) {
   return name == "paper" || name == "noise" || name == "drifts" || name == "core" || name == "qp" ||
-         name == "faults" || name == "routes" || name == "envelope";
+         name == "faults" || name == "routes" || name == "envelope" || name == "speed";
 }
 
 std::vector<RunSpec> suiteSpecs(const std::string& name, const RunSpec& base) {
@@ -289,6 +369,8 @@ std::vector<RunSpec> suiteSpecs(const std::string& name, const RunSpec& base) {
     out = routeSuite(base);
   } else if (name == "envelope") {
     out = envelopeSuite(base);
+  } else if (name == "speed") {
+    out = speedSuite(base);
   } else if (name == "faults") {  // sim/faults.hpp: every injected fault over the loopback bus
     out = faultSuiteSpecs(base);
   } else if (name == "core") {  // the MPC alone on its own model, with and without drift

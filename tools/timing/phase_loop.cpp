@@ -113,6 +113,7 @@ class PhasedController {
     const bool odo_ok = odometryUsable(odo);
     if (odo_ok) adaptation_.updateYawResponse(odo.wheel_speed_mps, odo.yaw_rate_rps, raw_odo.steer_rad, Dims::kPeriod_s);
     else adaptation_.updateYawResponse(nan, nan, nan, Dims::kPeriod_s);
+    adaptation_.updateSpeedResponse(odo_ok ? odo.wheel_speed_mps : nan, u_prev(kV), Dims::kPeriod_s);
     const Clock::time_point t2 = Clock::now();
     LMPC_COLLECT_TOGGLE();
     if (dumps) LMPC_DUMP_PART("pre");
@@ -120,7 +121,7 @@ class PhasedController {
     LMPC_COLLECT_TOGGLE();
     const Clock::time_point t3 = Clock::now();
     const MpcStepResult& r = mpc_.step(path, estimate_, u_prev, v_ref, adaptation_.correction(), raw_odo.steer_rad,
-                                       odo_ok ? odo.yaw_rate_rps : nan);
+                                       odo_ok ? odo.yaw_rate_rps : nan, odo_ok ? odo.wheel_speed_mps : nan);
     const Clock::time_point t4 = Clock::now();
     LMPC_COLLECT_TOGGLE();
     if (dumps) LMPC_DUMP_PART("mpc");
