@@ -32,6 +32,35 @@ struct MpcStepResult {
   bool route_end = false;
 };
 
+// A first-order lag x -> u + (x - u) keep over one period of a held target u, with the period's
+// mean u + (x - u) mean: keep = exp(-T / tau), mean = tau (1 - keep) / T. Off (not modelled, or
+// tau not positive): keep = mean = 0, the target acts at once.
+struct FirstOrderLag {
+  bool on = false;
+  Scalar tau_s = 0, keep = 0, mean = 0;
+  static FirstOrderLag of(bool modelled, Scalar tau_s, Scalar period_s) {
+    FirstOrderLag l;
+    l.on = modelled && std::isfinite(tau_s) && tau_s > 0;
+    l.tau_s = l.on ? tau_s : Scalar(0);
+    l.keep = l.on ? std::exp(-period_s / tau_s) : Scalar(0);
+    l.mean = l.on ? tau_s * (1 - l.keep) / period_s : Scalar(0);
+    return l;
+  }
+};
+
+// The lag states of one step's prediction (the product MPC; all off in the paper's): the
+// time constants and the states at the instant the MPC plans from.
+struct LagStates {
+  FirstOrderLag steer;  // road-wheel angle behind its command (ModelCorrection::steer_lag_s)
+  FirstOrderLag yaw;    // yaw rate behind r_ss = v tan(delta) / wheelbase_eff (yaw_lag_s)
+  FirstOrderLag speed;  // the car's speed behind its command (speed_lag_s)
+  Scalar steer_rad = 0;     // measured road-wheel angle (the command without a steering lag)
+  Scalar yaw_rate_rps = 0;  // measured yaw rate (the angle's steady state without a measurement)
+  Scalar speed_mps = 0;     // measured speed (the command without a speed lag)
+  Scalar wheelbase_m = 0;   // wheelbase_eff at that speed
+  bool any() const { return steer.on || yaw.on || speed.on; }
+};
+
 template <class Dims, int MaxQpIterations = 100>
 class LtvMpc {
  public:
@@ -49,6 +78,37 @@ class LtvMpc {
   using Problem = QpProblem<N, M>;
   using Solver = QpSolver<N, M, MaxQpIterations>;
   using VecN = Eigen::Matrix<Scalar, N, 1>;
+
+ private:
+  // The free response of the error model at one horizon step (all du zero).
+  struct ErrorState {
+    Eigen::Matrix<Scalar, kNx, 1> chi;   // chi_err = chi - chi_r (eq. 24)
+    Eigen::Matrix<Scalar, kNu, 1> zeta;  // u(i-1) - u_r(i)
+    Scalar angle = 0;  // road-wheel angle minus the reference's (steering lag)
+    Scalar yaw = 0;    // yaw rate minus the reference's (yaw lag)
+    Scalar speed = 0;  // the car's speed minus the speed the reference drives (speed lag)
+  };
+  // d(entry) / d(du column), one row per error-state entry (zeta's is the cumulative sum itself).
+  struct Sensitivities {
+    Scalar x[N] = {}, y[N] = {}, phi[N] = {}, angle[N] = {}, yaw[N] = {}, speed[N] = {};
+  };
+  // One horizon step's model and how the lag states enter it (stepCoefficients()).
+  struct StepCoefficients {
+    MatA a;
+    MatB b;   // B_k, its (phi, delta) entry through the steering and yaw lags, its speed column
+              // scaled to the command's share of the period's mean speed
+    State d;  // the reference's residual under the model
+    Input du_ref;  // u_r(i) - u_r(i + 1)
+    bool steer_or_yaw = false;
+    Scalar yaw_per_mean_angle = 0;       // (1 - b) g / T
+    Scalar mean_angle_per_cmd = 0;       // 1 - c
+    Scalar heading_per_angle_state = 0;  // g (1 - c_r) c
+    Scalar heading_per_yaw_state = 0;    // T c_r
+    Scalar speed_x = 0, speed_y = 0, speed_phi = 0;  // x, y, phi per mean-speed error (B's speed column)
+    Scalar half_x = 0, half_y = 0;       // midpoint: A_k's (x, phi), (y, phi) / 2
+  };
+
+ public:
 
   explicit LtvMpc(const MpcConfig& cfg = MpcConfig{}) : cfg_(cfg), wheelbase_eff_m_(cfg.wheelbase_m) {
     buildCumulativeSum();
@@ -95,11 +155,11 @@ class LtvMpc {
     MpcStepResult& r = result_;
     r = MpcStepResult{};
     r.route_end = at_route_end_;
-    setLags(corr, u_prev, steer_meas_rad, yaw_rate_meas_rps, speed_meas_mps);
-    const Scalar speed_now_mps = speed_state_mps_;
+    LagStates lags = makeLags(corr, u_prev, steer_meas_rad, yaw_rate_meas_rps, speed_meas_mps);
+    const Scalar speed_now_mps = lags.speed_mps;
     State chi = chi_meas;
     if (cfg_.delay_compensation_s > 0) {
-      if (lag_on_ || yaw_on_ || spd_on_) chi = predictThroughLags(chi_meas, u_prev, corr, cfg_.delay_compensation_s);
+      if (lags.any()) chi = predictThroughLags(lags, chi_meas, u_prev, corr, cfg_.delay_compensation_s);
       else chi = KinematicBicycle{cfg_.wheelbase_m}.rk4Step(chi_meas, u_prev, cfg_.delay_compensation_s);
     }
     const bool finite_in = allFinite(chi.data(), kNx) && allFinite(u_prev.data(), kNu) && std::isfinite(v_cap_mps);
@@ -110,11 +170,11 @@ class LtvMpc {
       hint_segment_ = r.projection.segment;
       trackProgress(path, u_prev, r);
     }
-    sampleReference(path, r.projection.s_m, finite_in && !r.route_end ? v_cap_mps : Scalar(0), u_prev, corr);
+    sampleReference(path, r.projection.s_m, finite_in && !r.route_end ? v_cap_mps : Scalar(0), u_prev, corr, lags);
     r.ref = ref_[0];
     r.v_ref_mps = vref_[0];
     r.heading_err_rad = wrapAngle(chi(kPhi) - refState(0)(kPhi));
-    condense(chi, u_prev);
+    condense(chi, u_prev, lags);
     setBounds(u_prev);
 
     if (have_plan_) solver_.shiftWarmStart(kNu);
@@ -133,7 +193,7 @@ class LtvMpc {
     }
     have_plan_ = true;
     applyFirstMove(u_prev, r);
-    predictNextSpeed(speed_now_mps, u_prev, r.u);
+    predictNextSpeed(lags, speed_now_mps, u_prev, r.u);
     return r;
   }
 
@@ -141,79 +201,71 @@ class LtvMpc {
   // next step has no measured speed).
   Scalar predictedSpeed_mps() const { return speed_pred_mps_; }
 
+
  private:
-  // The lag states of the prediction. Steering (lag_on_): the measured angle relaxes towards the
-  // command with tau; over one period of a held command u it moves delta -> u + (delta - u) a, and
-  // its mean is u + (delta - u) c, a = exp(-T / tau), c = tau (1 - a) / T. Yaw (yaw_on_): the yaw
-  // rate relaxes towards r_ss = v tan(delta) / wheelbase_eff with tau_r in the same way (b, c_r).
-  // Speed (spd_on_): the car's speed relaxes towards the speed command with tau_v (a_v, c_v).
-  void setLags(const ModelCorrection& corr, const Input& u_prev, Scalar steer_meas_rad, Scalar yaw_rate_meas_rps,
-               Scalar speed_meas_mps) {
-    const Scalar tau = corr.steer_lag_s, tau_r = corr.yaw_lag_s, tau_v = corr.speed_lag_s;
-    spd_on_ = cfg_.model_speed_lag && std::isfinite(tau_v) && tau_v > 0;
-    spd_tau_s_ = spd_on_ ? tau_v : Scalar(0);
-    spd_a_ = spd_on_ ? std::exp(-kPeriod_s / tau_v) : Scalar(0);
-    spd_c_ = spd_on_ ? tau_v * (1 - spd_a_) / kPeriod_s : Scalar(0);
+  // ---- Lag states (docs/paper-map.md "Beyond the paper: lag states") ----------------------------
+  // Made once per step by makeLags() from the measurements and the identified time constants,
+  // moved over the delay compensation by predictThroughLags(), read by sampleReference(),
+  // condense() and predictNextSpeed(): every stage gets them as an argument.
+  LagStates makeLags(const ModelCorrection& corr, const Input& u_prev, Scalar steer_meas_rad, Scalar yaw_rate_meas_rps,
+                     Scalar speed_meas_mps) const {
+    LagStates l;
+    l.speed = FirstOrderLag::of(cfg_.model_speed_lag, corr.speed_lag_s, kPeriod_s);
     const Scalar v_cmd = std::isfinite(u_prev(kV)) ? u_prev(kV) : Scalar(0);
-    if (!spd_on_) speed_state_mps_ = v_cmd;
-    else if (std::isfinite(speed_meas_mps)) speed_state_mps_ = speed_meas_mps;
-    else speed_state_mps_ = std::isfinite(speed_pred_mps_) ? speed_pred_mps_ : v_cmd;
-    lag_on_ = cfg_.model_steer_lag && std::isfinite(tau) && tau > 0;
-    yaw_on_ = cfg_.model_yaw_lag && std::isfinite(tau_r) && tau_r > 0;
-    lag_tau_s_ = lag_on_ ? tau : Scalar(0);
-    lag_a_ = lag_on_ ? std::exp(-kPeriod_s / tau) : Scalar(0);
-    lag_c_ = lag_on_ ? tau * (1 - lag_a_) / kPeriod_s : Scalar(0);
-    yaw_tau_s_ = yaw_on_ ? tau_r : Scalar(0);
-    yaw_b_ = yaw_on_ ? std::exp(-kPeriod_s / tau_r) : Scalar(0);
-    yaw_c_ = yaw_on_ ? tau_r * (1 - yaw_b_) / kPeriod_s : Scalar(0);
-    steer_state_rad_ = lag_on_ && std::isfinite(steer_meas_rad) ? steer_meas_rad : u_prev(kDelta);
-    const Scalar v = speed_state_mps_;  // the speed commanded, or the car's with the speed lag
-    lag_wheelbase_m_ = corr.wheelbaseAt(cfg_.wheelbase_m, v);
-    yaw_state_rps_ = std::isfinite(yaw_rate_meas_rps)
-                         ? yaw_rate_meas_rps
-                         : v * std::tan(steer_state_rad_) / lag_wheelbase_m_;
+    if (!l.speed.on) l.speed_mps = v_cmd;
+    else if (std::isfinite(speed_meas_mps)) l.speed_mps = speed_meas_mps;
+    else l.speed_mps = std::isfinite(speed_pred_mps_) ? speed_pred_mps_ : v_cmd;
+    l.steer = FirstOrderLag::of(cfg_.model_steer_lag, corr.steer_lag_s, kPeriod_s);
+    l.yaw = FirstOrderLag::of(cfg_.model_yaw_lag, corr.yaw_lag_s, kPeriod_s);
+    l.steer_rad = l.steer.on && std::isfinite(steer_meas_rad) ? steer_meas_rad : u_prev(kDelta);
+    const Scalar v = l.speed_mps;  // the speed commanded, or the car's with the speed lag
+    l.wheelbase_m = corr.wheelbaseAt(cfg_.wheelbase_m, v);
+    l.yaw_rate_rps = std::isfinite(yaw_rate_meas_rps) ? yaw_rate_meas_rps : v * std::tan(l.steer_rad) / l.wheelbase_m;
+    return l;
   }
 
   // The next step's speed state: the car's speed relaxing towards u_prev over the delay
   // compensation and towards the new command for the rest of the period.
-  void predictNextSpeed(Scalar speed_now_mps, const Input& u_prev, const Input& u_new) {
-    if (!spd_on_ || !std::isfinite(speed_now_mps)) {
+  void predictNextSpeed(const LagStates& lags, Scalar speed_now_mps, const Input& u_prev, const Input& u_new) {
+    if (!lags.speed.on || !std::isfinite(speed_now_mps)) {
       speed_pred_mps_ = std::numeric_limits<Scalar>::quiet_NaN();
       return;
     }
-    const Scalar dc = clamp(cfg_.delay_compensation_s, 0, kPeriod_s);
+    const Scalar dc = clamp(cfg_.delay_compensation_s, 0, kPeriod_s), tau = lags.speed.tau_s;
     const Scalar v_old = std::isfinite(u_prev(kV)) ? u_prev(kV) : speed_now_mps;
-    const Scalar v_mid = v_old + (speed_now_mps - v_old) * std::exp(-dc / spd_tau_s_);
-    speed_pred_mps_ = u_new(kV) + (v_mid - u_new(kV)) * std::exp(-(kPeriod_s - dc) / spd_tau_s_);
+    const Scalar v_mid = v_old + (speed_now_mps - v_old) * std::exp(-dc / tau);
+    speed_pred_mps_ = u_new(kV) + (v_mid - u_new(kV)) * std::exp(-(kPeriod_s - dc) / tau);
   }
 
   // Delay compensation through the lags: the pose dt ahead under u_prev with the road-wheel
-  // angle and the yaw rate relaxing as the model says (RK4), and the lag states at that instant.
-  State predictThroughLags(const State& chi, const Input& u_prev, const ModelCorrection& corr, Scalar dt_s) {
-    const Scalar l = lag_wheelbase_m_, u_d = u_prev(kDelta), u_v = u_prev(kV);
+  // angle, the yaw rate and the speed relaxing as the model says (RK4), and the lag states at
+  // that instant (written into lags).
+  State predictThroughLags(LagStates& lags, const State& chi, const Input& u_prev, const ModelCorrection& corr,
+                           Scalar dt_s) const {
+    const Scalar l = lags.wheelbase_m, u_d = u_prev(kDelta), u_v = u_prev(kV);
+    const FirstOrderLag &st = lags.steer, &yw = lags.yaw, &sp = lags.speed;
     using Vec6 = Eigen::Matrix<Scalar, 6, 1>;
     auto f = [&](const Vec6& z) {
-      const Scalar v = spd_on_ ? z(5) : u_v;
-      const Scalar delta = lag_on_ ? z(3) : u_d;
+      const Scalar v = sp.on ? z(5) : u_v;
+      const Scalar delta = st.on ? z(3) : u_d;
       const Scalar r_ss = v * std::tan(delta) / l;
-      const Scalar yaw_rate = yaw_on_ ? z(4) : r_ss;
+      const Scalar yaw_rate = yw.on ? z(4) : r_ss;
       const Scalar slip = -corr.slip_gain_s2pm * v * yaw_rate;
       Vec6 d;
-      d << v * std::cos(z(2) + slip), v * std::sin(z(2) + slip), yaw_rate,
-          lag_on_ ? (u_d - z(3)) / lag_tau_s_ : Scalar(0), yaw_on_ ? (r_ss - z(4)) / yaw_tau_s_ : Scalar(0),
-          spd_on_ ? (u_v - z(5)) / spd_tau_s_ : Scalar(0);
+      d << v * std::cos(z(2) + slip), v * std::sin(z(2) + slip), yaw_rate, st.on ? (u_d - z(3)) / st.tau_s : Scalar(0),
+          yw.on ? (r_ss - z(4)) / yw.tau_s : Scalar(0), sp.on ? (u_v - z(5)) / sp.tau_s : Scalar(0);
       return d;
     };
     Vec6 z;
-    z << chi(kX), chi(kY), chi(kPhi), steer_state_rad_, yaw_state_rps_, speed_state_mps_;
+    z << chi(kX), chi(kY), chi(kPhi), lags.steer_rad, lags.yaw_rate_rps, lags.speed_mps;
     const Vec6 k1 = f(z);
     const Vec6 k2 = f(z + (dt_s / 2) * k1);
     const Vec6 k3 = f(z + (dt_s / 2) * k2);
     const Vec6 k4 = f(z + dt_s * k3);
     z += (dt_s / 6) * (k1 + 2 * k2 + 2 * k3 + k4);
-    if (lag_on_) steer_state_rad_ = u_d + (steer_state_rad_ - u_d) * std::exp(-dt_s / lag_tau_s_);
-    if (spd_on_) speed_state_mps_ = u_v + (speed_state_mps_ - u_v) * std::exp(-dt_s / spd_tau_s_);
-    yaw_state_rps_ = z(4);
+    if (st.on) lags.steer_rad = u_d + (lags.steer_rad - u_d) * std::exp(-dt_s / st.tau_s);
+    if (sp.on) lags.speed_mps = u_v + (lags.speed_mps - u_v) * std::exp(-dt_s / sp.tau_s);
+    lags.yaw_rate_rps = z(4);
     return State(z(0), z(1), wrapAngle(z(2)));
   }
 
@@ -237,27 +289,28 @@ class LtvMpc {
   // The reference of each horizon step: the route's speed profile under v_cap, reached from the
   // speed commanded last (u_prev) within the speed increment bounds, so the reference is one the
   // car can follow; each sample lies the reference's own distance further along the route. With
-  // the speed lag (spd_on_) the car's speed follows that command from its measured speed, the
-  // samples lie the distance it drives, and the command asks for the profile's speed one lag
-  // ahead (a car that needs tau_v to reach a speed is asked for it tau_v early).
+  // the speed lag the car's speed follows that command from its measured speed, the samples lie
+  // the distance it drives, and the command asks for the profile's speed one lag ahead (a car
+  // that needs tau_v to reach a speed is asked for it tau_v early).
   template <class PathT>
   void sampleReference(const PathT& path, Scalar s0_m, Scalar v_cap_mps, const Input& u_prev,
-                       const ModelCorrection& corr) {
+                       const ModelCorrection& corr, const LagStates& lags) {
     const Scalar up = cfg_.accel_max_mps2 * kPeriod_s, down = cfg_.decel_max_mps2 * kPeriod_s;
+    const FirstOrderLag& sp = lags.speed;
     Scalar v_prev = std::isfinite(u_prev(kV)) ? u_prev(kV) : Scalar(0);
     Scalar s = s0_m;
-    Scalar w = speed_state_mps_;  // the car's speed at step i (spd_on_)
+    Scalar w = lags.speed_mps;  // the car's speed at step i (with the speed lag)
     const Scalar a = cfg_.reference_point_m;
     for (int i = 0; i <= Np; ++i) {
       ref_[i] = path.sampleAt(s);
-      const Scalar profile = spd_on_ ? path.sampleAt(s + std::max(w, Scalar(0)) * spd_tau_s_).speed_mps
-                                     : ref_[i].speed_mps;
+      const Scalar profile = sp.on ? path.sampleAt(s + std::max(w, Scalar(0)) * sp.tau_s).speed_mps
+                                   : ref_[i].speed_mps;
       const Scalar want = std::min(profile, v_cap_mps);
       vref_[i] = clamp(want, v_prev - down, v_prev + up);
       if (vref_[i] < 0) vref_[i] = 0;
       v_prev = vref_[i];
-      vdrive_[i] = spd_on_ ? vref_[i] + (w - vref_[i]) * spd_c_ : vref_[i];
-      w = spd_on_ ? vref_[i] + (w - vref_[i]) * spd_a_ : vref_[i];
+      vdrive_[i] = sp.on ? vref_[i] + (w - vref_[i]) * sp.mean : vref_[i];
+      w = sp.on ? vref_[i] + (w - vref_[i]) * sp.keep : vref_[i];
       s += vdrive_[i] * kPeriod_s;
       if (i == 0) wheelbase_eff_m_ = corr.wheelbaseAt(cfg_.wheelbase_m, vdrive_[0]);
       // The path is the reference point's. On an arc of radius R the rear axle runs on radius
@@ -287,134 +340,31 @@ class LtvMpc {
   Input linInput(int i) const { return Input(vdrive_[i], ref_[i].steer_rad); }
   KinematicBicycle modelAt(int i) const { return KinematicBicycle{wheelbase_eff_m_, slip_[i]}; }
 
-  // eqs. 25-35 with the affine terms of a time-varying reference:
+  // ---- Condensing (eqs. 25-35) ---------------------------------------------------------------
+  // With the affine terms of a time-varying reference:
   //   chi_err(i+1) = A_i chi_err(i) + B_i (zeta_i + du_i) + d_i
   //   zeta(i+1)    = zeta_i + du_i + u_r(i) - u_r(i+1),   zeta_i = u(i-1) - u_r(i)
-  void condense(const State& chi, const Input& u_prev) {
-    Eigen::Matrix<Scalar, kNx, 1> e_chi = chi - refState(0);
-    e_chi(kPhi) = wrapAngle(e_chi(kPhi));
-    Eigen::Matrix<Scalar, kNu, 1> e_zeta = u_prev - refInput(0);
-    // Sensitivities d(.)/d DeltaU, one row each: positions and heading error (s_x, s_y, s_p),
-    // road-wheel angle (s_d) and yaw rate (s_r) states. d zeta / d DeltaU is the cumulative sum
-    // itself (1 in every speed column / steering column of the steps so far), so it is not stored,
-    // and at step i only the first kNu * min(i + 1, Nc) columns can be nonzero.
-    static_assert(kNx == 3 && kNu == 2 && kV == 0 && kDelta == 1, "written out for chi = [x, y, phi], u = [v, delta]");
-    Scalar s_x[N] = {}, s_y[N] = {}, s_p[N] = {}, s_d[N] = {}, s_r[N] = {}, s_s[N] = {};
+  // plus the lag states' errors. The free response (all du = 0) is ErrorState; the sensitivity of
+  // each of its entries to every du is Sensitivities; H and f are summed as both are propagated,
+  // step by step, so Theta is never stored.
+  void condense(const State& chi, const Input& u_prev, const LagStates& lags) {
+    ErrorState e;
+    e.chi = chi - refState(0);
+    e.chi(kPhi) = wrapAngle(e.chi(kPhi));
+    e.zeta = u_prev - refInput(0);
+    e.angle = lags.steer.on ? lags.steer_rad - ref_[0].steer_rad : Scalar(0);
+    e.yaw = lags.yaw.on ? lags.yaw_rate_rps - vdrive_[0] * ref_[0].curvature_1pm : Scalar(0);
+    e.speed = 0;  // the reference starts from the car's speed
+    Sensitivities sens;
     qp_.H.setZero();
     qp_.f.setZero();
-    const Scalar q[kNx] = {cfg_.q_x, cfg_.q_y, cfg_.q_phi};
-    MatA a_k;
-    MatB b_k;
-    // Steering actuator state (lag_on_): error of the road-wheel angle against the reference angle.
-    Scalar e_d = lag_on_ ? steer_state_rad_ - ref_[0].steer_rad : Scalar(0);
-    // Yaw state (yaw_on_): error of the yaw rate against the reference's v_ref kappa.
-    Scalar e_r = yaw_on_ ? yaw_state_rps_ - vdrive_[0] * ref_[0].curvature_1pm : Scalar(0);
-    // Speed state (spd_on_): error of the car's speed against the speed the reference drives; it
-    // starts at 0 (the reference starts from the measured speed).
-    Scalar e_s = 0;
-    const bool midpoint = cfg_.discretization == Discretization::Midpoint;
     for (int i = 0; i < Np; ++i) {
-      const int lin = cfg_.linearization == Linearization::SinglePoint ? 0 : i;
-      // Residual of the reference under the model: zero on a straight at constant speed.
-      const State xr = refState(i);
-      const Input ur = linInput(i);
-      State xr_dot;
-      // Midpoint: positions advance along the period's mean heading, phi + beta + dphi / 2 (exact
-      // on an arc), instead of the heading at its start: Euler's error ((v T)^2 / 2R per step,
-      // outwards) would otherwise sit in d and be "corrected" by steering inside the path.
-      modelAt(i).linearize(xr, ur, kPeriod_s, a_k, b_k, xr_dot, midpoint ? Scalar(0.5) : Scalar(0));  // eqs. 6-9
-      if (lin != i) modelAt(lin).discretize(refState(lin), linInput(lin), kPeriod_s, a_k, b_k);
-      State d = xr + kPeriod_s * xr_dot - refState(i + 1);
-      d(kPhi) = wrapAngle(d(kPhi));
-      const Input du_ref = refInput(i) - refInput(i + 1);
-
-      // Lag states (zero coefficients without them). Mean road-wheel angle of the period:
-      // (1 - c) u + c delta; the angle moves delta -> a delta + (1 - a) u. Heading increment:
-      // T [(1 - c_r) r_ss + c_r r], the yaw rate moves r -> b r + (1 - b) r_ss, r_ss linear in
-      // the mean angle with gain g / T. The reference holds delta_r(i) and r_r(i) = v_ref kappa(i).
-      const bool lags = lag_on_ || yaw_on_;
-      const Scalar g = b_k(kPhi, kDelta);
-      const Scalar gh = lags ? g * (1 - yaw_c_) : g;      // heading per mean angle
-      const Scalar gr = (1 - yaw_b_) * g / kPeriod_s;      // yaw rate per mean angle
-      const Scalar cu = 1 - lag_c_;                        // mean angle per command (per delta: lag_c_)
-      if (lags) b_k(kPhi, kDelta) = gh * cu;
-      const Scalar k_pd = gh * lag_c_, k_pr = kPeriod_s * yaw_c_;  // heading per angle / yaw-rate state
-      // Speed lag: the positions and the heading move with the period's mean speed,
-      // (1 - c_v) u + c_v v; the speed moves v -> a_v v + (1 - a_v) u.
-      const Scalar bv_x = b_k(kX, kV), bv_y = b_k(kY, kV), bv_p = b_k(kPhi, kV);
-      if (spd_on_) b_k.col(kV) *= 1 - spd_c_;
-      const Scalar e_phi_old = e_chi(kPhi);
-      e_chi = (a_k * e_chi + b_k * e_zeta + d).eval();
-      if (spd_on_) {
-        e_chi(kX) += bv_x * spd_c_ * e_s;
-        e_chi(kY) += bv_y * spd_c_ * e_s;
-        e_chi(kPhi) += bv_p * spd_c_ * e_s;
-        e_s = spd_a_ * e_s + (1 - spd_a_) * e_zeta(kV);
-      }
-      if (lags) {
-        e_chi(kPhi) += k_pd * e_d + k_pr * e_r;
-        if (yaw_on_) {
-          const Scalar dr_ref = vdrive_[i] * ref_[i].curvature_1pm - vdrive_[i + 1] * ref_[i + 1].curvature_1pm;
-          e_r = yaw_b_ * e_r + gr * (cu * e_zeta(kDelta) + lag_c_ * e_d) + dr_ref;
-        }
-        if (lag_on_)
-          e_d = lag_a_ * e_d + (1 - lag_a_) * e_zeta(kDelta) + (ref_[i].steer_rad - ref_[i + 1].steer_rad);
-      }
-      e_zeta += du_ref;
-      // The half heading increment of the period moves the positions too (midpoint).
-      const Scalar hx = midpoint ? a_k(kX, kPhi) / 2 : Scalar(0), hy = midpoint ? a_k(kY, kPhi) / 2 : Scalar(0);
-      e_chi(kX) += hx * (e_chi(kPhi) - e_phi_old);
-      e_chi(kY) += hy * (e_chi(kPhi) - e_phi_old);
-
-      // The same recursion for each column of the sensitivities. The kinematic model's A_k is
-      // I plus (x, phi) and (y, phi); B_k has (x, v), (y, v), (phi, v), (phi, delta).
-      const Scalar a_xp = a_k(kX, kPhi), a_yp = a_k(kY, kPhi);
-      const Scalar b_xv = b_k(kX, kV), b_yv = b_k(kY, kV), b_pv = b_k(kPhi, kV), b_pd = b_k(kPhi, kDelta);
-      const Scalar r_keep = yaw_on_ ? yaw_b_ : Scalar(0), d_keep = lag_on_ ? lag_a_ : Scalar(0);
-      const Scalar r_in = yaw_on_ ? gr * cu : Scalar(0), r_from_d = yaw_on_ ? gr * lag_c_ : Scalar(0);
-      const Scalar d_in = lag_on_ ? 1 - lag_a_ : Scalar(0);
-      const Scalar s_keep = spd_on_ ? spd_a_ : Scalar(0), s_in = spd_on_ ? 1 - spd_a_ : Scalar(0);
-      const Scalar sv_c = spd_on_ ? spd_c_ : Scalar(0);
+      const StepCoefficients k = stepCoefficients(i, lags);
+      advanceFreeResponse(i, k, lags, e);
+      // At step i only the first kNu * min(i + 1, Nc) columns can be nonzero.
       const int cols = kNu * (i + 1 < Nc ? i + 1 : Nc);
-      for (int c = 0; c < cols; c += kNu) {
-        // speed column: d zeta_v = 1, d zeta_delta = 0
-        const Scalar p0 = s_p[c];
-        const Scalar ms = sv_c * s_s[c];  // the speed state's share of the period's mean speed
-        const Scalar p1 = p0 + b_pv + bv_p * ms + k_pd * s_d[c] + k_pr * s_r[c];
-        s_x[c] += a_xp * p0 + b_xv + bv_x * ms + hx * (p1 - p0);
-        s_y[c] += a_yp * p0 + b_yv + bv_y * ms + hy * (p1 - p0);
-        s_p[c] = p1;
-        s_r[c] = r_keep * s_r[c] + r_from_d * s_d[c];
-        s_d[c] = d_keep * s_d[c];
-        s_s[c] = s_keep * s_s[c] + s_in;
-        // steering column: d zeta_v = 0, d zeta_delta = 1
-        const int c1 = c + 1;
-        const Scalar q0 = s_p[c1];
-        const Scalar q1 = q0 + b_pd + k_pd * s_d[c1] + k_pr * s_r[c1];
-        s_x[c1] += a_xp * q0 + hx * (q1 - q0);
-        s_y[c1] += a_yp * q0 + hy * (q1 - q0);
-        s_p[c1] = q1;
-        s_r[c1] = r_keep * s_r[c1] + r_in + r_from_d * s_d[c1];
-        s_d[c1] = d_keep * s_d[c1] + d_in;
-      }
-      // Output eta(i+1) = chi_err(i+1); only the first `cols` columns of Theta_i are nonzero.
-      // The inner loop runs down two columns of H at once (contiguous in memory, the
-      // sensitivities loaded once for both); each entry is the same expression as one at a time.
-      for (int c2 = 0; c2 < cols; c2 += 2) {
-        const Scalar w0 = q[0] * s_x[c2], w1 = q[1] * s_y[c2], w2 = q[2] * s_p[c2];
-        qp_.f(c2) += w0 * e_chi(0) + w1 * e_chi(1) + w2 * e_chi(2);
-        Scalar* h_col = &qp_.H(0, c2);
-        h_col[c2] += w0 * s_x[c2] + w1 * s_y[c2] + w2 * s_p[c2];
-        const int c3 = c2 + 1;  // cols is even: kNu columns per input step
-        const Scalar v0 = q[0] * s_x[c3], v1 = q[1] * s_y[c3], v2 = q[2] * s_p[c3];
-        qp_.f(c3) += v0 * e_chi(0) + v1 * e_chi(1) + v2 * e_chi(2);
-        Scalar* h_next = &qp_.H(0, c3);
-        for (int c1 = c3; c1 < cols; ++c1) {
-          const Scalar sx = s_x[c1], sy = s_y[c1], sp = s_p[c1];
-          h_col[c1] += w0 * sx + w1 * sy + w2 * sp;
-          h_next[c1] += v0 * sx + v1 * sy + v2 * sp;
-        }
-      }
+      advanceSensitivities(k, lags, cols, sens);
+      accumulateCost(e, sens, cols);
     }
     for (int i = 0; i < Nc; ++i) {
       qp_.H(kNu * i + kV, kNu * i + kV) += cfg_.r_dv;
@@ -422,6 +372,132 @@ class LtvMpc {
     }
     for (int c1 = 0; c1 < N; ++c1)
       for (int c2 = c1 + 1; c2 < N; ++c2) qp_.H(c1, c2) = qp_.H(c2, c1);
+  }
+
+  // The model of horizon step i (eqs. 6-9 at the reference, midpoint or Euler) and how the lag
+  // states enter it. Mean road-wheel angle of the period: (1 - c) u + c delta; the angle moves
+  // delta -> a delta + (1 - a) u. Heading increment: T [(1 - c_r) r_ss + c_r r], the yaw rate moves
+  // r -> b r + (1 - b) r_ss, r_ss linear in the mean angle with gain g / T. Mean speed:
+  // (1 - c_v) u + c_v v, the speed moves v -> a_v v + (1 - a_v) u. The reference holds delta_r(i),
+  // r_r(i) = v_drive kappa(i) and the speed it drives.
+  StepCoefficients stepCoefficients(int i, const LagStates& lags) const {
+    static_assert(kNx == 3 && kNu == 2 && kV == 0 && kDelta == 1, "written out for chi = [x, y, phi], u = [v, delta]");
+    StepCoefficients k;
+    const int lin = cfg_.linearization == Linearization::SinglePoint ? 0 : i;
+    const State xr = refState(i);
+    State xr_dot;
+    // Midpoint: positions advance along the period's mean heading, phi + beta + dphi / 2 (exact
+    // on an arc), instead of the heading at its start: Euler's error ((v T)^2 / 2R per step,
+    // outwards) would otherwise sit in d and be "corrected" by steering inside the path.
+    const bool midpoint = cfg_.discretization == Discretization::Midpoint;
+    modelAt(i).linearize(xr, linInput(i), kPeriod_s, k.a, k.b, xr_dot, midpoint ? Scalar(0.5) : Scalar(0));
+    if (lin != i) modelAt(lin).discretize(refState(lin), linInput(lin), kPeriod_s, k.a, k.b);
+    // Residual of the reference under the model: zero on a straight at constant speed.
+    k.d = xr + kPeriod_s * xr_dot - refState(i + 1);
+    k.d(kPhi) = wrapAngle(k.d(kPhi));
+    k.du_ref = refInput(i) - refInput(i + 1);
+    const FirstOrderLag &st = lags.steer, &yw = lags.yaw;
+    k.steer_or_yaw = st.on || yw.on;
+    const Scalar heading_per_angle = k.b(kPhi, kDelta);  // g: the kinematic model's
+    const Scalar heading_per_mean_angle = k.steer_or_yaw ? heading_per_angle * (1 - yw.mean) : heading_per_angle;
+    k.yaw_per_mean_angle = (1 - yw.keep) * heading_per_angle / kPeriod_s;
+    k.mean_angle_per_cmd = 1 - st.mean;
+    if (k.steer_or_yaw) k.b(kPhi, kDelta) = heading_per_mean_angle * k.mean_angle_per_cmd;
+    k.heading_per_angle_state = heading_per_mean_angle * st.mean;
+    k.heading_per_yaw_state = kPeriod_s * yw.mean;
+    // Positions and heading per error of the period's mean speed; B's speed column keeps the
+    // command's share of it.
+    k.speed_x = k.b(kX, kV), k.speed_y = k.b(kY, kV), k.speed_phi = k.b(kPhi, kV);
+    if (lags.speed.on) k.b.col(kV) *= 1 - lags.speed.mean;
+    // The half heading increment of the period moves the positions too (midpoint).
+    k.half_x = midpoint ? k.a(kX, kPhi) / 2 : Scalar(0);
+    k.half_y = midpoint ? k.a(kY, kPhi) / 2 : Scalar(0);
+    return k;
+  }
+
+  // The free response one step on: all du of the horizon zero.
+  void advanceFreeResponse(int i, const StepCoefficients& k, const LagStates& lags, ErrorState& e) const {
+    const FirstOrderLag &st = lags.steer, &yw = lags.yaw, &sp = lags.speed;
+    const Scalar e_phi_old = e.chi(kPhi);
+    e.chi = (k.a * e.chi + k.b * e.zeta + k.d).eval();
+    if (sp.on) {
+      e.chi(kX) += k.speed_x * sp.mean * e.speed;
+      e.chi(kY) += k.speed_y * sp.mean * e.speed;
+      e.chi(kPhi) += k.speed_phi * sp.mean * e.speed;
+      e.speed = sp.keep * e.speed + (1 - sp.keep) * e.zeta(kV);
+    }
+    if (k.steer_or_yaw) {
+      e.chi(kPhi) += k.heading_per_angle_state * e.angle + k.heading_per_yaw_state * e.yaw;
+      if (yw.on) {
+        const Scalar dr_ref = vdrive_[i] * ref_[i].curvature_1pm - vdrive_[i + 1] * ref_[i + 1].curvature_1pm;
+        e.yaw = yw.keep * e.yaw + k.yaw_per_mean_angle * (k.mean_angle_per_cmd * e.zeta(kDelta) + st.mean * e.angle) +
+                dr_ref;
+      }
+      if (st.on) e.angle = st.keep * e.angle + (1 - st.keep) * e.zeta(kDelta) + (ref_[i].steer_rad - ref_[i + 1].steer_rad);
+    }
+    e.zeta += k.du_ref;
+    e.chi(kX) += k.half_x * (e.chi(kPhi) - e_phi_old);
+    e.chi(kY) += k.half_y * (e.chi(kPhi) - e_phi_old);
+  }
+
+  // The same recursion for each column of the sensitivities (d zeta / d du is the cumulative
+  // sum itself: 1 in every speed / steering column of the steps so far, so it is not stored).
+  // The kinematic model's A_k is I plus (x, phi) and (y, phi); B_k has (x, v), (y, v), (phi, v),
+  // (phi, delta).
+  static void advanceSensitivities(const StepCoefficients& k, const LagStates& lags, int cols, Sensitivities& s) {
+    const FirstOrderLag &st = lags.steer, &yw = lags.yaw, &sp = lags.speed;
+    const Scalar a_xp = k.a(kX, kPhi), a_yp = k.a(kY, kPhi);
+    const Scalar b_xv = k.b(kX, kV), b_yv = k.b(kY, kV), b_pv = k.b(kPhi, kV), b_pd = k.b(kPhi, kDelta);
+    const Scalar hx = k.half_x, hy = k.half_y, k_pd = k.heading_per_angle_state, k_pr = k.heading_per_yaw_state;
+    const Scalar yaw_keep = yw.keep, angle_keep = st.keep;
+    const Scalar yaw_per_cmd = yw.on ? k.yaw_per_mean_angle * k.mean_angle_per_cmd : Scalar(0);
+    const Scalar yaw_per_angle = yw.on ? k.yaw_per_mean_angle * st.mean : Scalar(0);
+    const Scalar angle_per_cmd = st.on ? 1 - st.keep : Scalar(0);
+    const Scalar speed_keep = sp.keep, speed_per_cmd = sp.on ? 1 - sp.keep : Scalar(0);
+    for (int c = 0; c < cols; c += kNu) {
+      // speed column: d zeta_v = 1, d zeta_delta = 0
+      const Scalar p0 = s.phi[c];
+      const Scalar ms = sp.mean * s.speed[c];  // the speed state's share of the period's mean speed
+      const Scalar p1 = p0 + b_pv + k.speed_phi * ms + k_pd * s.angle[c] + k_pr * s.yaw[c];
+      s.x[c] += a_xp * p0 + b_xv + k.speed_x * ms + hx * (p1 - p0);
+      s.y[c] += a_yp * p0 + b_yv + k.speed_y * ms + hy * (p1 - p0);
+      s.phi[c] = p1;
+      s.yaw[c] = yaw_keep * s.yaw[c] + yaw_per_angle * s.angle[c];
+      s.angle[c] = angle_keep * s.angle[c];
+      s.speed[c] = speed_keep * s.speed[c] + speed_per_cmd;
+      // steering column: d zeta_v = 0, d zeta_delta = 1
+      const int c1 = c + 1;
+      const Scalar q0 = s.phi[c1];
+      const Scalar q1 = q0 + b_pd + k_pd * s.angle[c1] + k_pr * s.yaw[c1];
+      s.x[c1] += a_xp * q0 + hx * (q1 - q0);
+      s.y[c1] += a_yp * q0 + hy * (q1 - q0);
+      s.phi[c1] = q1;
+      s.yaw[c1] = yaw_keep * s.yaw[c1] + yaw_per_cmd + yaw_per_angle * s.angle[c1];
+      s.angle[c1] = angle_keep * s.angle[c1] + angle_per_cmd;
+    }
+  }
+
+  // Output eta(i+1) = chi_err(i+1) into H's lower triangle and f (eq. 35, diagonal Q); only the
+  // first `cols` columns of Theta_i are nonzero. The inner loop runs down two columns of H at once
+  // (contiguous in memory, the sensitivities loaded once for both); each entry is the same
+  // expression as one at a time.
+  void accumulateCost(const ErrorState& e, const Sensitivities& s, int cols) {
+    const Scalar q[kNx] = {cfg_.q_x, cfg_.q_y, cfg_.q_phi};
+    for (int c2 = 0; c2 < cols; c2 += 2) {
+      const Scalar w0 = q[0] * s.x[c2], w1 = q[1] * s.y[c2], w2 = q[2] * s.phi[c2];
+      qp_.f(c2) += w0 * e.chi(0) + w1 * e.chi(1) + w2 * e.chi(2);
+      Scalar* h_col = &qp_.H(0, c2);
+      h_col[c2] += w0 * s.x[c2] + w1 * s.y[c2] + w2 * s.phi[c2];
+      const int c3 = c2 + 1;  // cols is even: kNu columns per input step
+      const Scalar v0 = q[0] * s.x[c3], v1 = q[1] * s.y[c3], v2 = q[2] * s.phi[c3];
+      qp_.f(c3) += v0 * e.chi(0) + v1 * e.chi(1) + v2 * e.chi(2);
+      Scalar* h_next = &qp_.H(0, c3);
+      for (int c1 = c3; c1 < cols; ++c1) {
+        const Scalar sx = s.x[c1], sy = s.y[c1], sp = s.phi[c1];
+        h_col[c1] += w0 * sx + w1 * sy + w2 * sp;
+        h_next[c1] += v0 * sx + v1 * sy + v2 * sp;
+      }
+    }
   }
 
   // eq. 39: A = kron(lower-triangular ones(Nc), I_m).
@@ -500,16 +576,7 @@ class LtvMpc {
   Scalar last_s_ = 0;
   bool have_s_ = false;
   Scalar wheelbase_eff_m_;
-  // Lag states of this step (setLags).
-  bool lag_on_ = false, yaw_on_ = false;
-  Scalar lag_tau_s_ = 0, lag_a_ = 0, lag_c_ = 0;
-  Scalar yaw_tau_s_ = 0, yaw_b_ = 0, yaw_c_ = 0;
-  Scalar steer_state_rad_ = 0, yaw_state_rps_ = 0;
-  bool spd_on_ = false;
-  Scalar spd_tau_s_ = 0, spd_a_ = 0, spd_c_ = 0;
-  Scalar speed_state_mps_ = 0;
   Scalar speed_pred_mps_ = std::numeric_limits<Scalar>::quiet_NaN();  // predictNextSpeed()
-  Scalar lag_wheelbase_m_ = 0;
   MpcStepResult result_;
 };
 
