@@ -9,6 +9,7 @@
 
 #include "app/fault_counters.hpp"
 #include "app/input_stage.hpp"
+#include "app/loop_params.hpp"
 #include "app/output_stage.hpp"
 #include "app/safety_limits.hpp"
 #include "control/lmpc.hpp"
@@ -60,9 +61,6 @@ struct LoopConfig {
   std::uint8_t route_id = 0;  // reported in ControllerDiag (lmpc-ecu --route-id)
 };
 
-// Limits of the lifecycle options (lmpc-ecu refuses values outside them; the loop goes to Fault).
-inline constexpr Scalar kMaxReadyDistance_m = 10;
-inline constexpr Scalar kMaxReadyHeading_rad = static_cast<Scalar>(1.5707963267948966);  // 90 deg
 // At or below this measured speed the car is at a standstill (ResetSafeStop, the exit).
 inline constexpr Scalar kStandstill_mps = static_cast<Scalar>(0.1);
 // Ready needs a complete GNSS fix and an odometry frame at most this many periods old (one lost
@@ -115,12 +113,9 @@ class ControlLoop {
   ControlLoop(const LoopConfig& cfg, const PathT& path, const hal::MonotonicClock& clock)
       : cfg_(cfg), path_(path), clock_(clock), lmpc_(cfg.mpc, cfg.supervisor, cfg.adaptation), inputs_(kPeriodMs) {
     lmpc_.setSupervision(cfg.mode != ControllerMode::Mpc);
-    config_ok_ = path.loaded() && limitsValid(cfg.limits, cfg.mpc) && std::isfinite(cfg.v_ref_mps) &&
-                 std::isfinite(cfg.mpc.reference_point_m) && cfg.mpc.reference_point_m >= 0 &&
-                 cfg.mpc.reference_point_m <= kMaxReferencePoint_m &&
-                 cfg.v_ref_mps >= cfg.mpc.speed_min_mps && cfg.v_ref_mps <= cfg.mpc.speed_max_mps &&
-                 cfg.ready_distance_m > 0 && cfg.ready_distance_m <= kMaxReadyDistance_m &&
-                 cfg.ready_heading_rad > 0 && cfg.ready_heading_rad <= kMaxReadyHeading_rad;
+    refusal_ = validateLoopConfig(cfg);  // every parameter table and the rules between them
+    config_ok_ = path.loaded() && refusal_.ok() && limitsValid(cfg.limits, cfg.mpc) &&
+                 cfg.mpc.reference_point_m <= kMaxReferencePoint_m;
     budget_us_ = cfg.limits.step_budget_us != 0 ? cfg.limits.step_budget_us
                                                 : static_cast<std::uint32_t>(Dims::kPeriodUs);
     max_gap_us_ = cfg.limits.max_step_gap_us != 0 ? cfg.limits.max_step_gap_us
@@ -268,6 +263,8 @@ class ControlLoop {
   bool routeComplete() const { return route_complete_; }
   SafeStopCause safeStopCause() const { return cause_; }
   bool configValid() const { return config_ok_; }
+  // What the configuration check refused (ok(): nothing; an unloaded path is configValid() false).
+  const params::Refusal& configRefusal() const { return refusal_; }
   bool inBusOff() const { return in_bus_off_; }
   std::uint8_t notReadyReasons() const { return last_reasons_; }
   const InputSnapshot& lastInputs() const { return last_in_; }  // of the last step
@@ -496,6 +493,7 @@ class ControlLoop {
   Input u_sent_ = Input::Zero();
   bool have_u_ = false;
   bool config_ok_ = false;
+  params::Refusal refusal_;
   bool active_ = false;
   bool safe_stop_ = false;
   bool route_complete_ = false;

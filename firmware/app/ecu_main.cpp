@@ -479,6 +479,12 @@ void printBusCounters(const hal::CanCounters& c) {
                c.tx_ok, c.tx_dropped, c.rx_ok, c.rx_overflow, c.error_frames, c.bus_off);
 }
 
+// A refused parameter, named with its table, value and range (control/param_table.hpp).
+void printRefusal(const params::Refusal& r) {
+  std::fprintf(stderr, "lmpc-ecu: error: configuration rejected: %s.%s = %g %s outside [%g, %g] (docs/parameters.md)\n",
+               r.table, r.name, r.value, r.unit, r.min, r.max);
+}
+
 template <class Dims>
 int run(const Options& o, const EcuPath& path, hal::SocketCanBus& bus, const sigset_t& sigs) {
   hal::LinuxClock clock;
@@ -489,9 +495,13 @@ int run(const Options& o, const EcuPath& path, hal::SocketCanBus& bus, const sig
   if (o.lockstep) cfg.limits.step_budget_us = UINT32_MAX;
   auto loop = std::make_unique<app::ControlLoop<Dims, EcuPath>>(cfg, path, clock);  // start-up heap
   if (!loop->configValid()) {
-    std::fprintf(stderr, "lmpc-ecu: error: configuration rejected (speed %.2f km/h outside [%.1f, %.1f] "
-                 "km/h, or inconsistent safety limits)\n", o.speed_kmh,
-                 static_cast<double>(cfg.mpc.speed_min_mps) * 3.6, static_cast<double>(cfg.mpc.speed_max_mps) * 3.6);
+    const params::Refusal& r = loop->configRefusal();
+    if (r.ok()) {
+      std::fprintf(stderr, "lmpc-ecu: error: configuration rejected (path not loaded or antenna beyond %.0f m)\n",
+                   static_cast<double>(app::kMaxReferencePoint_m));
+    } else {
+      printRefusal(r);
+    }
     return kExitUsage;
   }
   std::fprintf(stderr, "lmpc-ecu: %s on %s, controller %s, period %d ms, %.1f km/h, path %d points (%.1f m), "
@@ -556,6 +566,11 @@ int main(int argc, char** argv) {
     std::fprintf(o.check ? stdout : stderr, "%sroute %s: %s\n", o.check ? "" : "lmpc-ecu: ", o.path, text);
     if (o.check) {
       printVehicle(stdout, "", lc);
+      const params::Refusal r = app::validateLoopConfig(lc);
+      if (!r.ok()) {
+        printRefusal(r);
+        return kExitUsage;
+      }
       return kExitOk;
     }
   }
