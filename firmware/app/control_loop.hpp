@@ -470,6 +470,12 @@ class ControlLoop {
 
     rep.qp_status = static_cast<protocol::QpStatusCode>(m.status);
     rep.qp_iterations = m.iterations;
+    // Odometry channels the controller no longer uses (docs/supervisor.md, "Odometry plausibility").
+    const std::uint8_t odo_new = last_.odometry_faults_new;
+    if ((odo_new & odometry_fault::kWheelSpeed) != 0) bump(counters_.wheel_speed_implausible);
+    if ((odo_new & odometry_fault::kYawRate) != 0) bump(counters_.yaw_rate_implausible);
+    if ((odo_new & odometry_fault::kSteerAngle) != 0) bump(counters_.steer_angle_implausible);
+    rep.odometry_implausible = last_.odometry_faults != odometry_fault::kNone;
     rep.drift_reasons = static_cast<std::uint16_t>(last_.verdict.reasons & 0xFFu);
     const Scalar dr = last_.verdict.dead_reckon_time_s;
     rep.dead_reckoning_s = std::isfinite(dr) ? static_cast<double>(dr) : 0.0;

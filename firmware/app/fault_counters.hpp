@@ -22,6 +22,10 @@ struct FaultCounters {
   std::uint32_t qp_not_solved = 0;     // QpStatus other than Solved
   std::uint32_t qp_fallbacks = 0;      // QP result unusable: shifted previous plan applied
   std::uint32_t projections = 0;       // MPC first move clamped into its bounds
+  // Odometry channels found implausible (lmpc::OdometryMonitor), once per engagement each.
+  std::uint32_t wheel_speed_implausible = 0;
+  std::uint32_t yaw_rate_implausible = 0;
+  std::uint32_t steer_angle_implausible = 0;
   // Safety layer and loop.
   std::uint32_t non_finite_commands = 0;  // NaN/Inf from the controller: last safe value held
   std::uint32_t limit_clamps = 0;         // a finite command moved into the safety envelope
@@ -60,6 +64,9 @@ inline constexpr FaultCounterField kFaultCounterFields[] = {
     {"qp_not_solved", &FaultCounters::qp_not_solved},
     {"qp_fallbacks", &FaultCounters::qp_fallbacks},
     {"projections", &FaultCounters::projections},
+    {"wheel_speed_implausible", &FaultCounters::wheel_speed_implausible},
+    {"yaw_rate_implausible", &FaultCounters::yaw_rate_implausible},
+    {"steer_angle_implausible", &FaultCounters::steer_angle_implausible},
     {"non_finite_commands", &FaultCounters::non_finite_commands},
     {"limit_clamps", &FaultCounters::limit_clamps},
     {"command_rejected", &FaultCounters::command_rejected},

@@ -51,7 +51,8 @@ void encodeOutputs(const ControllerReport& rep, TxCounters& tx, FaultCounters& c
   s.drift_reasons = static_cast<std::uint16_t>(rep.drift_reasons & 0xFFu);
   const double dr = rep.dead_reckoning_s;
   s.dead_reckoning_s = dr > 12.75 ? 12.75 : (dr > 0 ? dr : 0.0);
-  s.qp_iterations = saturate(rep.qp_iterations, 255);
+  s.qp_iterations = saturate(rep.qp_iterations, 127);
+  s.odometry_implausible = rep.odometry_implausible;
   s.step_time_us = rep.step_time_us > 65535u ? 65535u : rep.step_time_us;
   bool status_rejected = false;
   if (rep.status_due) push(s, tx.status, c, out, status_rejected);

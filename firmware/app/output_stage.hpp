@@ -23,6 +23,7 @@ struct ControllerReport {
   std::uint16_t drift_reasons = 0;
   double dead_reckoning_s = 0;
   int qp_iterations = 0;
+  bool odometry_implausible = false;  // ControllerStatus.OdometryImplausible
   std::uint32_t step_time_us = 0;  // already saturated at 65535
   std::uint32_t uptime_ms = 0;
   std::uint8_t period_ms = 100;

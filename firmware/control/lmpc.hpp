@@ -7,6 +7,7 @@
 #include "control/drift_supervisor.hpp"
 #include "control/ltv_mpc.hpp"
 #include "control/model_adaptation.hpp"
+#include "control/odometry_monitor.hpp"
 
 namespace lmpc {
 
@@ -15,6 +16,9 @@ struct LmpcStepResult {
   SupervisorVerdict verdict;  // drift flag, reasons, dead-reckoning time and distance
   State estimate = State::Zero();  // pose given to the MPC, moved to the measured reference point
   // (verdict.estimate is the same pose at the rear axle, the model's point)
+  // odometry_fault bits: the channels found implausible (latched, not used), and those found this step.
+  std::uint8_t odometry_faults = odometry_fault::kNone;
+  std::uint8_t odometry_faults_new = odometry_fault::kNone;
 };
 
 // The fix moved from the antenna (point_m ahead of the rear axle) to the rear axle along the body
@@ -45,10 +49,11 @@ class Lmpc {
   static constexpr Scalar kPeriod_s = Dims::kPeriod_s;
 
   explicit Lmpc(const MpcConfig& mpc_cfg = MpcConfig{}, const SupervisorParams& sup = SupervisorParams{},
-                AdaptationParams adapt = AdaptationParams{})
+                AdaptationParams adapt = AdaptationParams{}, const OdometryMonitorParams& odo_mon = {})
       : mpc_(mpc_cfg),
         supervisor_(KinematicBicycle{mpc_cfg.wheelbase_m}, sup),
-        adaptation_(mpc_cfg.wheelbase_m, adapt) {}
+        adaptation_(mpc_cfg.wheelbase_m, adapt),
+        odometry_monitor_(mpc_cfg.wheelbase_m, odo_mon) {}
 
   // Starts from a known pose (e.g. the first accepted fix); without it the first
   // measurement is taken as it is.
@@ -56,6 +61,7 @@ class Lmpc {
     mpc_.reset();
     supervisor_.reset();
     adaptation_.reset();
+    odometry_monitor_.reset();
     estimate_ = rearAxleFromPoint(start, referencePoint_m());
     have_estimate_ = allFinite(start.data(), kNx);
   }
@@ -68,17 +74,29 @@ class Lmpc {
   const Mpc& mpc() const { return mpc_; }
   const DriftSupervisor& supervisor() const { return supervisor_; }
   const ModelAdaptation& adaptation() const { return adaptation_; }
+  const OdometryMonitor& odometryMonitor() const { return odometry_monitor_; }
 
   // meas: GNSS pose of this instant; odo: odometry of the last period; u_prev: the input
   // applied over the last period (what was really sent, after the safety layer);
   // steer_actual_rad: measured road-wheel angle (NaN when unknown: no understeer or steering-lag
   // identification, and the prediction starts from the commanded angle).
   template <class PathT>
-  const LmpcStepResult& step(const PathT& path, const State& meas_point, const Odometry& odo, const Input& u_prev,
-                             Scalar v_ref_mps, Scalar steer_actual_rad = std::numeric_limits<Scalar>::quiet_NaN()) {
+  const LmpcStepResult& step(const PathT& path, const State& meas_point, const Odometry& odo_in, const Input& u_prev,
+                             Scalar v_ref_mps, Scalar steer_in_rad = std::numeric_limits<Scalar>::quiet_NaN()) {
     LmpcStepResult& r = result_;
+    // Odometry channels found implausible are not used from here on (docs/supervisor.md,
+    // "Odometry plausibility").
+    Odometry odo = odo_in;
+    Scalar steer_actual_rad = steer_in_rad;
+    const std::uint8_t found = checkOdometry(meas_point, odo, steer_actual_rad, u_prev);
     // Supervisor, estimator, adaptation and MPC work at the rear axle, the model's point.
     const State meas = measuredRearAxle(meas_point, odo, u_prev);
+    // The estimate dead-reckoned on the lying channel since its fault began: restart from the fix,
+    // which the vote found consistent with the command model.
+    if ((found & odometry_fault::kMotion) != 0 && have_estimate_ && allFinite(meas.data(), kNx)) {
+      supervisor_.reset();
+      estimate_ = meas;
+    }
     if (!have_estimate_ && allFinite(meas.data(), kNx)) {
       estimate_ = meas;
       have_estimate_ = true;
@@ -89,6 +107,8 @@ class Lmpc {
       r.verdict.reasons = drift_reason::kNonFinite;
       r.estimate = pointFromRearAxle(estimate_, referencePoint_m());
       r.mpc = mpc_.step(path, meas, u_prev, v_ref_mps);  // non-finite input: fallback plan
+      r.odometry_faults = odometry_monitor_.faults();
+      r.odometry_faults_new = found;
       return r;
     }
     if (supervised_) {
@@ -102,7 +122,10 @@ class Lmpc {
     }
     estimate_ = r.verdict.estimate;  // eq. 21: the prediction replaces a drifted measurement
     r.estimate = pointFromRearAxle(estimate_, referencePoint_m());
-    const bool odo_ok = odometryUsable(odo);
+    // A channel replaced by the fixes' rates is not a measurement: no identification from it.
+    // Nor from one the fixes disagree with while the vote is out.
+    const bool odo_ok = odometryUsable(odo) &&
+                        ((odometry_monitor_.faults() | odometry_monitor_.suspect()) & odometry_fault::kMotion) == 0;
     if (odo_ok) {
       adaptation_.update(meas, !r.verdict.drifted, odo.wheel_speed_mps, odo.yaw_rate_rps, steer_actual_rad,
                          kPeriod_s);
@@ -113,11 +136,37 @@ class Lmpc {
     else adaptation_.updateYawResponse(nan, nan, nan, kPeriod_s);
     r.mpc = mpc_.step(path, estimate_, u_prev, v_ref_mps, adaptation_.correction(), steer_actual_rad,
                       odo_ok ? odo.yaw_rate_rps : nan);
+    r.odometry_faults = odometry_monitor_.faults();
+    r.odometry_faults_new = found;
     return r;
   }
 
  private:
   Scalar referencePoint_m() const { return mpc_.config().reference_point_m; }  // the antenna's place
+
+  // Runs the odometry monitor (robust supervision only: the paper's method stays the paper's) and
+  // replaces what it blames: a blamed wheel speed or yaw rate by the command model's value,
+  // flagged as modelled (the supervisor allows the command model's errors for it), a stuck angle
+  // sensor by NaN (the MPC's command-based steering lag state).
+  // Returns the channels blamed this step.
+  std::uint8_t checkOdometry(const State& meas_point, Odometry& odo, Scalar& steer_rad, const Input& u_prev) {
+    if (!supervised_ || supervisor_.params().mode != SupervisorMode::Robust) return odometry_fault::kNone;
+    const std::uint8_t found = odometry_monitor_.update(meas_point, odo, steer_rad, u_prev, kPeriod_s);
+    const std::uint8_t f = odometry_monitor_.faults();
+    if (odometryUsable(odo)) {
+      const Scalar r_model = odometry_monitor_.modelYawRate(odo, steer_rad);
+      if ((f & odometry_fault::kWheelSpeed) != 0) {
+        odo.wheel_speed_mps = odometry_monitor_.modelSpeed();
+        odo.speed_modelled = true;
+      }
+      if ((f & odometry_fault::kYawRate) != 0) {
+        odo.yaw_rate_rps = r_model;
+        odo.yaw_rate_modelled = true;
+      }
+    }
+    if ((f & odometry_fault::kSteerAngle) != 0) steer_rad = std::numeric_limits<Scalar>::quiet_NaN();
+    return found;
+  }
 
   State measuredRearAxle(const State& meas_point, const Odometry& odo, const Input& u_prev) const {
     const bool robust = supervised_ && supervisor_.params().mode == SupervisorMode::Robust && have_estimate_;
@@ -128,6 +177,7 @@ class Lmpc {
   Mpc mpc_;
   DriftSupervisor supervisor_;
   ModelAdaptation adaptation_;
+  OdometryMonitor odometry_monitor_;
   State estimate_ = State::Zero();
   bool have_estimate_ = false;
   bool supervised_ = true;

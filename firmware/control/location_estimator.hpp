@@ -13,6 +13,10 @@ struct Odometry {
   Scalar wheel_speed_mps = 0;  // ground speed of the rear-axle reference point
   Scalar yaw_rate_rps = 0;     // body yaw rate, counter-clockwise positive
   bool valid = false;          // false: frame missing, stale or failed its E2E check
+  // The channel is a model's value standing in for an implausible sensor (OdometryMonitor):
+  // the supervisor allows the command model's errors for it and runs no slow-drift test on it.
+  bool speed_modelled = false;
+  bool yaw_rate_modelled = false;
 };
 
 // True when the odometry may be used: flagged valid and both values finite.

@@ -73,6 +73,8 @@ class RobustSupervisor {
     Scalar speed_mps, yaw_rate_rps, dist_m;
     bool odo;
     bool two_samples;  // odometry at both ends of the period: linear v, r (and slip) over it
+    bool modelled;      // a channel is a model's value (Odometry::speed_modelled / yaw_rate_modelled)
+    bool yaw_modelled;
     Scalar lat_accel_mps2;        // largest |v r| of the two samples
     Scalar yaw_accel_rps2;        // (r1 - r0) / T, 0 with one sample
     Scalar beta0_rad, beta1_rad;  // modelled rear-axle sideslip at both ends
@@ -193,6 +195,8 @@ inline RobustSupervisor::Motion RobustSupervisor::motionOver(const Input& u, con
                                                             Scalar t_s) const {
   Motion m;
   m.odo = use_odo;
+  m.yaw_modelled = use_odo && odo.yaw_rate_modelled;
+  m.modelled = m.yaw_modelled || (use_odo && odo.speed_modelled);
   m.speed_mps = estimator_.speedUsed(u, use_odo ? odo : Odometry{});
   m.yaw_rate_rps = estimator_.yawRateUsed(u, use_odo ? odo : Odometry{});
   if (!std::isfinite(m.yaw_rate_rps)) m.yaw_rate_rps = 0;
@@ -256,7 +260,7 @@ inline RobustSupervisor::Gates RobustSupervisor::robustGates(const Motion& m, Sc
                                    (p.odo_speed_sigma_mps * t_s) * (p.odo_speed_sigma_mps * t_s));
   const Scalar sig_head = std::sqrt(2 * p.gnss_heading_sigma_rad * p.gnss_heading_sigma_rad +
                                     (p.odo_yaw_rate_sigma_rps * t_s) * (p.odo_yaw_rate_sigma_rps * t_s));
-  const Scalar allow = m.odo ? p.heading_rate_allow_rps : p.heading_rate_allow_no_odo_rps;
+  const Scalar allow = m.odo && !m.yaw_modelled ? p.heading_rate_allow_rps : p.heading_rate_allow_no_odo_rps;
   Gates g;
   g.pos_m = std::fmax(p.eps_xy_m, p.n_sigma * sig_pos + pos_unc_next);
   g.heading_rad = p.gamma * std::fabs(m.yaw_rate_rps * t_s) + p.n_sigma * sig_head + allow * t_s +
@@ -425,8 +429,9 @@ inline Scalar RobustSupervisor::varianceRatio(Scalar t_s) const {
 inline void RobustSupervisor::predictTracks(StepContext& c, const State& prev, const LinearizationPoint* ref) const {
   const SupervisorParams& p = params_;
   c.pred = predict(prev, c.u, c.odo, c.m, c.t_s, ref);  // eqs. 22-23
-  c.speed_allow = (c.use_odo ? p.speed_err_mps : p.speed_err_no_odo_mps) + p.speed_err_frac * std::fabs(c.m.speed_mps);
-  c.yaw_allow = c.use_odo ? p.yaw_rate_err_rps : p.yaw_rate_err_no_odo_rps;
+  c.speed_allow = (c.use_odo && !c.odo.speed_modelled ? p.speed_err_mps : p.speed_err_no_odo_mps) +
+                  p.speed_err_frac * std::fabs(c.m.speed_mps);
+  c.yaw_allow = c.use_odo && !c.odo.yaw_rate_modelled ? p.yaw_rate_err_rps : p.yaw_rate_err_no_odo_rps;
   c.slip = slipAllow(c.m);
   TrackUnc unc0 = deadReckoning() ? unc_ : TrackUnc{};
   if (!deadReckoning()) {
@@ -467,7 +472,7 @@ inline void RobustSupervisor::checkStepConsistency(StepContext& c, const Lineari
   const CheckResult sc = robustChecks(c.meas, last_meas_, pred_last, c.m.speed_mps,
                                       robustGates(c.m, c.t_s, c.step_pos_unc, c.step_head_unc));
   c.step_ok = (sc.reasons & ~drift_reason::kHeadingRate) == drift_reason::kNone;
-  if (c.step_ok && c.use_odo) updateInnovationTests(c.meas, pred_last, c.m, c.t_s);
+  if (c.step_ok && c.use_odo && !c.m.modelled) updateInnovationTests(c.meas, pred_last, c.m, c.t_s);
   // A fix that breaks the chain while dead reckoning starts a new one: the sums measured the
   // old chain (e.g. a ramp that has just stopped), not this one.
   if (!c.step_ok && deadReckoning()) {
@@ -476,7 +481,7 @@ inline void RobustSupervisor::checkStepConsistency(StepContext& c, const Lineari
   }
   // The slip model learns only from fixes the slow-drift tests find quiet, so a ramp that
   // correlates with v r for a while is not absorbed into the gains.
-  if (c.step_ok && (sc.reasons & drift_reason::kHeadingRate) == 0 && c.m.two_samples && params_.slip_model &&
+  if (c.step_ok && (sc.reasons & drift_reason::kHeadingRate) == 0 && c.m.two_samples && !c.m.modelled && params_.slip_model &&
       !deadReckoning() && heading_state_ == HeadingState::Measured &&
       cusumRatio() < params_.slip_adapt_max_cusum_ratio) {
     c.slip_fit = true;

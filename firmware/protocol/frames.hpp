@@ -127,7 +127,8 @@ inline constexpr SignalSpec kControllerStatusSignals[] = {
     {"FaultFlags", 18, 6, false, 1, 0, 0, 63, ""},
     {"DriftReasons", 24, 8, false, 1, 0, 0, 255, ""},
     {"DeadReckoningTime", 32, 8, false, 0.05, 0, 0, 12.75, "s"},
-    {"QpIterations", 40, 8, false, 1, 0, 0, 255, ""},
+    {"QpIterations", 40, 7, false, 1, 0, 0, 127, ""},
+    {"OdometryImplausible", 47, 1, false, 1, 0, 0, 1, "", LMPC_ENUM(kNoYesNames)},
     {"StepTime", 48, 16, false, 1, 0, 0, 65535, "us"},
 };
 // From the vehicle: the lifecycle requests (docs/integration.md). Engage and ResetSafeStop act

@@ -75,8 +75,9 @@ template <> struct Mapping<ControllerStatus> {
   static constexpr std::uint8_t kVerdict = idx(f, "Verdict"), kStop = idx(f, "SafeStopRequest"),
                                 kQp = idx(f, "QpStatus"), kFault = idx(f, "FaultFlags"),
                                 kReasons = idx(f, "DriftReasons"), kDr = idx(f, "DeadReckoningTime"),
-                                kIter = idx(f, "QpIterations"), kStep = idx(f, "StepTime");
-  static_assert(found(f, kVerdict, kStop, kQp, kFault, kReasons, kDr, kIter, kStep));
+                                kIter = idx(f, "QpIterations"), kStep = idx(f, "StepTime"),
+                                kOdo = idx(f, "OdometryImplausible");
+  static_assert(found(f, kVerdict, kStop, kQp, kFault, kReasons, kDr, kIter, kStep, kOdo));
   static void put(const ControllerStatus& m, SignalValues& s) {
     s.v[kVerdict] = static_cast<double>(m.verdict);
     s.v[kStop] = m.safe_stop_request ? 1.0 : 0.0;
@@ -86,6 +87,7 @@ template <> struct Mapping<ControllerStatus> {
     s.v[kIter] = static_cast<double>(m.qp_iterations);
     s.v[kFault] = static_cast<double>(m.fault_flags);
     s.v[kStep] = static_cast<double>(m.step_time_us);
+    s.v[kOdo] = m.odometry_implausible ? 1.0 : 0.0;
   }
   static ControllerStatus get(const SignalValues& s) {
     ControllerStatus m;
@@ -97,6 +99,7 @@ template <> struct Mapping<ControllerStatus> {
     m.qp_iterations = toUnsigned<std::uint16_t>(s.v[kIter]);
     m.fault_flags = toUnsigned<std::uint8_t>(s.v[kFault]);
     m.step_time_us = toUnsigned<std::uint32_t>(s.v[kStep]);
+    m.odometry_implausible = s.v[kOdo] != 0.0;
     return m;
   }
 };

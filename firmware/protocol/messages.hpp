@@ -45,8 +45,11 @@ struct ControllerStatus {
   std::uint8_t fault_flags = 0;      // fault::k* bits, 0..63
   std::uint16_t drift_reasons = 0;   // SupervisorVerdict::reasons, bits 0..7 only
   double dead_reckoning_s = 0;       // since the last trusted measurement, 0..12.75 s
-  std::uint16_t qp_iterations = 0;   // 0..255
+  std::uint16_t qp_iterations = 0;   // 0..127 (the QP's cap is 100)
   std::uint32_t step_time_us = 0;    // 0..65535; saturate and set fault::kOverrun above
+  // An odometry channel (wheel speed, yaw rate, steering angle) disagrees with the GNSS motion
+  // and the command model and is no longer used (lmpc::OdometryMonitor); latched per engagement.
+  bool odometry_implausible = false;
 };
 
 struct Heartbeat {

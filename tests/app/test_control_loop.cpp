@@ -483,7 +483,7 @@ TEST(AppControlLoop, QpCountersMatchTheControllerResults) {
     fallbacks += m.fallback;
     projections += m.projected;
     EXPECT_EQ(static_cast<int>(b.last.status.qp_status), static_cast<int>(m.status));
-    EXPECT_EQ(b.last.status.qp_iterations, std::min(m.iterations, 255));
+    EXPECT_EQ(b.last.status.qp_iterations, std::min(m.iterations, 127));
   }
   EXPECT_EQ(b.loop->counters().qp_not_solved, not_solved);
   EXPECT_EQ(b.loop->counters().qp_fallbacks, fallbacks);

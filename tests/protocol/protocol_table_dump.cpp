@@ -83,11 +83,11 @@ void printSamples() {
   st.step_time_us = 4711;
   sample(st, 11,
          {{"Verdict", 2}, {"SafeStopRequest", 1}, {"QpStatus", 1}, {"FaultFlags", 0x14}, {"DriftReasons", 0x44},
-          {"DeadReckoningTime", 1.25}, {"QpIterations", 37}, {"StepTime", 4711}});
-  const ControllerStatus top{Verdict::SafeStop, false, QpStatusCode::NotRun, 63, 255, 12.75, 255, 65535};
+          {"DeadReckoningTime", 1.25}, {"QpIterations", 37}, {"OdometryImplausible", 0}, {"StepTime", 4711}});
+  const ControllerStatus top{Verdict::SafeStop, false, QpStatusCode::NotRun, 63, 255, 12.75, 127, 65535, true};
   sample(top, 12,
          {{"Verdict", 3}, {"SafeStopRequest", 0}, {"QpStatus", 5}, {"FaultFlags", 63}, {"DriftReasons", 255},
-          {"DeadReckoningTime", 12.75}, {"QpIterations", 255}, {"StepTime", 65535}});
+          {"DeadReckoningTime", 12.75}, {"QpIterations", 127}, {"OdometryImplausible", 1}, {"StepTime", 65535}});
   sample(Heartbeat{EcuState::Active, 123456789u, 20, 0}, 4,
          {{"EcuState", 2}, {"Uptime", 123456789}, {"ControlPeriod", 20}, {"BusOffCount", 0}});
   sample(Heartbeat{EcuState::Fault, 4294967295u, 255, 255}, 13,

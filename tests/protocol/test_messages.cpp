@@ -103,6 +103,7 @@ TEST_P(ProtocolRoundTrip, ControllerStatus) {
     m.qp_iterations = static_cast<std::uint16_t>(pick("QpIterations"));
     m.fault_flags = static_cast<std::uint8_t>(pick("FaultFlags"));
     m.step_time_us = static_cast<std::uint32_t>(pick("StepTime"));
+    m.odometry_implausible = pick("OdometryImplausible") != 0;
     const ControllerStatus r = roundTrip(m);
     EXPECT_EQ(r.verdict, m.verdict);
     EXPECT_EQ(r.safe_stop_request, m.safe_stop_request);
@@ -112,6 +113,7 @@ TEST_P(ProtocolRoundTrip, ControllerStatus) {
     EXPECT_EQ(r.qp_iterations, m.qp_iterations);
     EXPECT_EQ(r.fault_flags, m.fault_flags);
     EXPECT_EQ(r.step_time_us, m.step_time_us);
+    EXPECT_EQ(r.odometry_implausible, m.odometry_implausible);
   }
 }
 
@@ -216,7 +218,7 @@ TEST(ProtocolEncode, GivenOutOfRangeField_ThenOutOfRangeAndNoFrame) {
   st.step_time_us = 65536;
   EXPECT_EQ(encode(st, 0).status, Status::OutOfRange);
   st = ControllerStatus{};
-  st.qp_iterations = 256;
+  st.qp_iterations = 128;
   EXPECT_EQ(encode(st, 0).status, Status::OutOfRange);
   st = ControllerStatus{};
   st.drift_reasons = 0x100;  // a supervisor bit the frame cannot carry

@@ -16,7 +16,7 @@ add_test(NAME sil_qp_certificate
 set_tests_properties(sil_qp_dump PROPERTIES LABELS sil FIXTURES_SETUP sil_qps)
 set_tests_properties(sil_qp_certificate PROPERTIES LABELS sil FIXTURES_REQUIRED sil_qps TIMEOUT 900)
 
-foreach(suite core paper noise drifts)
+foreach(suite core paper noise drifts odolies)
   add_test(NAME sil_${suite} COMMAND ${LMPC_SIL_PYTHON3} ${check} --sim $<TARGET_FILE:lmpc_sim> --suite ${suite})
   set_tests_properties(sil_${suite} PROPERTIES LABELS sil TIMEOUT 900)
 endforeach()

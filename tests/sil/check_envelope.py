@@ -58,6 +58,8 @@ def judge(runs, gate=None):
         m = r["metrics"]
         route, accel, case = split_group(r["group"])
         name = f'{r["group"]} seed={r["seed"]}'
+        # Every cell, gated or not: no odometry channel is blamed (the GNSS drifts are the fixes' fault).
+        checks.append((m.get("odo_fault_steps", 0) == 0, f"{name}: odometry blamed ({m.get('odo_faults', 0):#x} from {m.get('odo_fault_first_s')} s)"))
         n0 = len(checks)
         row = rows.setdefault((route, accel, case), collections.Counter())
         row["runs"] += 1

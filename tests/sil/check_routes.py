@@ -62,6 +62,7 @@ def main():
             check(not m["left_road"], f"{name}: left the road ({m['max_abs_road_err_m']:.2f} m)")
             check(not m["safe_stop_requested"], f"{name}: safe stop")
             check(m["false_alarms"] == 0, f"{name}: {m['false_alarms']} false alarms")
+            check(m.get("odo_fault_steps", 0) == 0, f"{name}: odometry blamed ({m.get('odo_faults', 0):#x} from {m.get('odo_fault_first_s')} s)")
             if g.startswith("lap"):
                 check(m["closed_route"], f"{name}: not read as a lap")
                 check(m["max_abs_road_err_m"] < 0.5, f"{name}: max road error {m['max_abs_road_err_m']:.3f} m >= 0.5")

@@ -11,6 +11,13 @@ paper  : dynamic plant, paper drift. lmpc at or below the paper's LMPC figure pe
 noise  : 20 seeds per speed and path, no drift: zero false alarms for lmpc.
 drifts : every drift shape: zero misses and no violation for lmpc, no lock-out after it ends:
          from 2 s after the drift |e_lat| is under 0.10 m.
+odolies: odometry lying in range from T0 with good GNSS (wheel speed 2x and 0, yaw rate stuck at
+         0 and 0.3 rad/s, steering angle stuck at 0.2 rad): the lie's own channel flagged and no
+         other, within 1 s of the lie becoming visible (sim/sensors.hpp odometryLieVisible), none
+         before T0; max distance from the road under 0.5 m; no safe stop (the documented reaction
+         is continued tracking on GNSS, docs/supervisor.md "Odometry plausibility").
+Every suite: no lmpc run without an injected odometry lie reports an odometry fault (GNSS drifts
+are never blamed on the odometry, noise never flags).
 Prints one line per failed check and a closing 'N passed, N failed' line.
 """
 import argparse
@@ -22,6 +29,8 @@ PAPER_LMPC = {("dlc", 30): 0.0303, ("dlc", 40): 0.0825, ("dlc", 50): 0.0159,
               ("sine", 30): 0.0557, ("sine", 40): 0.0938, ("sine", 50): 0.1903}
 # Cells where the product does not (yet) reach the paper's CarSim figure on plant (2).
 KNOWN_GAPS = set()
+# Channel bit (lmpc::odometry_fault) each odometry lie of the odolies suite must set.
+LIE_BITS = {"speed-scale": 1, "speed": 1, "yaw": 2, "steer": 4}
 # (drift, path, km/h) of drift runs where the product is marginal on plant (2): recovery slower
 # than 2 s or a miss. Reported as GAP lines, bounded, not yet met. None at present.
 KNOWN_RECOVERY_GAPS = set()
@@ -55,6 +64,22 @@ def main():
                   f"{name}: plain MPC window mean {m['mean_abs_lat_window_m']:.4f} <= 0.5 m (the drift must hurt it)")
         if r["controller"] != "lmpc":
             continue
+        lie = r.get("odo_lie", "none")
+        if lie == "none":
+            check(m["odo_fault_steps"] == 0,
+                  f"{name}: odometry blamed without a lie ({m['odo_faults']:#x} from {m['odo_fault_first_s']} s)")
+        if a.suite == "odolies":
+            name += f" odo-lie={lie}"
+            want = LIE_BITS[lie.split(":")[0]]
+            first, vis, t0 = m["odo_fault_first_s"], m["odo_lie_visible_s"], m["odo_lie_t0_s"]
+            check(m["odo_faults"] == want, f"{name}: channels {m['odo_faults']:#x}, expected {want:#x}")
+            check(first is not None and vis is not None and t0 <= first <= vis + 1.0 + 1e-9,
+                  f"{name}: flagged at {first} s, lie from {t0} s, visible from {vis} s (bar: within 1 s)")
+            check(m["max_abs_road_err_m"] < 0.5, f"{name}: {m['max_abs_road_err_m']:.3f} m from the road (bar 0.5 m)")
+            check(not m["safe_stop_requested"], f"{name}: safe stop (documented: continued tracking on GNSS)")
+            print(f"{name}: flagged {first - t0 if first is not None else float('nan'):.1f} s after T0 "
+                  f"({first - vis if first is not None and vis is not None else float('nan'):.1f} s after visible), "
+                  f"max road error {m['max_abs_road_err_m']:.3f} m, dead reckoning max {m['dead_reckoning_max_s']:.1f} s")
         if a.suite == "paper":
             bar = PAPER_LMPC[key]
             meets = m["mean_abs_lat_window_m"] <= bar and m["max_abs_heading_err_deg"] < 4

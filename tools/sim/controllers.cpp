@@ -134,6 +134,7 @@ class LmpcController final : public SimController {
     o.v_ref_mps = r.mpc.v_ref_mps;
     o.route_end = r.mpc.route_end;
     o.drift_flag = r.verdict.drifted;
+    o.odo_faults = r.odometry_faults;
     o.reason = r.verdict.reasons;
     o.dead_reckoning_s = r.verdict.dead_reckon_time_s;
     o.safe_stop = r.verdict.safe_stop_requested;

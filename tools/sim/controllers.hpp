@@ -26,6 +26,7 @@ struct ControlOut {
   double v_ref_mps = 0;
   bool route_end = false;  // the end of an open route reached at a standstill
   bool drift_flag = false;
+  unsigned odo_faults = 0;  // odometry_fault bits (lmpc only)
   unsigned reason = 0;
   double dead_reckoning_s = 0;
   bool safe_stop = false;

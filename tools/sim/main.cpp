@@ -23,12 +23,13 @@ using namespace lmpc::sim;
 namespace {
 
 const char* kUsage =
-    "usage: tools/sil [--suite paper|noise|drifts|core|qp|faults|routes|envelope] [--path dlc|sine|FILE.csv] [--speed-kmh V]\n"
+    "usage: tools/sil [--suite paper|noise|drifts|odolies|core|qp|faults|routes|envelope] [--path dlc|sine|FILE.csv] [--speed-kmh V]\n"
     "                 [--controller mpc|lmpc|lmpc-paper] [--plant kinematic|dynamic] [--duration S]\n"
     "                 [--ref-point cg|rear-axle] [--closed auto|yes|no] [--laps N]\n"
     "                 [--speed-profile const|curvature|file] [--lat-accel-max A] [--accel-max A]\n"
     "                 [--decel-max A] [--seeds N] [--route-dir DIR] [--road FILE.csv]\n"
-    "                 [--drift none|SPEC[,SPEC...]] [--noise] [--seed N] [--window T0:T1]\n"
+    "                 [--drift none|SPEC[,SPEC...]] [--odo-lie none|LIE[,LIE...]] [--noise] [--seed N]\n"
+    "                 [--window T0:T1]\n"
     "                 [--period-ms 100|20] [--linearization ltv|single] [--json] [--out DIR]\n"
     "                 [--dump-qp FILE] [--tune q_pos=W,q_phi=W,r_dv=W,r_ddelta=W]\n"
     "                 [--adapt on|off] [--bus IFNAME|loopback [--candump FILE]] [--quantize can]\n"
@@ -36,6 +37,8 @@ const char* kUsage =
     "--plant/--drift selects a single run (defaults: dlc, 30 km/h, mpc, dynamic, step:5:6:10:10).\n"
     "Drift SPEC: step:T0:T1:DX:DY[:DPHI_DEG] ramp:T0:T1:VX:VY walk:T0:T1:SIGMA_M\n"
     "            outlier:T0:T1:PROB:MAG_M heading:T0:T1:DPHI_DEG\n"
+    "Odometry LIE (valid frames, wrong values from T0 on): speed-scale:T0:K speed:T0:V_MPS\n"
+    "            yaw:T0:R_RPS steer:T0:D_RAD\n"
     "--bus: the firmware (lmpc-ecu --lockstep) as a separate process on a SocketCAN interface\n"
     "(vcan0 through tools/vcan-run's VM where this kernel has no CAN), or in-process behind a\n"
     "loopback bus (lmpc-ecu --controller lmpc|lmpc-paper|mpc; no --tune).\n"
@@ -83,7 +86,7 @@ Options parse(int argc, char** argv) {
       std::exit(0);
     } else if (a == "--suite") {
       o.suite = value();
-      if (!isSuite(o.suite)) fail("--suite: unknown suite '" + o.suite + "' (paper, noise, drifts, core, qp, faults, routes)");
+      if (!isSuite(o.suite)) fail("--suite: unknown suite '" + o.suite + "' (paper, noise, drifts, odolies, core, qp, faults, routes, envelope)");
     } else if (a == "--path") {
       o.spec.path = value();
       o.single = true;
@@ -148,6 +151,9 @@ Options parse(int argc, char** argv) {
     } else if (a == "--duration") {
       o.spec.duration_s = parseNumber(a, value());
       if (o.spec.duration_s <= 0 || o.spec.duration_s > 7200) fail("--duration: must be in (0, 7200] s");
+    } else if (a == "--odo-lie") {
+      o.spec.odo_lie = value();
+      o.single = true;
     } else if (a == "--drift") {
       o.spec.drift = value();
       o.single = true;

@@ -86,7 +86,8 @@ protocol::ControllerStatus statusFor(const ControlOut& c) {
   s.drift_reasons = static_cast<std::uint16_t>(c.reason & 0xFFu);
   const double dr = c.dead_reckoning_s;
   s.dead_reckoning_s = dr > 12.75 ? 12.75 : (dr > 0 ? dr : 0.0);
-  s.qp_iterations = static_cast<std::uint16_t>(c.qp_iterations < 0 ? 0 : (c.qp_iterations > 255 ? 255 : c.qp_iterations));
+  s.qp_iterations = static_cast<std::uint16_t>(c.qp_iterations < 0 ? 0 : (c.qp_iterations > 127 ? 127 : c.qp_iterations));
+  s.odometry_implausible = c.odo_faults != 0;
   return s;
 }
 
@@ -94,6 +95,7 @@ void applyStatus(const protocol::ControllerStatus& s, ControlOut& c) {
   c.drift_flag = s.verdict == protocol::Verdict::DeadReckoning;
   c.reason = s.drift_reasons;
   c.dead_reckoning_s = s.dead_reckoning_s;
+  c.odo_faults = s.odometry_implausible ? (c.odo_faults != 0 ? c.odo_faults : 1u) : 0u;
   c.safe_stop = s.safe_stop_request;
   // NotRun (5) has no QpStatus; the harness only reads statuses of steps that sent commands.
   c.qp_status = s.qp_status == protocol::QpStatusCode::NotRun ? QpStatus::InvalidProblem

@@ -52,6 +52,10 @@ void writeMetrics(std::ostream& os, const RunMetrics& m) {
      << ",\"max_abs_road_err_after_drift_1s_m\":"
      << (m.max_abs_road_err_after_drift_1s_m ? num(*m.max_abs_road_err_after_drift_1s_m) : "null")
      << ",\"step_time_max_us\":" << num(m.step_time_max_us)
+     << ",\"odo_fault_steps\":" << m.odo_fault_steps << ",\"odo_faults\":" << m.odo_faults
+     << ",\"odo_lie_t0_s\":" << (m.odo_lie_t0_s ? num(*m.odo_lie_t0_s) : "null")
+     << ",\"odo_lie_visible_s\":" << (m.odo_lie_visible_s ? num(*m.odo_lie_visible_s) : "null")
+     << ",\"odo_fault_first_s\":" << (m.odo_fault_first_s ? num(*m.odo_fault_first_s) : "null")
      << ",\"max_abs_road_err_m\":" << num(m.max_abs_road_err_m) << ",\"progress_m\":" << num(m.progress_m)
      << ",\"laps\":" << m.laps << ",\"closed_route\":" << (m.closed_route ? "true" : "false")
      << ",\"route_length_m\":" << num(m.route_length_m)
@@ -94,7 +98,7 @@ void writeJson(std::ostream& os, const std::vector<RunResult>& runs, const std::
     const RunSpec& s = runs[i].spec;
     os << (i ? "," : "") << "{\"path\":" << quoted(s.path) << ",\"speed_kmh\":" << num(s.speed_kmh)
        << ",\"controller\":" << quoted(toString(s.controller)) << ",\"plant\":" << quoted(toString(s.plant))
-       << ",\"ref_point\":" << quoted(toString(s.ref_point)) << ",\"drift\":" << quoted(s.drift) << ",\"noise\":" << (s.noise ? "true" : "false")
+       << ",\"ref_point\":" << quoted(toString(s.ref_point)) << ",\"drift\":" << quoted(s.drift) << ",\"odo_lie\":" << quoted(s.odo_lie) << ",\"noise\":" << (s.noise ? "true" : "false")
        << ",\"seed\":" << s.seed << ",\"period_ms\":" << s.period_ms
        << ",\"linearization\":" << quoted(s.linearization == Linearization::SinglePoint ? "single" : "ltv")
        << ",\"closed\":" << quoted(toString(s.closed)) << ",\"speed_profile\":" << quoted(toString(s.speed_profile))
@@ -117,7 +121,7 @@ bool writeCsv(const std::string& file, const RunResult& run, std::string& error)
   os << "t_s,x_true_m,y_true_m,yaw_true_rad,speed_true_mps,steer_true_rad,x_meas_m,y_meas_m,"
         "heading_meas_rad,x_est_m,y_est_m,phi_est_rad,x_ref_m,y_ref_m,cmd_speed_mps,cmd_steer_rad,"
         "e_lat_m,e_heading_rad,drift_active,drift_flag,reason,dead_reckoning_s,safe_stop,qp_status,"
-        "qp_iterations,qp_fallback,step_time_us,v_ref_mps,road_err_m,progress_m,route_end\n";
+        "qp_iterations,qp_fallback,step_time_us,v_ref_mps,road_err_m,progress_m,route_end,odo_faults\n";
   os << std::setprecision(10);
   for (const StepLog& s : run.log) {
     os << s.t_s << ',' << s.x_true_m << ',' << s.y_true_m << ',' << s.yaw_true_rad << ',' << s.speed_true_mps
@@ -127,7 +131,7 @@ bool writeCsv(const std::string& file, const RunResult& run, std::string& error)
        << s.drift_active << ',' << s.drift_flag << ',' << s.reason << ',' << s.dead_reckoning_s << ','
        << s.safe_stop << ',' << s.qp_status << ',' << s.qp_iterations << ',' << s.qp_fallback << ','
        << s.step_time_us << ',' << s.v_ref_mps << ',' << s.road_err_m << ',' << s.progress_m << ',' << s.route_end
-       << '\n';
+       << ',' << s.odo_faults << '\n';
   }
   return true;
 }

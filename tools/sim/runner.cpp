@@ -86,6 +86,12 @@ void finishMetrics(const RunSpec& spec, const std::vector<DriftSegment>& drift, 
     m.dead_reckoning_max_s = std::max(m.dead_reckoning_max_s, s.dead_reckoning_s);
     m.safe_stop_requested = m.safe_stop_requested || s.safe_stop;
     m.step_time_max_us = std::max(m.step_time_max_us, s.step_time_us);
+    if (s.odo_faults != 0) {
+      ++m.odo_fault_steps;
+      m.odo_faults |= s.odo_faults;
+      if (!m.odo_fault_first_s) m.odo_fault_first_s = s.t_s;
+    }
+    if (s.odo_lie_visible && !m.odo_lie_visible_s) m.odo_lie_visible_s = s.t_s;
     const MeasurementClass cls = classifyMeasurementError(s.drift_offset_m, s.drift_heading_offset_rad);
     if (cls == MeasurementClass::Clean && s.drift_flag) ++m.false_alarms;
     if (cls == MeasurementClass::Drifted && !s.drift_flag) ++m.misses;
@@ -158,6 +164,12 @@ bool runScenario(const RunSpec& spec, RunResult& out, std::string& error, QpDump
     error = "--drift: " + drift.error();
     return false;
   }
+  const OdometryLieParse lies = parseOdometryLie(spec.odo_lie);
+  if (!lies.ok) {
+    error = "--odo-lie: " + lies.error;
+    return false;
+  }
+  if (!lies.lies.empty()) out.metrics.odo_lie_t0_s = lies.lies.front().t0_s;
   std::unique_ptr<SimController> ctrl;
   if (!makeController(spec, ctrl_poly, ctrl, error)) return false;
 
@@ -187,6 +199,10 @@ bool runScenario(const RunSpec& spec, RunResult& out, std::string& error, QpDump
     SensorReading meas = sensors.measure(truth);
     const GnssMeasurement clean = meas.gnss;
     drift.apply(t, meas.gnss);
+    const Odometry true_odo{truth.speed_mps, truth.yaw_rate_rps, truth.steer_rad};
+    applyOdometryLies(lies.lies, t, meas.odometry);
+    bool lie_visible = false;
+    for (const OdometryLie& l : lies.lies) lie_visible = lie_visible || odometryLieVisible(l, t, true_odo);
 
     const auto t_start = std::chrono::steady_clock::now();
     const ControlOut c = ctrl->step(meas.gnss, meas.odometry, t);
@@ -223,6 +239,8 @@ bool runScenario(const RunSpec& spec, RunResult& out, std::string& error, QpDump
     s.drift_active = std::hypot(meas.gnss.x_m - clean.x_m, meas.gnss.y_m - clean.y_m) > 0 ||
                      meas.gnss.heading_rad != clean.heading_rad;
     s.drift_flag = c.drift_flag;
+    s.odo_faults = c.odo_faults;
+    s.odo_lie_visible = lie_visible;
     s.reason = c.reason;
     s.dead_reckoning_s = c.dead_reckoning_s;
     s.safe_stop = c.safe_stop;

@@ -34,6 +34,7 @@ struct RunSpec {
   RefPoint ref_point = RefPoint::Cg;
   double duration_s = 10;
   std::string drift = "none";
+  std::string odo_lie = "none";  // odometry that lies in range (sim/sensors.hpp parseOdometryLie)
   bool noise = false;
   std::uint64_t seed = 1;
   double window_t0_s = 5, window_t1_s = 6;
@@ -82,6 +83,8 @@ struct StepLog {
   bool drift_active = false;  // the injector offset the measurement this step
   double drift_offset_m = 0, drift_heading_offset_rad = 0;
   bool drift_flag = false;    // the controller's supervisor flagged this step
+  unsigned odo_faults = 0;    // odometry_fault bits the controller reports (latched)
+  bool odo_lie_visible = false;  // an injected odometry lie differs from the truth visibly
   unsigned reason = 0;
   double dead_reckoning_s = 0;
   bool safe_stop = false;
@@ -109,6 +112,11 @@ struct RunMetrics {
   // Against the road, from 1 s after the last drift window ends to the end of the run.
   std::optional<double> max_abs_road_err_after_drift_1s_m;
   double step_time_max_us = 0;
+  // Odometry plausibility: steps with an odometry fault reported, the bits reported, the lie's
+  // start (T0 of the first item), the first step it was visible and the first report.
+  int odo_fault_steps = 0;
+  unsigned odo_faults = 0;
+  std::optional<double> odo_lie_t0_s, odo_lie_visible_s, odo_fault_first_s;
   // Against the road (sim/road_metric.hpp), never the controller's projection.
   double max_abs_road_err_m = 0;
   double progress_m = 0;

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <sstream>
 
 namespace lmpc::sim {
 namespace {
@@ -43,6 +45,74 @@ SensorReading SensorModel::measure(const TruePose& truth) {
   m.odometry.yaw_rate_rps = truth.yaw_rate_rps + noise_.yaw_rate_sigma_dps * kDegToRad * n_r;
   m.odometry.steer_rad = truth.steer_rad;
   return m;
+}
+
+OdometryLieParse parseOdometryLie(const std::string& spec) {
+  OdometryLieParse res;
+  if (spec == "none") {
+    res.ok = true;
+    return res;
+  }
+  std::stringstream items(spec);
+  std::string item;
+  while (std::getline(items, item, ',')) {
+    std::vector<std::string> f;
+    std::stringstream fields(item);
+    std::string x;
+    while (std::getline(fields, x, ':')) f.push_back(x);
+    OdometryLie lie;
+    if (f.size() != 3) {
+      res.error = "odometry lie '" + item + "': expected KIND:T0:VALUE";
+      res.lies.clear();
+      return res;
+    }
+    if (f[0] == "speed-scale") lie.kind = OdometryLieKind::SpeedScale;
+    else if (f[0] == "speed") lie.kind = OdometryLieKind::SpeedStuck;
+    else if (f[0] == "yaw") lie.kind = OdometryLieKind::YawStuck;
+    else if (f[0] == "steer") lie.kind = OdometryLieKind::SteerStuck;
+    else {
+      res.error = "odometry lie '" + item + "': unknown kind '" + f[0] + "' (speed-scale, speed, yaw, steer)";
+      res.lies.clear();
+      return res;
+    }
+    char* end = nullptr;
+    lie.t0_s = std::strtod(f[1].c_str(), &end);
+    const bool t_ok = !f[1].empty() && *end == '\0' && std::isfinite(lie.t0_s) && lie.t0_s >= 0;
+    lie.value = std::strtod(f[2].c_str(), &end);
+    const bool v_ok = !f[2].empty() && *end == '\0' && std::isfinite(lie.value);
+    if (!t_ok || !v_ok) {
+      res.error = "odometry lie '" + item + "': T0 must be a number >= 0 and VALUE a finite number";
+      res.lies.clear();
+      return res;
+    }
+    res.lies.push_back(lie);
+  }
+  if (res.lies.empty()) {
+    res.error = "empty odometry lie spec (use 'none')";
+    return res;
+  }
+  res.ok = true;
+  return res;
+}
+
+void applyOdometryLies(const std::vector<OdometryLie>& lies, double t_s, Odometry& odo) {
+  for (const OdometryLie& l : lies) {
+    if (t_s < l.t0_s) continue;
+    switch (l.kind) {
+      case OdometryLieKind::SpeedScale: odo.wheel_speed_mps *= l.value; break;
+      case OdometryLieKind::SpeedStuck: odo.wheel_speed_mps = l.value; break;
+      case OdometryLieKind::YawStuck: odo.yaw_rate_rps = l.value; break;
+      case OdometryLieKind::SteerStuck: odo.steer_rad = l.value; break;
+    }
+  }
+}
+
+bool odometryLieVisible(const OdometryLie& lie, double t_s, const Odometry& truth) {
+  if (t_s < lie.t0_s) return false;
+  Odometry o = truth;
+  applyOdometryLies({lie}, t_s, o);
+  return std::abs(o.wheel_speed_mps - truth.wheel_speed_mps) > 1.0 || std::abs(o.yaw_rate_rps - truth.yaw_rate_rps) > 0.1 ||
+         std::abs(o.steer_rad - truth.steer_rad) > 0.1;
 }
 
 }  // namespace lmpc::sim

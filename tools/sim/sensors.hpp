@@ -4,6 +4,8 @@
 
 #include <cstdint>
 #include <random>
+#include <string>
+#include <vector>
 
 #include "sim/plant.hpp"
 
@@ -41,6 +43,32 @@ struct SensorReading {
 double standardNormal(std::mt19937_64& rng);
 // Uniform in [0, 1) from the top 53 bits.
 double uniform01(std::mt19937_64& rng);
+
+// Odometry that lies inside its range from T0 on (issue 14, item 3), parsed from a spec:
+//   "none", or comma-separated items:
+//   speed-scale:T0:K   wheel speed times K (2: twice the truth, 0: reads 0)
+//   speed:T0:V_MPS     wheel speed stuck at V
+//   yaw:T0:R_RPS       yaw rate stuck at R
+//   steer:T0:D_RAD     road-wheel angle sensor stuck at D
+// The frames stay valid (E2E intact): only the values are wrong.
+enum class OdometryLieKind { SpeedScale, SpeedStuck, YawStuck, SteerStuck };
+struct OdometryLie {
+  OdometryLieKind kind = OdometryLieKind::SpeedScale;
+  double t0_s = 0;
+  double value = 0;
+};
+struct OdometryLieParse {
+  bool ok = false;
+  std::string error;
+  std::vector<OdometryLie> lies;
+};
+OdometryLieParse parseOdometryLie(const std::string& spec);
+// Applies every lie active at t_s (t_s >= T0) to odo.
+void applyOdometryLies(const std::vector<OdometryLie>& lies, double t_s, Odometry& odo);
+// True at t_s when the item's lie is active and differs from the truth by twice the odometry
+// monitor's vote margin or more (docs/supervisor.md "Odometry plausibility": 1 m/s, 0.1 rad/s;
+// 0.1 rad for the steering angle): from then on the check counts its detection time.
+bool odometryLieVisible(const OdometryLie& lie, double t_s, const Odometry& truth);
 
 class SensorModel {
  public:

@@ -26,6 +26,12 @@ const char* kDriftShapes[] = {
 };
 constexpr int kRouteSeeds = 20;
 
+// Odometry lies of issue 14 (item 3), from T0 = 3 s with valid frames: wheel speed 2x and 0,
+// yaw rate stuck at 0 and at 0.3 rad/s, road-wheel angle sensor stuck at 0.2 rad.
+const char* kOdometryLies[] = {
+    "speed-scale:3:2", "speed-scale:3:0", "yaw:3:0", "yaw:3:0.3", "steer:3:0.2",
+};
+
 // A generated route as a map tool would export it, into dir; "" on failure (reported).
 std::string exportRoute(const std::string& dir, const std::string& name, const std::string& variant,
                         const RouteExport& e) {
@@ -227,7 +233,7 @@ std::vector<RunSpec> envelopeSuite(const RunSpec& base) {
 }  // namespace
 
 bool isSuite(const std::string& name) {
-  return name == "paper" || name == "noise" || name == "drifts" || name == "core" || name == "qp" ||
+  return name == "paper" || name == "noise" || name == "drifts" || name == "odolies" || name == "core" || name == "qp" ||
          name == "faults" || name == "routes" || name == "envelope";
 }
 
@@ -272,6 +278,19 @@ std::vector<RunSpec> suiteSpecs(const std::string& name, const RunSpec& base) {
             s.speed_kmh = v;
             out.push_back(s);
           }
+  } else if (name == "odolies") {  // odometry lying in range from T0 with good GNSS (issue 14, item 3)
+    s.plant = PlantKind::Dynamic;
+    s.noise = true;
+    s.drift = "none";
+    s.controller = ControllerKind::Lmpc;
+    for (const char* lie : kOdometryLies)
+      for (const char* p : kPaths)
+        for (double v : {30.0, 50.0}) {
+          s.odo_lie = lie;
+          s.path = p;
+          s.speed_kmh = v;
+          out.push_back(s);
+        }
   } else if (name == "qp") {  // QPs for the solver certificate: every scenario, both plants
     for (const char* d : {"none", "step:5:6:10:10"})
       for (PlantKind pk : {PlantKind::Kinematic, PlantKind::Dynamic})
