@@ -47,6 +47,9 @@ struct OdometryMonitorParams {
   Scalar speed_bias_allow_mps = static_cast<Scalar>(0.1);
   Scalar yaw_bias_allow_rps = degToRad(static_cast<Scalar>(1));
   Scalar max_fix_interval_s = static_cast<Scalar>(0.5);  // a longer gap restarts the comparison
+  // Age a sample may have while looking fresh (SupervisorParams::odo_sample_age_s): the slack
+  // grows by age x |change of the sample| per period (a period mean read as an end sample).
+  Scalar odo_sample_age_s = static_cast<Scalar>(0.1);
   // Command model: first-order lags of the speed loop and the steering actuator.
   Scalar speed_lag_s = static_cast<Scalar>(0.5);
   Scalar steer_lag_s = static_cast<Scalar>(0.08);
@@ -59,6 +62,12 @@ struct OdometryMonitorParams {
   Scalar vote_yaw_margin_rps = static_cast<Scalar>(0.05);
   Scalar vote_yaw_threshold_rad = static_cast<Scalar>(0.02);
   Scalar rate_smoothing_s = static_cast<Scalar>(0.3);
+  // A fix interval whose displacement or heading change is off both the odometry's and the
+  // model's by more than a jump (the fixes are the odd one out: a GNSS step or outlier) resets
+  // the vote and holds it for vote_hold_s, while the jump passes through the smoothed rates.
+  Scalar gnss_jump_m = static_cast<Scalar>(0.5);
+  Scalar gnss_jump_rad = static_cast<Scalar>(0.05);
+  Scalar vote_hold_s = static_cast<Scalar>(1.0);
   // Road-wheel angle: the sensor against the lagged command and atan(r L / v) of the trusted yaw
   // rate; tolerance for the model (understeer, lag), threshold on the excess in rad x s.
   Scalar steer_tol_rad = static_cast<Scalar>(0.03);
@@ -116,6 +125,7 @@ class OdometryMonitor {
       last_fix_ = fix;
       have_fix_ = true;
       interval_s_ = interval_dist_m_ = interval_turn_rad_ = interval_v_cmd_m_ = interval_r_cmd_rad_ = 0;
+      interval_age_m_ = interval_age_rad_ = 0;
       interval_ok_ = true;
     }
     if (u_ok && cmd_valid_ && steer_ok) steerVote(odo, odo_ok, steer_rad, period_s);
@@ -161,6 +171,8 @@ class OdometryMonitor {
     }
     interval_dist_m_ += (odo.wheel_speed_mps + last_odo_.wheel_speed_mps) / 2 * t_s;
     interval_turn_rad_ += (odo.yaw_rate_rps + last_odo_.yaw_rate_rps) / 2 * t_s;
+    interval_age_m_ += p_.odo_sample_age_s * std::fabs(odo.wheel_speed_mps - last_odo_.wheel_speed_mps);
+    interval_age_rad_ += p_.odo_sample_age_s * std::fabs(odo.yaw_rate_rps - last_odo_.yaw_rate_rps);
     const Scalar v = (faults_ & odometry_fault::kWheelSpeed) != 0 && rates_valid_ ? v_gnss_mps_ : odo.wheel_speed_mps;
     interval_v_cmd_m_ += v_cmd_mps_ * t_s;
     interval_r_cmd_rad_ += v * std::tan(delta_rad) / wheelbase_m_ * t_s;
@@ -179,9 +191,9 @@ class OdometryMonitor {
     Scalar along = 0, dphi = 0;
     fixMotion(fix, along, dphi);
     const Scalar k_s = (p_.n_sigma * p_.odo_speed_sigma_mps + p_.speed_bias_allow_mps) * t +
-                       p_.speed_scale_allow * std::fabs(interval_dist_m_);
+                       p_.speed_scale_allow * std::fabs(interval_dist_m_) + interval_age_m_;
     cusum(og_speed_, interval_dist_m_ - along, k_s, ogSpeedThreshold());
-    const Scalar k_r = (p_.n_sigma * p_.odo_yaw_rate_sigma_rps + p_.yaw_bias_allow_rps) * t;
+    const Scalar k_r = (p_.n_sigma * p_.odo_yaw_rate_sigma_rps + p_.yaw_bias_allow_rps) * t + interval_age_rad_;
     cusum(og_yaw_, interval_turn_rad_ - dphi, k_r, ogYawThreshold());
     // Interval means of the three sources, smoothed alike.
     const Scalar raw[6] = {interval_dist_m_ / t, along / t, interval_v_cmd_m_ / t,
@@ -191,6 +203,18 @@ class OdometryMonitor {
     rates_valid_ = true;
     v_gnss_mps_ = rates_[1];
     r_gnss_rps_ = rates_[4];
+    // The fixes jumped against both other sources: the vote is held while the jump is smoothed out.
+    const Scalar dist_m = interval_v_cmd_m_, turn_m = interval_r_cmd_rad_;
+    const bool jump_s = std::fabs(along - interval_dist_m_) > p_.gnss_jump_m && std::fabs(along - dist_m) > p_.gnss_jump_m;
+    const bool jump_r = std::fabs(dphi - interval_turn_rad_) > p_.gnss_jump_rad && std::fabs(dphi - turn_m) > p_.gnss_jump_rad;
+    if (jump_s || jump_r) {
+      vote_hold_s_ = p_.vote_hold_s;
+      vote_speed_ = vote_yaw_ = 0;
+    }
+    if (vote_hold_s_ > 0) {
+      vote_hold_s_ -= t;
+      return;
+    }
     // The vote: how much farther the odometry is from the model than the fixes are. A true
     // odometry has E|v_g - v_m| >= |v_o - v_m| for zero-mean fix noise: the excess drifts down.
     const Scalar dv = std::fabs(rates_[0] - rates_[2]) - std::fabs(rates_[1] - rates_[2]);
@@ -228,6 +252,7 @@ class OdometryMonitor {
   bool have_fix_ = false;
   State last_fix_ = State::Zero();
   Scalar interval_s_ = 0, interval_dist_m_ = 0, interval_turn_rad_ = 0, interval_v_cmd_m_ = 0, interval_r_cmd_rad_ = 0;
+  Scalar interval_age_m_ = 0, interval_age_rad_ = 0;  // sample-age slack of the interval
   bool interval_ok_ = false;
   bool last_odo_ok_ = false;
   Odometry last_odo_{};
@@ -238,6 +263,7 @@ class OdometryMonitor {
   // Odometry against the fixes (per fix interval), the votes and the angle sum (in time).
   Pair og_speed_, og_yaw_;
   Scalar vote_speed_ = 0, vote_yaw_ = 0, steer_sum_ = 0;
+  Scalar vote_hold_s_ = 0;  // time left of a hold after a jump of the fixes
 };
 
 }  // namespace lmpc

@@ -105,6 +105,7 @@ TEST(AppControlLoop, NominalRunTracksWithinLimitsAndHeartbeatsOncePerSecond) {
     heartbeats += d.has_heartbeat;
     ASSERT_TRUE(d.has_status);
     EXPECT_EQ(d.status.fault_flags, 0) << "step " << k;
+    EXPECT_FALSE(d.status.odometry_implausible) << "step " << k;
     EXPECT_NEAR(d.steer.steer_rad, b.loop->lastCommand()(kDelta), 0.5e-4 + 1e-12);
     EXPECT_NEAR(d.speed.speed_mps, b.loop->lastCommand()(kV), 0.5e-2 + 1e-12);
   }
@@ -116,6 +117,30 @@ TEST(AppControlLoop, NominalRunTracksWithinLimitsAndHeartbeatsOncePerSecond) {
   EXPECT_EQ(c.bad_crc + c.wrong_length + c.counter_jump + c.counter_repeated + c.out_of_range, 0u);
   EXPECT_EQ(c.gnss_timeouts + c.odometry_timeouts + c.safe_stops + c.non_finite_commands, 0u);
   EXPECT_EQ(c.overruns, 0u);  // ManualClock: no time passes inside a step
+}
+
+// A wheel speed twice the truth in valid frames: reported in ControllerStatus.OdometryImplausible
+// within 1 s, counted once, the car keeps tracking on GNSS without a safe stop.
+TEST(AppControlLoop, InRangeWheelSpeedLieIsReportedCountedAndTrackingContinues) {
+  Bench b;
+  for (int k = 0; k < 30; ++k) ASSERT_FALSE(b.tick().status.odometry_implausible) << "step " << k;
+  int reported_at = -1;
+  for (int k = 0; k < 50; ++k) {
+    b.odometry_speed_mps = 2 * b.car.v_mps;
+    const Decoded d = b.tick();
+    ASSERT_TRUE(d.has_status);
+    if (d.status.odometry_implausible && reported_at < 0) reported_at = k;
+    if (reported_at >= 0) {
+      EXPECT_TRUE(d.status.odometry_implausible) << "latched, step " << k;
+    }
+    EXPECT_LT(std::abs(b.car.y_m), 0.1) << "step " << k;
+  }
+  ASSERT_GE(reported_at, 0);
+  EXPECT_LE(reported_at, 10);  // 10 periods of 100 ms
+  const FaultCounters& c = b.loop->counters();
+  EXPECT_EQ(c.wheel_speed_implausible, 1u);
+  EXPECT_EQ(c.yaw_rate_implausible + c.steer_angle_implausible, 0u);
+  EXPECT_FALSE(b.loop->safeStopLatched());
 }
 
 // One corrupted input frame per case: counted in its class, flagged in the status frame, and
