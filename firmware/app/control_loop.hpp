@@ -447,7 +447,9 @@ class ControlLoop {
     const Scalar v_ref = safe_stop_ ? ramp_v : cruise_mps;
     // The road-wheel angle travels in the odometry frame: stale with it.
     const Scalar steer_meas = in.odometry_fresh ? in.measured_steer_rad : std::numeric_limits<Scalar>::quiet_NaN();
-    last_ = lmpc_.step(path_, in.gnss_pose, in.odometry, u_sent_, v_ref, steer_meas);
+    Odometry odo = in.odometry;
+    odo.fresh = in.odometry_fresh;  // a held sample is not compared with the fixes (OdometryMonitor)
+    last_ = lmpc_.step(path_, in.gnss_pose, odo, u_sent_, v_ref, steer_meas);
     ++steps_active_;
     const MpcStepResult& m = last_.mpc;
     if (m.status != QpStatus::Solved) bump(counters_.qp_not_solved);

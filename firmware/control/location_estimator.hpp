@@ -17,6 +17,9 @@ struct Odometry {
   // the supervisor allows the command model's errors for it and runs no slow-drift test on it.
   bool speed_modelled = false;
   bool yaw_rate_modelled = false;
+  // false: the sample is the last one held over a period without a new frame (the loop's input
+  // stage); the odometry monitor does not compare a fix interval that contains one.
+  bool fresh = true;
 };
 
 // True when the odometry may be used: flagged valid and both values finite.

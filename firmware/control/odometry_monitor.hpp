@@ -130,7 +130,7 @@ class OdometryMonitor {
     }
     if (u_ok && cmd_valid_ && steer_ok) steerVote(odo, odo_ok, steer_rad, period_s);
     last_odo_ = odo;
-    last_odo_ok_ = odo_ok;
+    last_odo_ok_ = odo_ok && odo.fresh;
     return static_cast<std::uint8_t>(faults_ & ~before);
   }
 
@@ -165,7 +165,7 @@ class OdometryMonitor {
   // the command model's speed and yaw rate (v tan(delta) / L with the trusted speed and angle).
   void accumulate(const Odometry& odo, bool odo_ok, bool cmd_ok, Scalar delta_rad, Scalar t_s) {
     interval_s_ += t_s;
-    if (!odo_ok || !last_odo_ok_ || !cmd_ok) {  // this interval is not compared
+    if (!odo_ok || !odo.fresh || !last_odo_ok_ || !cmd_ok) {  // this interval is not compared
       interval_ok_ = false;
       return;
     }

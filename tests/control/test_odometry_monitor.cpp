@@ -26,6 +26,7 @@ struct RunCfg {
   double duration_s = 40;
   double t0_s = 20;  // lie or drift from here
   std::uint64_t seed = 1;
+  double hold_prob = 0;  // per step: no new odometry frame, the last sample held (fresh = false)
 };
 
 struct RunOut {
@@ -45,6 +46,9 @@ RunOut run(const RunCfg& c) {
   Input u_prev(static_cast<Scalar>(v), 0);
   State fix = State::Zero();
   double walk_x = 0, walk_y = 0;
+  Odometry held;
+  bool have_held = false;
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
   RunOut out;
   const int steps = static_cast<int>(std::lround(c.duration_s / c.period_s));
   for (int k = 0; k <= steps; ++k) {
@@ -79,6 +83,13 @@ RunOut run(const RunCfg& c) {
       if (c.lie == Lie::Yaw0) odo.yaw_rate_rps = 0;
       if (c.lie == Lie::Yaw03) odo.yaw_rate_rps = static_cast<Scalar>(0.3);
       if (c.lie == Lie::Steer02) steer = static_cast<Scalar>(0.2);
+    }
+    if (c.hold_prob > 0 && have_held && u01(rng) < c.hold_prob) {
+      odo = held;
+      odo.fresh = false;
+    } else {
+      held = odo;
+      have_held = true;
     }
     mon.update(fix, odo, steer, u_prev, static_cast<Scalar>(c.period_s));
     if (mon.faults() != of::kNone && out.first_s < 0) out.first_s = t;
@@ -146,6 +157,26 @@ TEST(OdometryMonitor, NoiseOnlyNeverBlamesOverLongRuns) {
     c.seed = 100 + seed;
     const RunOut o = run(c);
     EXPECT_EQ(o.faults, of::kNone) << "50 Hz seed " << seed << " first at " << o.first_s << " s";
+  }
+}
+
+// 30 % of the periods without a new odometry frame (the loop holds the last sample, fresh =
+// false): the held samples are not compared, nothing is blamed; a lie is still found, later
+// (about half the fix intervals are compared: 1.2-2.9 s after T0 over 10 seeds).
+TEST(OdometryMonitor, HeldSamplesAreNotComparedAndLiesAreStillFound) {
+  for (std::uint64_t seed = 1; seed <= 10; ++seed) {
+    RunCfg c;
+    c.hold_prob = 0.3;
+    c.duration_s = 300;
+    c.t0_s = 1e9;
+    c.seed = seed;
+    EXPECT_EQ(run(c).faults, of::kNone) << "seed " << seed;
+    c.lie = Lie::Yaw03;
+    c.t0_s = 100;
+    c.duration_s = 110;
+    const RunOut o = run(c);
+    EXPECT_EQ(o.faults, of::kYawRate) << "seed " << seed;
+    EXPECT_LE(o.first_s, 103.0) << "seed " << seed;
   }
 }
 

@@ -313,7 +313,10 @@ Evaluation evaluate(const RunSpec& spec, const RunResult& r, const FaultRun& f) 
     }
   }
   const Reaction expected = f.fault().expected;
-  e.matched = e.observed == expected && (expected == Reaction::SafeStop || e.recovered);
+  // No bus fault is an odometry lie: a lost, late or held frame must never be blamed on a channel.
+  const app::FaultCounters& lc = f.counters();
+  const bool odo_blamed = lc.wheel_speed_implausible + lc.yaw_rate_implausible + lc.steer_angle_implausible > 0;
+  e.matched = e.observed == expected && (expected == Reaction::SafeStop || e.recovered) && !odo_blamed;
   return e;
 }
 
