@@ -71,14 +71,19 @@ class Lmpc {
 
   // meas: GNSS pose of this instant; odo: odometry of the last period; u_prev: the input
   // applied over the last period (what was really sent, after the safety layer);
-  // steer_actual_rad: measured road-wheel angle (NaN when unknown: no understeer or steering-lag
-  // identification, and the prediction starts from the commanded angle).
+  // steer_actual_rad: measured road-wheel angle, the angle sensor's (NaN when unknown: no
+  // understeer, steering-offset or steering-lag identification, and the prediction starts from
+  // the commanded angle). The identified steering offset o is added to the angle sent where a
+  // model predicts with it (supervisor, lever arm: the wheels' angle) and removed from the command
+  // by the MPC (LtvMpc::step).
   template <class PathT>
   const LmpcStepResult& step(const PathT& path, const State& meas_point, const Odometry& odo, const Input& u_prev,
                              Scalar v_ref_mps, Scalar steer_actual_rad = std::numeric_limits<Scalar>::quiet_NaN()) {
     LmpcStepResult& r = result_;
+    Input u_wheels = u_prev;
+    u_wheels(kDelta) += adaptation_.correction().steer_offset_rad;
     // Supervisor, estimator, adaptation and MPC work at the rear axle, the model's point.
-    const State meas = measuredRearAxle(meas_point, odo, u_prev);
+    const State meas = measuredRearAxle(meas_point, odo, u_wheels);
     if (!have_estimate_ && allFinite(meas.data(), kNx)) {
       estimate_ = meas;
       have_estimate_ = true;
@@ -92,7 +97,7 @@ class Lmpc {
       return r;
     }
     if (supervised_) {
-      r.verdict = supervisor_.update(meas, estimate_, u_prev, odo, kPeriod_s);
+      r.verdict = supervisor_.update(meas, estimate_, u_wheels, odo, kPeriod_s);
     } else {
       r.verdict = SupervisorVerdict{};
       const bool finite = allFinite(meas.data(), kNx);

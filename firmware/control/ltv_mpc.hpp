@@ -79,13 +79,21 @@ class LtvMpc {
   // to the car (zero: the paper's kinematic model).
   // steer_meas_rad: the measured road-wheel angle (NaN: unknown, taken as u_prev's);
   // yaw_rate_meas_rps: the odometry yaw rate (NaN: unknown, taken as the angle's steady state).
+  // u_sent and steer_meas_rad are the sensor's angles; with a steering offset o in corr the MPC
+  // predicts and plans with the wheels' angles (measured + o, sent + o as the angle applied) and
+  // returns the angle to send, its plan's minus o, inside +-steer_max_rad (the bounds of the plan
+  // are shifted by o so that it is; the increments are the same in both).
   template <class PathT>
-  const MpcStepResult& step(const PathT& path, const State& chi_meas, const Input& u_prev, Scalar v_cap_mps,
+  const MpcStepResult& step(const PathT& path, const State& chi_meas, const Input& u_sent, Scalar v_cap_mps,
                             const ModelCorrection& corr = ModelCorrection{},
                             Scalar steer_meas_rad = std::numeric_limits<Scalar>::quiet_NaN(),
                             Scalar yaw_rate_meas_rps = std::numeric_limits<Scalar>::quiet_NaN()) {
     MpcStepResult& r = result_;
     r = MpcStepResult{};
+    steer_offset_rad_ = std::isfinite(corr.steer_offset_rad) ? corr.steer_offset_rad : Scalar(0);
+    Input u_prev = u_sent;
+    u_prev(kDelta) += steer_offset_rad_;
+    steer_meas_rad += steer_offset_rad_;
     setLags(corr, u_prev, steer_meas_rad, yaw_rate_meas_rps);
     State chi = chi_meas;
     if (cfg_.delay_compensation_s > 0) {
@@ -123,6 +131,7 @@ class LtvMpc {
     }
     have_plan_ = true;
     applyFirstMove(u_prev, r);
+    r.u(kDelta) = clamp(r.u(kDelta) - steer_offset_rad_, -cfg_.steer_max_rad, cfg_.steer_max_rad);  // to send
     return r;
   }
 
@@ -361,8 +370,9 @@ class LtvMpc {
         for (int k = 0; k < kNu; ++k) qp_.A(kNu * i + k, kNu * j + k) = 1;
   }
 
-  Input inputMin() const { return Input(cfg_.speed_min_mps, -cfg_.steer_max_rad); }
-  Input inputMax() const { return Input(cfg_.speed_max_mps, cfg_.steer_max_rad); }
+  // In the wheels' angles: the command sent, plan minus the offset, stays inside +-steer_max_rad.
+  Input inputMin() const { return Input(cfg_.speed_min_mps, -cfg_.steer_max_rad + steer_offset_rad_); }
+  Input inputMax() const { return Input(cfg_.speed_max_mps, cfg_.steer_max_rad + steer_offset_rad_); }
   Input incrementMax() const {
     return Input(cfg_.accel_max_mps2 * kPeriod_s, cfg_.steer_rate_max_rps * kPeriod_s);
   }
@@ -429,6 +439,7 @@ class LtvMpc {
   Scalar yaw_tau_s_ = 0, yaw_b_ = 0, yaw_c_ = 0;
   Scalar steer_state_rad_ = 0, yaw_state_rps_ = 0;
   Scalar lag_wheelbase_m_ = 0;
+  Scalar steer_offset_rad_ = 0;  // o of this step: wheels' angle = sensor's + o
   MpcStepResult result_;
 };
 

@@ -605,3 +605,46 @@ TEST(LtvMpc, ReferenceSpeedFollowsTheProfileWithinTheIncrementBounds) {
   EXPECT_GT(on_profile, 100);  // both branches seen
   EXPECT_GT(ramping, 100);
 }
+
+// A steering offset o: the MPC plans with the wheels' angles (sensor + o) and sends its plan's
+// angle minus o. The same situation told in the wheels' angles without an offset gives the same
+// plan, so the command sent differs by o exactly; at full lock the command sent stays inside
+// +-steer_max and the rate bound holds against the angle sent last.
+TEST(LtvMpc, SteeringOffsetIsRemovedFromTheCommandAndTheLimitsHold) {
+  auto path = sinePath();
+  const MpcConfig cfg = productMpcConfig();
+  const PathSample s = path->sampleAt(60);
+  const State chi(s.x_m, s.y_m + Scalar(0.1), s.heading_rad);
+  // Angles on a 2^-12 grid and o = +-2^-5: sensor + o is the wheels' angle exactly, also in float.
+  const Scalar wheels = std::round(s.steer_rad * 4096) / 4096;
+  for (Scalar o : {Scalar(0.03125), Scalar(-0.03125)}) {
+    Mpc with(cfg), without(cfg);
+    ModelCorrection c;
+    c.steer_offset_rad = o;
+    const Input u_sent(10, wheels - o);  // the angle sent last: the wheels were at `wheels`
+    const MpcStepResult& a = with.step(*path, chi, u_sent, 10, c, wheels - o, Scalar(0.125));
+    const Input u_wheels(10, wheels);
+    const MpcStepResult& b = without.step(*path, chi, u_wheels, 10, ModelCorrection{}, wheels, Scalar(0.125));
+    EXPECT_NEAR(a.u(kDelta), b.u(kDelta) - o, 1e-6) << o;
+    EXPECT_NEAR(a.du(kDelta), b.du(kDelta), 1e-6) << o;
+    EXPECT_NEAR(a.u(kV), b.u(kV), 1e-6) << o;
+  }
+  // Far off to one side: the MPC asks for full lock. The angle sent never leaves +-steer_max.
+  for (Scalar o : {Scalar(0.05), Scalar(-0.05)}) {
+    for (Scalar side : {Scalar(1), Scalar(-1)}) {
+      Mpc mpc(cfg);
+      ModelCorrection c;
+      c.steer_offset_rad = o;
+      Input u(10, side * cfg.steer_max_rad);
+      bool at_lock = false;
+      for (int k = 0; k < 30; ++k) {
+        const MpcStepResult& r = mpc.step(*path, State(s.x_m, s.y_m - side * 15, s.heading_rad), u, 10, c);
+        EXPECT_LE(std::abs(r.u(kDelta)), cfg.steer_max_rad + 1e-6) << o << " " << side;
+        EXPECT_LE(std::abs(r.u(kDelta) - u(kDelta)), cfg.steer_rate_max_rps * kT * (1 + 1e-5));
+        at_lock = at_lock || std::abs(r.u(kDelta)) > cfg.steer_max_rad - 1e-4;
+        u = r.u;
+      }
+      EXPECT_TRUE(at_lock) << o << " " << side;  // the limit was really reached
+    }
+  }
+}

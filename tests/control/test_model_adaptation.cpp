@@ -4,7 +4,10 @@
 
 #include "control/model_adaptation.hpp"
 
+#include <cmath>
 #include <limits>
+#include <random>
+#include <vector>
 
 using namespace lmpc;
 
@@ -143,4 +146,120 @@ TEST(ModelAdaptation, IdentifiesTheYawLagAgainstTheSteadyStateYawRate) {
     }
     EXPECT_NEAR(a.correction().yaw_lag_s, tau_r, tau_r * 0.05) << "T " << period;
   }
+}
+
+namespace {
+// Box-Muller on a fixed generator: the same draws on every standard library.
+struct Noise {
+  std::mt19937_64 rng{11};
+  Scalar operator()(Scalar sigma) {
+    const double u1 = (static_cast<double>(rng() >> 11) + 1) / 9007199254740992.0;
+    const double u2 = static_cast<double>(rng() >> 11) / 9007199254740992.0;
+    return static_cast<Scalar>(sigma * std::sqrt(-2 * std::log(u1)) * std::cos(2 * 3.14159265358979 * u2));
+  }
+};
+
+// A car whose wheels point offset_rad off its angle sensor, understeering with k_us, driving a
+// sequence of straights and left and right arcs at changing speed, in steady state each sample:
+// sensor angle = atan((L + k_us v^2) r / v) - offset. Yaw-rate noise sigma_r (a MEMS gyro:
+// 0.2 deg/s), angle noise sigma_d. Returns the estimate after each 0.1 s sample.
+std::vector<Scalar> driveWithOffset(ModelAdaptation& a, Scalar offset_rad, Scalar k_us, int steps, Scalar sigma_r,
+                                    Scalar sigma_d, bool straight_only = false) {
+  Noise n;
+  std::vector<Scalar> est;
+  const Scalar l = Scalar(2.6), t = Scalar(0.1);
+  for (int i = 0; i < steps; ++i) {
+    const Scalar time = t * i;
+    const Scalar v = Scalar(11) + 3 * std::sin(Scalar(0.05) * time);  // 8-14 m/s
+    // Curvature: straights, then arcs of R 60 m either way (a_y up to 3.3 m/s^2).
+    const int phase = static_cast<int>(time / 4) % 4;
+    const Scalar kappa = straight_only ? Scalar(0) : (phase == 1 ? Scalar(1) / 60 : phase == 3 ? Scalar(-1) / 60 : 0);
+    const Scalar r = v * kappa;
+    const Scalar steer = std::atan((l + k_us * v * v) * kappa) - offset_rad;
+    a.update(State(0, 0, 0), false, v, r + n(sigma_r), steer + n(sigma_d), t);
+    est.push_back(a.correction().steer_offset_rad);
+  }
+  return est;
+}
+
+// First sample index from which |est - truth| < tol to the end (steps if never).
+int settledFrom(const std::vector<Scalar>& est, Scalar truth, Scalar tol) {
+  int from = static_cast<int>(est.size());
+  for (int i = static_cast<int>(est.size()) - 1; i >= 0 && std::abs(est[i] - truth) < tol; --i) from = i;
+  return from;
+}
+}  // namespace
+
+TEST(ModelAdaptation, IdentifiesTheSteeringOffsetWithUndersteerFromNoisySamples) {
+  for (Scalar offset : {Scalar(0.02), Scalar(-0.02), Scalar(0.045)}) {
+    ModelAdaptation a(2.6);
+    const std::vector<Scalar> est = driveWithOffset(a, offset, Scalar(0.0035), 600, Scalar(0.0035), Scalar(0.0005));
+    EXPECT_LT(settledFrom(est, offset, Scalar(0.002)), 100) << offset;  // within 10 s, and it stays
+    EXPECT_NEAR(est.back(), offset, 0.0005) << offset;
+    EXPECT_FALSE(a.correction().steer_offset_at_bound);
+    // The understeer is identified of the wheels' angle, as without an offset.
+    EXPECT_NEAR(a.correction().understeer_s2pm, 0.0035, 0.0035 * 0.15) << offset;
+  }
+}
+
+TEST(ModelAdaptation, SteeringOffsetIsObservableOnAStraightAlone) {
+  ModelAdaptation a(2.6);
+  const std::vector<Scalar> est = driveWithOffset(a, Scalar(-0.02), Scalar(0.0035), 100, Scalar(0.0035), 0, true);
+  EXPECT_LT(settledFrom(est, Scalar(-0.02), Scalar(0.002)), 20);  // within 2 s
+  EXPECT_EQ(a.correction().understeer_s2pm, 0);  // a straight says nothing of understeer
+}
+
+TEST(ModelAdaptation, SteeringOffsetStaysAtZeroWithoutOffset) {
+  ModelAdaptation a(2.6);
+  const std::vector<Scalar> est = driveWithOffset(a, 0, Scalar(0.0035), 600, Scalar(0.0035), Scalar(0.0005));
+  Scalar worst = 0;
+  for (size_t i = 10; i < est.size(); ++i) worst = std::max(worst, std::abs(est[i]));
+  EXPECT_LT(worst, 0.001);
+  EXPECT_EQ(a.counters().steer_offset_bounded_steps, 0u);
+}
+
+TEST(ModelAdaptation, SteeringOffsetOffChangesNothingOfTheUndersteer) {
+  AdaptationParams no_offset;
+  no_offset.steer_offset = false;
+  ModelAdaptation off(2.6, no_offset);
+  driveWithOffset(off, Scalar(0.02), Scalar(0.0035), 300, 0, 0);
+  EXPECT_EQ(off.correction().steer_offset_rad, 0);
+  // Without the offset the understeer regression is the plain one: on the circle as before.
+  ModelAdaptation plain(2.6, no_offset);
+  driveCircle(plain, 0, Scalar(13.9), 40, 300, true, Scalar(0.0035));
+  EXPECT_NEAR(plain.correction().understeer_s2pm, 0.0035, 0.0035 * 0.1);
+}
+
+TEST(ModelAdaptation, SteeringOffsetIsBoundedAndCountedOnJunk) {
+  // A yaw-rate sensor stuck at 0 on an arc: the angle seems to turn nothing, o runs to its bound.
+  ModelAdaptation stuck(2.6);
+  for (int i = 0; i < 200; ++i) stuck.update(State(0, 0, 0), false, 12, 0, Scalar(0.08), Scalar(0.1));
+  EXPECT_NEAR(std::abs(stuck.correction().steer_offset_rad), AdaptationParams{}.steer_offset_max_rad, 1e-6);
+  EXPECT_TRUE(stuck.correction().steer_offset_at_bound);
+  EXPECT_GT(stuck.counters().steer_offset_bounded_steps, 0u);
+  // Random junk: within the bounds, finite.
+  ModelAdaptation junk(2.6);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> uni(-1, 1);
+  for (int i = 0; i < 2000; ++i) {
+    junk.update(State(0, 0, 0), false, Scalar(15 + 15 * uni(rng)), Scalar(uni(rng)), Scalar(0.4 * uni(rng)),
+                Scalar(0.1));
+    ASSERT_TRUE(std::isfinite(junk.correction().steer_offset_rad));
+    ASSERT_LE(std::abs(junk.correction().steer_offset_rad), AdaptationParams{}.steer_offset_max_rad + 1e-6);
+    ASSERT_GE(junk.correction().understeer_s2pm, 0);
+    ASSERT_LE(junk.correction().understeer_s2pm, AdaptationParams{}.understeer_max_s2pm + 1e-9);
+  }
+  // A non-finite or implausible angle is no sample: counted, the estimate kept.
+  ModelAdaptation a(2.6);
+  driveWithOffset(a, Scalar(0.02), 0, 50, 0, 0, true);
+  const Scalar before = a.correction().steer_offset_rad;
+  const unsigned long rejected = a.counters().steer_samples_rejected;
+  a.update(State(0, 0, 0), false, 12, 0, std::numeric_limits<Scalar>::quiet_NaN(), Scalar(0.1));
+  a.update(State(0, 0, 0), false, 12, 0, Scalar(0.9), Scalar(0.1));
+  EXPECT_EQ(a.counters().steer_samples_rejected, rejected + 2);
+  EXPECT_EQ(a.correction().steer_offset_rad, before);
+  // Below the minimum speed: no sample, no count.
+  a.update(State(0, 0, 0), false, 1, 0, Scalar(0.3), Scalar(0.1));
+  EXPECT_EQ(a.counters().steer_samples_rejected, rejected + 2);
+  EXPECT_EQ(a.correction().steer_offset_rad, before);
 }

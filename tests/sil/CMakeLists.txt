@@ -21,6 +21,11 @@ foreach(suite core paper noise drifts)
   set_tests_properties(sil_${suite} PROPERTIES LABELS sil TIMEOUT 900)
 endforeach()
 
+# A misaligned steering (issue 14, item 4): identified and removed, docs/deviations.md.
+add_test(NAME sil_steer_offset COMMAND ${LMPC_SIL_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/check_offset.py
+         --sim $<TARGET_FILE:lmpc_sim>)
+set_tests_properties(sil_steer_offset PROPERTIES LABELS sil TIMEOUT 900)
+
 # Real-shaped routes against the road (docs/routes.md): 3 noise seeds per circuit here; the
 # full 20 seeds are the documented run (tools/make-results, docs/results.md).
 add_test(NAME sil_routes COMMAND ${LMPC_SIL_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/check_routes.py

@@ -95,7 +95,7 @@ def main():
                 got[mode[0]] = json.loads(out.stdout)["runs"][0]["metrics"] if out.returncode == 0 else None
             q, b = got["--quantize"], got["--bus"]
             same = q is not None and b is not None and all(
-                q[k] == b[k] for k in q if not k.startswith("step_time"))
+                q[k] == b[k] for k in q if not k.startswith(("step_time", "steer_offset_")))  # lmpc-ecu: no estimate on CAN
             check(same, f"route end over the loopback bus differs from in-process --quantize can: {q} vs {b}")
 
         # Files as users write them: refused with the line, or accepted, by both programs alike.

@@ -246,6 +246,35 @@ TEST(Plant, SteeringIsClampedAtThePhysicalStop) {
   }
 }
 
+// A misaligned steering: the actuator holds and the sensor reads the commanded angle, the wheels
+// point steer_offset_rad off it, and the car turns with the wheels' angle.
+TEST(Plant, SteeringOffsetTurnsTheCarWithTheWheelsAngleNotTheSensors) {
+  PlantOptions opt;
+  opt.steer_offset_rad = 0.02;
+  KinematicPlant kin({}, opt);
+  DynamicPlant dyn({}, opt);
+  for (Plant* plant : std::vector<Plant*>{&kin, &dyn}) {
+    TruePose start = startAt(0, 0, 0, 10.0);
+    start.steer_rad = 0.05;  // actual angle at the start
+    plant->reset(start);
+    EXPECT_DOUBLE_EQ(plant->actuatorSetpoint().steer_rad, 0.03);  // the sensor's angle
+    EXPECT_NEAR(plant->pose().steer_rad, 0.05, 1e-12);
+    EXPECT_NEAR(plant->pose().steer_sensor_rad, 0.03, 1e-12);
+    hold(*plant, {10.0, 0.0}, 5.0);  // "straight ahead" as the sensor reads it
+    EXPECT_NEAR(plant->pose().steer_sensor_rad, 0.0, 1e-9);
+    EXPECT_NEAR(plant->pose().steer_rad, 0.02, 1e-9);
+  }
+  // Kinematic: exactly the bicycle's yaw rate of the wheels' angle.
+  EXPECT_NEAR(kin.pose().yaw_rate_rps, 10.0 * std::tan(0.02) / kin.params().wheelbase_m(), 1e-12);
+  // Dynamic: the linear single track's steady state of the wheels' angle (within 1 %).
+  const double r_ss = linearSteadyYawRate(dyn.params(), dyn.pose().speed_mps, 0.02);
+  EXPECT_NEAR(dyn.pose().yaw_rate_rps, r_ss, 0.01 * r_ss);
+  // The physical stop limits the actuator, i.e. the sensor's angle.
+  hold(kin, {10.0, 40 * kDegToRad}, 1.0);
+  EXPECT_DOUBLE_EQ(kin.actuatorSetpoint().steer_rad, 25 * kDegToRad);
+  EXPECT_NEAR(kin.pose().steer_rad, 25 * kDegToRad + 0.02, 1e-6);
+}
+
 TEST(Plant, RejectsNonFiniteCommandsAndDurations) {
   DynamicPlant dyn;
   dyn.reset(startAt(0, 0, 0, 10.0));

@@ -16,6 +16,7 @@ TruePose truth() {
   p.speed_mps = 11.0;
   p.yaw_rate_rps = 0.2;
   p.steer_rad = 0.05;
+  p.steer_sensor_rad = 0.03;  // a misaligned steering: the sensor reads 0.02 rad less
   return p;
 }
 
@@ -43,7 +44,7 @@ TEST(SensorModel, NoiseOffReturnsTheTruth) {
     EXPECT_DOUBLE_EQ(m.gnss.heading_rad, t.yaw_rad);
     EXPECT_DOUBLE_EQ(m.odometry.wheel_speed_mps, t.speed_mps);
     EXPECT_DOUBLE_EQ(m.odometry.yaw_rate_rps, t.yaw_rate_rps);
-    EXPECT_DOUBLE_EQ(m.odometry.steer_rad, t.steer_rad);
+    EXPECT_DOUBLE_EQ(m.odometry.steer_rad, t.steer_sensor_rad);  // the sensor's angle, not the wheels'
   }
 }
 

@@ -90,6 +90,7 @@ class MpcController final : public SimController {
     o.qp_status = last_.status;
     o.qp_iterations = last_.iterations;
     o.qp_fallback = last_.fallback;
+    o.steer_offset_est_rad = adaptation_.correction().steer_offset_rad;
     return o;
   }
 
@@ -140,6 +141,7 @@ class LmpcController final : public SimController {
     o.qp_status = r.mpc.status;
     o.qp_iterations = r.mpc.iterations;
     o.qp_fallback = r.mpc.fallback;
+    o.steer_offset_est_rad = lmpc_.adaptation().correction().steer_offset_rad;
     last_ = r.mpc;
     return o;
   }
@@ -156,13 +158,12 @@ class LmpcController final : public SimController {
 };
 
 template <class Dims>
-std::unique_ptr<SimController> makeFor(const RunSpec& spec, const MpcConfig& cfg, bool understeer,
+std::unique_ptr<SimController> makeFor(const RunSpec& spec, const MpcConfig& cfg, const AdaptationParams& tuned,
                                        std::unique_ptr<HostPath> path) {
   switch (spec.controller) {
     case ControllerKind::Mpc: {
-      AdaptationParams adapt;
+      AdaptationParams adapt = tuned;
       adapt.enabled = spec.adapt.value_or(false);
-      adapt.understeer = understeer;
 
       return std::make_unique<MpcController<Dims>>(cfg, adapt, std::move(path));
     }
@@ -170,9 +171,8 @@ std::unique_ptr<SimController> makeFor(const RunSpec& spec, const MpcConfig& cfg
     case ControllerKind::LmpcPaper: {
       SupervisorParams sup;
       sup.mode = spec.controller == ControllerKind::Lmpc ? SupervisorMode::Robust : SupervisorMode::Paper;
-      AdaptationParams adapt;
+      AdaptationParams adapt = tuned;
       adapt.enabled = spec.adapt.value_or(spec.controller == ControllerKind::Lmpc);
-      adapt.understeer = understeer;
       return std::make_unique<LmpcController<Dims>>(cfg, sup, adapt, std::move(path));
     }
   }
@@ -226,27 +226,29 @@ bool makeController(const RunSpec& spec, const Polyline& poly, std::unique_ptr<S
   cfg.linearization = spec.linearization;
   applyRouteLimits(spec, cfg);
   cfg.reference_point_m = static_cast<Scalar>(referencePoint_m(spec));
-  bool understeer = AdaptationParams{}.understeer;
+  AdaptationParams adapt;
   for (const auto& [name, value] : spec.tune) {
     if (name == "q_pos") cfg.q_x = cfg.q_y = value;
     else if (name == "q_phi") cfg.q_phi = value;
     else if (name == "r_dv") cfg.r_dv = value;
     else if (name == "r_ddelta") cfg.r_ddelta = value;
     else if (name == "delay") cfg.delay_compensation_s = value;
-    else if (name == "understeer") understeer = value != 0;
+    else if (name == "understeer") adapt.understeer = value != 0;
+    else if (name == "steer_offset") adapt.steer_offset = value != 0;
+    else if (name == "offset_filter") adapt.steady_state_filter_s = value;
     else if (name == "steer_lag") cfg.model_steer_lag = value != 0;
     else if (name == "yaw_lag") cfg.model_yaw_lag = value != 0;
     else if (name == "midpoint") cfg.discretization = value != 0 ? Discretization::Midpoint : Discretization::Euler;
     else if (name == "point") cfg.reference_point_m = value;  // the controller's idea of the antenna's place
     else {
       error = "--tune: unknown parameter '" + name +
-              "' (q_pos, q_phi, r_dv, r_ddelta, delay, understeer, steer_lag, yaw_lag, midpoint, point)";
+              "' (q_pos, q_phi, r_dv, r_ddelta, delay, understeer, steer_offset, offset_filter, steer_lag, yaw_lag, midpoint, point)";
       return false;
     }
   }
   if (!conditionRoute(spec, cfg, poly, *path, nullptr, error)) return false;
-  if (spec.period_ms == 100) out = makeFor<PaperDims>(spec, cfg, understeer, std::move(path));
-  else if (spec.period_ms == 20) out = makeFor<FastDims>(spec, cfg, understeer, std::move(path));
+  if (spec.period_ms == 100) out = makeFor<PaperDims>(spec, cfg, adapt, std::move(path));
+  else if (spec.period_ms == 20) out = makeFor<FastDims>(spec, cfg, adapt, std::move(path));
   else {
     error = "--period-ms: must be 100 or 20 (the compiled controller variants)";
     return false;

@@ -1,6 +1,7 @@
 // Controllers as the SIL harness drives them: measurement in, command and diagnostics out.
 #pragma once
 
+#include <cmath>
 #include <memory>
 #include <ostream>
 #include <string>
@@ -32,6 +33,7 @@ struct ControlOut {
   QpStatus qp_status = QpStatus::Solved;
   int qp_iterations = 0;
   bool qp_fallback = false;
+  double steer_offset_est_rad = NAN;  // the identified steering offset (NaN: not reported)
 };
 
 class SimController {

@@ -2,6 +2,7 @@
 // tables, or with --json exactly one JSON document on stdout.
 #include <algorithm>
 #include <climits>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -32,6 +33,7 @@ const char* kUsage =
     "                 [--period-ms 100|20] [--linearization ltv|single] [--json] [--out DIR]\n"
     "                 [--dump-qp FILE] [--tune q_pos=W,q_phi=W,r_dv=W,r_ddelta=W]\n"
     "                 [--adapt on|off] [--bus IFNAME|loopback [--candump FILE]] [--quantize can]\n"
+    "                 [--steer-offset-rad O]\n"
     "With no arguments: the paper suite (Tables 3 and 4). Any of --path/--speed-kmh/--controller/\n"
     "--plant/--drift selects a single run (defaults: dlc, 30 km/h, mpc, dynamic, step:5:6:10:10).\n"
     "Drift SPEC: step:T0:T1:DX:DY[:DPHI_DEG] ramp:T0:T1:VX:VY walk:T0:T1:SIGMA_M\n"
@@ -46,7 +48,9 @@ const char* kUsage =
     "(v <= sqrt(A_lat / |kappa|) under --speed-kmh) or file (the route's third column), with\n"
     "--accel-max (m/s^2, default 0.5, at most 0.5) and --decel-max (default 0.5, at most 2); an open\n"
     "route ends at a standstill at its last point. e_lat and road_err are taken against the file's\n"
-    "own polyline by the harness (--road: against another file, e.g. the true road densely).\n";
+    "own polyline by the harness (--road: against another file, e.g. the true road densely).\n"
+    "--steer-offset-rad O: the car's road wheels point O rad off what its angle sensor reads (a\n"
+    "misaligned steering, |O| <= 0.1); the JSON reports the identified offset and when it was found.\n";
 
 [[noreturn]] void fail(const std::string& msg) {
   std::cerr << "tools/sil: " << msg << "\n";
@@ -189,6 +193,9 @@ Options parse(int argc, char** argv) {
       if (v == "on") o.spec.adapt = true;
       else if (v == "off") o.spec.adapt = false;
       else fail("--adapt: expected on or off, got '" + v + "'");
+    } else if (a == "--steer-offset-rad") {
+      o.spec.steer_offset_rad = parseNumber(a, value());
+      if (!(std::abs(o.spec.steer_offset_rad) <= 0.1)) fail("--steer-offset-rad: must be in [-0.1, 0.1] rad");
     } else if (a == "--json") {
       o.json = true;
     } else if (a == "--out") {

@@ -71,7 +71,7 @@ Command Plant::clampToActuators(const Command& cmd) const {
 
 void Plant::reset(const TruePose& start) {
   time_s_ = 0.0;
-  setpoint_ = clampToActuators({start.speed_mps, start.steer_rad});
+  setpoint_ = clampToActuators({start.speed_mps, start.steer_rad - options_.steer_offset_rad});
   TruePose rear = start;
   rear.x_m -= options_.reference_point_m * std::cos(start.yaw_rad);
   rear.y_m -= options_.reference_point_m * std::sin(start.yaw_rad);
@@ -119,7 +119,7 @@ KinematicPlant::StateVec KinematicPlant::derivative(const StateVec& s) const {
   StateVec d{};
   d[kKx] = s[kKv] * std::cos(s[kKyaw]);                          // eq. 3
   d[kKy] = s[kKv] * std::sin(s[kKyaw]);                          // eq. 3
-  d[kKyaw] = s[kKv] * std::tan(s[kKdelta]) / params_.wheelbase_m();  // eq. 3
+  d[kKyaw] = s[kKv] * std::tan(s[kKdelta] + options_.steer_offset_rad) / params_.wheelbase_m();  // eq. 3
   d[kKv] = lagRate(setpoint_.speed_mps, s[kKv], params_.speed_lag_s, lags);
   d[kKdelta] = lagRate(setpoint_.steer_rad, s[kKdelta], params_.steer_lag_s, lags);
   return d;
@@ -140,11 +140,12 @@ TruePose KinematicPlant::rearAxlePose() const {
   p.y_m = s_[kKy];
   p.yaw_rad = wrap(s_[kKyaw]);
   p.speed_mps = s_[kKv];
-  p.steer_rad = s_[kKdelta];
-  p.yaw_rate_rps = s_[kKv] * std::tan(s_[kKdelta]) / params_.wheelbase_m();
+  p.steer_rad = s_[kKdelta] + options_.steer_offset_rad;
+  p.steer_sensor_rad = s_[kKdelta];
+  p.yaw_rate_rps = s_[kKv] * std::tan(p.steer_rad) / params_.wheelbase_m();
   // The rear axle has no lateral velocity, so its lateral acceleration is purely centripetal.
   p.lateral_accel_mps2 = s_[kKv] * p.yaw_rate_rps;
-  p.sideslip_rad = std::atan(params_.lr_m * std::tan(s_[kKdelta]) / params_.wheelbase_m());
+  p.sideslip_rad = std::atan(params_.lr_m * std::tan(p.steer_rad) / params_.wheelbase_m());
   return p;
 }
 
@@ -158,9 +159,10 @@ struct AxleSlip {
   double rear_rad;
 };
 
-// Slip angles, positive when the tire pushes the car to the left (positive force).
-AxleSlip slipAngles(const DynamicPlant::StateVec& s, const VehicleParams& p) {
-  return {s[kDdelta] - std::atan2(s[kDvy] + p.lf_m * s[kDr], s[kDvx]),
+// Slip angles, positive when the tire pushes the car to the left (positive force); delta is the
+// actual road-wheel angle (the actuator's state plus the steering offset).
+AxleSlip slipAngles(const DynamicPlant::StateVec& s, const VehicleParams& p, double steer_offset_rad) {
+  return {s[kDdelta] + steer_offset_rad - std::atan2(s[kDvy] + p.lf_m * s[kDr], s[kDvx]),
           -std::atan2(s[kDvy] - p.lr_m * s[kDr], s[kDvx])};
 }
 }  // namespace
@@ -196,7 +198,8 @@ double DynamicPlant::dynamicWeight(double vx_mps) const {
 DynamicPlant::StateVec DynamicPlant::derivative(const StateVec& s) const {
   const VehicleParams& p = params_;
   const bool lags = options_.actuator_lags;
-  const double vx = s[kDvx], vy = s[kDvy], r = s[kDr], delta = s[kDdelta], psi = s[kDpsi];
+  const double vx = s[kDvx], vy = s[kDvy], r = s[kDr], psi = s[kDpsi];
+  const double delta = s[kDdelta] + options_.steer_offset_rad;  // actual road-wheel angle
 
   StateVec d{};
   d[kDx] = vx * std::cos(psi) - vy * std::sin(psi);
@@ -204,12 +207,12 @@ DynamicPlant::StateVec DynamicPlant::derivative(const StateVec& s) const {
   d[kDpsi] = r;
   // The speed loop is closed around vx and absorbs r*vy and the front tire's drag component.
   d[kDvx] = lagRate(setpoint_.speed_mps, vx, p.speed_lag_s, lags);
-  d[kDdelta] = lagRate(setpoint_.steer_rad, delta, p.steer_lag_s, lags);
+  d[kDdelta] = lagRate(setpoint_.steer_rad, s[kDdelta], p.steer_lag_s, lags);  // the actuator: the sensor's angle
 
   const double w = dynamicWeight(vx);
   double vy_dot = 0.0, r_dot = 0.0;
   if (w > 0.0) {
-    const AxleSlip a = slipAngles(s, p);
+    const AxleSlip a = slipAngles(s, p, options_.steer_offset_rad);
     const double fyf = front_.lateralForce_n(a.front_rad);
     const double fyr = rear_.lateralForce_n(a.rear_rad);
     vy_dot += w * ((fyf * std::cos(delta) + fyr) / p.mass_kg - vx * r);
@@ -241,11 +244,13 @@ void DynamicPlant::advance(double h_s) {
 }
 
 double DynamicPlant::frontForce_n() const {
-  return dynamicWeight(s_[kDvx]) > 0.0 ? front_.lateralForce_n(slipAngles(s_, params_).front_rad) : 0.0;
+  if (dynamicWeight(s_[kDvx]) <= 0.0) return 0.0;
+  return front_.lateralForce_n(slipAngles(s_, params_, options_.steer_offset_rad).front_rad);
 }
 
 double DynamicPlant::rearForce_n() const {
-  return dynamicWeight(s_[kDvx]) > 0.0 ? rear_.lateralForce_n(slipAngles(s_, params_).rear_rad) : 0.0;
+  if (dynamicWeight(s_[kDvx]) <= 0.0) return 0.0;
+  return rear_.lateralForce_n(slipAngles(s_, params_, options_.steer_offset_rad).rear_rad);
 }
 
 TruePose DynamicPlant::rearAxlePose() const {
@@ -256,7 +261,8 @@ TruePose DynamicPlant::rearAxlePose() const {
   p.yaw_rad = wrap(psi);
   p.speed_mps = vx;  // a rigid body's longitudinal velocity is the same at the CG and the rear axle
   p.yaw_rate_rps = r;
-  p.steer_rad = s_[kDdelta];
+  p.steer_rad = s_[kDdelta] + options_.steer_offset_rad;
+  p.steer_sensor_rad = s_[kDdelta];
   p.lateral_accel_mps2 = derivative(s_)[kDvy] + vx * r;
   p.sideslip_rad = std::atan2(vy, vx);
   return p;

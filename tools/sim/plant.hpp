@@ -39,6 +39,10 @@ struct PlantOptions {
   // The reported pose's point, this far ahead of the rear axle along the body axis (m): where
   // the GNSS antenna sits and whose lateral error is measured. 0: the rear-axle centre.
   double reference_point_m = 0.0;
+  // Steering misalignment: the road wheels point this much off the angle the steering actuator
+  // holds and the angle sensor reads (actual = sensor + offset). The actuator and its physical
+  // stop act on the sensor's angle. 0: aligned.
+  double steer_offset_rad = 0.0;
 };
 
 // Setpoint held by the actuators over one control period.
@@ -55,6 +59,7 @@ struct TruePose {
   double speed_mps = 0.0;           // longitudinal body-frame speed at the rear axle
   double yaw_rate_rps = 0.0;
   double steer_rad = 0.0;           // actual road-wheel angle
+  double steer_sensor_rad = 0.0;    // what the angle sensor reads: actual - PlantOptions::steer_offset_rad
   double lateral_accel_mps2 = 0.0;  // body-frame lateral acceleration at the CG
   double sideslip_rad = 0.0;        // body sideslip at the CG, atan2(vy, vx)
 };
@@ -78,8 +83,8 @@ class Plant {
   virtual ~Plant() = default;
 
   // Places the reference point (PlantOptions::reference_point_m) at start (x, y, yaw) with speed,
-  // steer, yaw rate and CG sideslip from start (all may be zero); the actuators then hold
-  // {start.speed_mps, start.steer_rad}.
+  // steer, yaw rate and CG sideslip from start (all may be zero); start.steer_rad is the actual
+  // road-wheel angle, so the actuators then hold {start.speed_mps, start.steer_rad - steer offset}.
   void reset(const TruePose& start);
 
   // Holds cmd over duration_s. A non-finite command is rejected (the actuators keep the last

@@ -58,6 +58,8 @@ void writeMetrics(std::ostream& os, const RunMetrics& m) {
      << ",\"route_completed\":" << (m.route_completed ? "true" : "false") << ",\"end_gap_m\":" << num(m.end_gap_m)
      << ",\"route_end_reported\":" << (m.route_end_reported ? "true" : "false")
      << ",\"left_road\":" << (m.left_road ? "true" : "false") << ",\"final_speed_mps\":" << num(m.final_speed_mps)
+     << ",\"steer_offset_est_final_rad\":" << (m.steer_offset_est_final_rad ? num(*m.steer_offset_est_final_rad) : "null")
+     << ",\"steer_offset_identified_s\":" << (m.steer_offset_identified_s ? num(*m.steer_offset_identified_s) : "null")
      << "}";
 }
 
@@ -101,6 +103,7 @@ void writeJson(std::ostream& os, const std::vector<RunResult>& runs, const std::
        << ",\"lat_accel_max_mps2\":" << num(s.lat_accel_max_mps2) << ",\"accel_max_mps2\":" << num(s.accel_max_mps2)
        << ",\"decel_max_mps2\":" << num(s.decel_max_mps2) << ",\"laps_target\":" << num(s.laps)
        << ",\"group\":" << quoted(s.group) << ",\"road\":" << quoted(s.road_path)
+       << ",\"steer_offset_rad\":" << num(s.steer_offset_rad)
        << ",\"metrics\":";
     writeMetrics(os, runs[i].metrics);
     os << "}";
@@ -117,7 +120,7 @@ bool writeCsv(const std::string& file, const RunResult& run, std::string& error)
   os << "t_s,x_true_m,y_true_m,yaw_true_rad,speed_true_mps,steer_true_rad,x_meas_m,y_meas_m,"
         "heading_meas_rad,x_est_m,y_est_m,phi_est_rad,x_ref_m,y_ref_m,cmd_speed_mps,cmd_steer_rad,"
         "e_lat_m,e_heading_rad,drift_active,drift_flag,reason,dead_reckoning_s,safe_stop,qp_status,"
-        "qp_iterations,qp_fallback,step_time_us,v_ref_mps,road_err_m,progress_m,route_end\n";
+        "qp_iterations,qp_fallback,step_time_us,v_ref_mps,road_err_m,progress_m,route_end,steer_offset_est_rad\n";
   os << std::setprecision(10);
   for (const StepLog& s : run.log) {
     os << s.t_s << ',' << s.x_true_m << ',' << s.y_true_m << ',' << s.yaw_true_rad << ',' << s.speed_true_mps
@@ -127,7 +130,7 @@ bool writeCsv(const std::string& file, const RunResult& run, std::string& error)
        << s.drift_active << ',' << s.drift_flag << ',' << s.reason << ',' << s.dead_reckoning_s << ','
        << s.safe_stop << ',' << s.qp_status << ',' << s.qp_iterations << ',' << s.qp_fallback << ','
        << s.step_time_us << ',' << s.v_ref_mps << ',' << s.road_err_m << ',' << s.progress_m << ',' << s.route_end
-       << '\n';
+       << ',' << s.steer_offset_est_rad << '\n';
   }
   return true;
 }

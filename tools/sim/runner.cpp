@@ -106,6 +106,17 @@ void finishMetrics(const RunSpec& spec, const std::vector<DriftSegment>& drift, 
     m.progress_m = r.log.back().progress_m;
     m.final_speed_mps = r.log.back().speed_true_mps;
   }
+  // Identification time: the first step from which the estimate stays within the tolerance.
+  if (!r.log.empty() && std::isfinite(r.log.back().steer_offset_est_rad)) {
+    m.steer_offset_est_final_rad = r.log.back().steer_offset_est_rad;
+    std::optional<double> since;
+    for (const StepLog& s : r.log) {
+      const bool near = std::abs(s.steer_offset_est_rad - spec.steer_offset_rad) < kSteerOffsetTolerance_rad;
+      if (!near) since.reset();
+      else if (!since) since = s.t_s;
+    }
+    m.steer_offset_identified_s = since;
+  }
 }
 
 }  // namespace
@@ -165,6 +176,7 @@ bool runScenario(const RunSpec& spec, RunResult& out, std::string& error, QpDump
   std::unique_ptr<Plant> plant;
   PlantOptions po;
   po.reference_point_m = referencePoint_m(spec);
+  po.steer_offset_rad = spec.steer_offset_rad;
   if (spec.plant == PlantKind::Kinematic) plant = std::make_unique<KinematicPlant>(vp, po);
   else plant = std::make_unique<DynamicPlant>(vp, po);
   SensorModel sensors(spec.noise ? SensorNoise{} : SensorNoise::off(), spec.seed);
@@ -173,7 +185,8 @@ bool runScenario(const RunSpec& spec, RunResult& out, std::string& error, QpDump
   TruePose start_pose;
   if (!scenarioStart(spec, ctrl->config(), ctrl_poly, start_pose, error)) return false;
   plant->reset(start_pose);
-  Input u_prev(start_pose.speed_mps, start_pose.steer_rad);
+  // The actuator holds, and the previous command was, the sensor's angle of the start's wheels.
+  Input u_prev(start_pose.speed_mps, plant->actuatorSetpoint().steer_rad);
   ctrl->reset(State(start_pose.x_m, start_pose.y_m, start_pose.yaw_rad), u_prev, spec.speed_kmh / 3.6);
   out.metrics.closed_route = road.closed();
   out.metrics.route_length_m = road.length_m();
@@ -230,6 +243,7 @@ bool runScenario(const RunSpec& spec, RunResult& out, std::string& error, QpDump
     s.qp_iterations = c.qp_iterations;
     s.qp_fallback = c.qp_fallback;
     s.step_time_us = std::chrono::duration<double, std::micro>(t_end - t_start).count();
+    s.steer_offset_est_rad = c.steer_offset_est_rad;
     out.metrics.command_limit_violations += limitViolations(ctrl->config(), period_s, c.u, u_prev);
     out.log.push_back(s);
     if (dump) ctrl->dumpQp(*dump, k);

@@ -1,6 +1,7 @@
 // In-process closed loop: plant -> sensors -> drift -> controller -> plant, in lockstep.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -60,6 +61,8 @@ struct RunSpec {
   // candump = can-utils log appended per run; quantize_can = in-process with the codec's rounding.
   std::string bus, candump;
   bool quantize_can = false;
+  // The car's steering misalignment (PlantOptions::steer_offset_rad): wheels' angle = sensor's + this.
+  double steer_offset_rad = 0;
   // --suite faults (sim/faults.hpp): the case's name, and its injector and record on the
   // loopback bus's send path (shared with the suite, which reads the record after the run).
   std::string fault_case;
@@ -89,6 +92,7 @@ struct StepLog {
   int qp_iterations = 0;
   bool qp_fallback = false;
   double step_time_us = 0;
+  double steer_offset_est_rad = NAN;  // the controller's identified steering offset (NaN: none reported)
 };
 
 struct RunMetrics {
@@ -120,7 +124,14 @@ struct RunMetrics {
   bool route_end_reported = false;  // the controller reported the route's end
   bool left_road = false;           // more than kRoadLeftLimit_m from the road at some step: a failure
   double final_speed_mps = 0;
+  // The identified steering offset at the end, and the time from which it stays within
+  // kSteerOffsetTolerance_rad of the plant's to the end of the run (none: never, or not reported).
+  std::optional<double> steer_offset_est_final_rad;
+  std::optional<double> steer_offset_identified_s;
 };
+
+// The identified steering offset counts as found within this of the plant's.
+constexpr double kSteerOffsetTolerance_rad = 0.002;
 
 // A run that leaves the road by more than this has failed, whatever else it shows.
 constexpr double kRoadLeftLimit_m = 1.0;

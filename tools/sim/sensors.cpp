@@ -41,7 +41,7 @@ SensorReading SensorModel::measure(const TruePose& truth) {
   m.gnss.heading_rad = wrap(truth.yaw_rad + noise_.gnss_heading_sigma_deg * kDegToRad * n_h);
   m.odometry.wheel_speed_mps = std::max(0.0, truth.speed_mps + noise_.wheel_speed_sigma_mps * n_v);
   m.odometry.yaw_rate_rps = truth.yaw_rate_rps + noise_.yaw_rate_sigma_dps * kDegToRad * n_r;
-  m.odometry.steer_rad = truth.steer_rad;
+  m.odometry.steer_rad = truth.steer_sensor_rad;
   return m;
 }
 

@@ -28,7 +28,7 @@ struct GnssMeasurement {
 struct Odometry {
   double wheel_speed_mps = 0.0;  // rear-axle speed, never negative (no reverse, encoders read |v|)
   double yaw_rate_rps = 0.0;
-  double steer_rad = 0.0;        // actual road-wheel angle, noise-free (no sigma is specified)
+  double steer_rad = 0.0;        // the angle sensor's road-wheel angle (TruePose::steer_sensor_rad), noise-free
 };
 
 struct SensorReading {

@@ -3,7 +3,7 @@
 
 Runs `lmpc_sim --suite S --quantize can --json` and `lmpc_sim --suite S --bus B --json` and
 requires every metric of every run (mpc, lmpc and lmpc-paper) to agree to --tol
-(step_time fields excluded: wall time). With --candump, the bus run also writes a can-utils log,
+(step_time fields excluded: wall time; steer_offset_ fields: lmpc-ecu sends no offset estimate). With --candump, the bus run also writes a can-utils log,
 which is then decoded with canmatrix against docs/lmpc.dbc: every frame known, CRC-8 J1850 and
 alive counter right, every signal inside its DBC range, the frame count what the lockstep rule
 gives (3 inputs, a SilTick and 3 replies per step, a heartbeat per simulated second, a last safe-stop set).
@@ -37,7 +37,7 @@ def compare(quant, bus, tol):
             failures.append(f"{k}: no in-process run")
             continue
         for name, vb in mb.items():
-            if name.startswith("step_time"):
+            if name.startswith(("step_time", "steer_offset_")):  # wall time; the ECU sends no offset estimate
                 continue
             vq = q[k][name]
             if isinstance(vb, (int, float)) and not isinstance(vb, bool) and isinstance(vq, (int, float)):
