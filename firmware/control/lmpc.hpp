@@ -78,8 +78,11 @@ class Lmpc {
 
   // meas: GNSS pose of this instant; odo: odometry of the last period; u_prev: the input
   // applied over the last period (what was really sent, after the safety layer);
-  // steer_actual_rad: measured road-wheel angle (NaN when unknown: no understeer or steering-lag
-  // identification, and the prediction starts from the commanded angle).
+  // steer_actual_rad: measured road-wheel angle, the angle sensor's (NaN when unknown: no
+  // understeer, steering-offset or steering-lag identification, and the prediction starts from
+  // the commanded angle). The identified steering offset o is added to the angle sent where a
+  // model predicts with it (supervisor, lever arm: the wheels' angle) and removed from the command
+  // by the MPC (LtvMpc::step).
   template <class PathT>
   const LmpcStepResult& step(const PathT& path, const State& meas_point, const Odometry& odo_in, const Input& u_prev,
                              Scalar v_ref_mps, Scalar steer_in_rad = std::numeric_limits<Scalar>::quiet_NaN()) {
@@ -89,8 +92,10 @@ class Lmpc {
     Odometry odo = odo_in;
     Scalar steer_actual_rad = steer_in_rad;
     const std::uint8_t found = checkOdometry(meas_point, odo, steer_actual_rad, u_prev);
+    Input u_wheels = u_prev;
+    u_wheels(kDelta) += adaptation_.correction().steer_offset_rad;
     // Supervisor, estimator, adaptation and MPC work at the rear axle, the model's point.
-    const State meas = measuredRearAxle(meas_point, odo, u_prev);
+    const State meas = measuredRearAxle(meas_point, odo, u_wheels);
     // The estimate dead-reckoned on the lying channel since its fault began: restart from the fix,
     // which the vote found consistent with the command model.
     if ((found & odometry_fault::kMotion) != 0 && have_estimate_ && allFinite(meas.data(), kNx)) {
@@ -112,7 +117,7 @@ class Lmpc {
       return r;
     }
     if (supervised_) {
-      r.verdict = supervisor_.update(meas, estimate_, u_prev, odo, kPeriod_s);
+      r.verdict = supervisor_.update(meas, estimate_, u_wheels, odo, kPeriod_s);
     } else {
       r.verdict = SupervisorVerdict{};
       const bool finite = allFinite(meas.data(), kNx);

@@ -146,8 +146,12 @@ class LtvMpc {
   // steer_meas_rad: the measured road-wheel angle (NaN: unknown, taken as u_prev's);
   // yaw_rate_meas_rps: the odometry yaw rate (NaN: unknown, taken as the angle's steady state);
   // speed_meas_mps: the odometry speed (NaN: unknown, the last step's prediction of it).
+  // u_sent and steer_meas_rad are the sensor's angles; with a steering offset o in corr the MPC
+  // predicts and plans with the wheels' angles (measured + o, sent + o as the angle applied) and
+  // returns the angle to send, its plan's minus o, inside +-steer_max_rad (the bounds of the plan
+  // are shifted by o so that it is; the increments are the same in both).
   template <class PathT>
-  const MpcStepResult& step(const PathT& path, const State& chi_meas, const Input& u_prev, Scalar v_cap_mps,
+  const MpcStepResult& step(const PathT& path, const State& chi_meas, const Input& u_sent, Scalar v_cap_mps,
                             const ModelCorrection& corr = ModelCorrection{},
                             Scalar steer_meas_rad = std::numeric_limits<Scalar>::quiet_NaN(),
                             Scalar yaw_rate_meas_rps = std::numeric_limits<Scalar>::quiet_NaN(),
@@ -155,6 +159,10 @@ class LtvMpc {
     MpcStepResult& r = result_;
     r = MpcStepResult{};
     r.route_end = at_route_end_;
+    steer_offset_rad_ = std::isfinite(corr.steer_offset_rad) ? corr.steer_offset_rad : Scalar(0);
+    Input u_prev = u_sent;
+    u_prev(kDelta) += steer_offset_rad_;
+    steer_meas_rad += steer_offset_rad_;
     LagStates lags = makeLags(corr, u_prev, steer_meas_rad, yaw_rate_meas_rps, speed_meas_mps);
     const Scalar speed_now_mps = lags.speed_mps;
     State chi = chi_meas;
@@ -194,6 +202,7 @@ class LtvMpc {
     have_plan_ = true;
     applyFirstMove(u_prev, r);
     predictNextSpeed(lags, speed_now_mps, u_prev, r.u);
+    r.u(kDelta) = clamp(r.u(kDelta) - steer_offset_rad_, -cfg_.steer_max_rad, cfg_.steer_max_rad);  // to send
     return r;
   }
 
@@ -508,8 +517,9 @@ class LtvMpc {
         for (int k = 0; k < kNu; ++k) qp_.A(kNu * i + k, kNu * j + k) = 1;
   }
 
-  Input inputMin() const { return Input(cfg_.speed_min_mps, -cfg_.steer_max_rad); }
-  Input inputMax() const { return Input(cfg_.speed_max_mps, cfg_.steer_max_rad); }
+  // In the wheels' angles: the command sent, plan minus the offset, stays inside +-steer_max_rad.
+  Input inputMin() const { return Input(cfg_.speed_min_mps, -cfg_.steer_max_rad + steer_offset_rad_); }
+  Input inputMax() const { return Input(cfg_.speed_max_mps, cfg_.steer_max_rad + steer_offset_rad_); }
   Input incrementMax() const {
     return Input(cfg_.accel_max_mps2 * kPeriod_s, cfg_.steer_rate_max_rps * kPeriod_s);
   }
@@ -577,6 +587,7 @@ class LtvMpc {
   bool have_s_ = false;
   Scalar wheelbase_eff_m_;
   Scalar speed_pred_mps_ = std::numeric_limits<Scalar>::quiet_NaN();  // predictNextSpeed()
+  Scalar steer_offset_rad_ = 0;  // o of this step: wheels' angle = sensor's + o
   MpcStepResult result_;
 };
 

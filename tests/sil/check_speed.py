@@ -86,8 +86,9 @@ def main():
                       "--start-speed-kmh", "30", "--plant-speed-lag-s", "0.4", "--duration", "60", "--json"]
             quant = sim_json(single + ["--quantize", "can"])[0]["metrics"]
             bus = sim_json(single + ["--bus", "loopback"])[0]["metrics"]
-            quant.pop("step_time_max_us", None)
-            bus.pop("step_time_max_us", None)
+            for m in (quant, bus):  # wall time, and estimates the ECU does not send over CAN
+                for k in [k for k in m if k == "step_time_max_us" or k.startswith("steer_offset_")]:
+                    m.pop(k)
             diff = {k: (quant[k], bus.get(k)) for k in quant if quant[k] != bus.get(k)}
             check(not diff, f"bus: arc 30-50 over the loopback bus equals --quantize can in-process (differs: {diff})")
             check(quant["max_abs_road_err_before_end_m"] <= a.max_err,
