@@ -47,14 +47,21 @@ std::size_t drainBus(hal::CanBus& bus, Loop& loop, std::size_t max_frames = 64) 
   return n;
 }
 
-// Sends every frame of out; a failed send is counted through loop.countTxFailure().
-// Returns the number of frames sent.
+// Sends every frame of out that the loop's transmit gate admits (loop.admitForSend, the last
+// check before the bus: a refused frame is never sent); a failed send is counted through
+// loop.countTxFailure(), a sent frame reported through loop.onSent(). Returns the number sent.
 template <class Loop>
 int sendOutputs(hal::CanBus& bus, const StepOutput& out, Loop& loop) {
   int sent = 0;
   for (int i = 0; i < out.frame_count; ++i) {
-    if (bus.send(out.frames[i]) == hal::kOk) ++sent;
-    else loop.countTxFailure();
+    const hal::CanFrame& f = out.frames[i];
+    if (!loop.admitForSend(f)) continue;
+    if (bus.send(f) == hal::kOk) {
+      loop.onSent(f);
+      ++sent;
+    } else {
+      loop.countTxFailure();
+    }
   }
   return sent;
 }

@@ -11,6 +11,7 @@
 #include "app/input_stage.hpp"
 #include "app/output_stage.hpp"
 #include "app/safety_limits.hpp"
+#include "app/transmit_gate.hpp"
 #include "control/lmpc.hpp"
 #include "hal/can_bus.hpp"
 #include "hal/monotonic_clock.hpp"
@@ -97,9 +98,27 @@ inline const char* toString(ControllerMode m) {
 // Why the safe stop latched (the first cause wins; reported by safeStopCause()).
 enum class SafeStopCause : std::uint8_t {
   None = 0, OdometryTimeout, DeadReckonBudget, StepFailed, TimeJump, External, BusOff, RequestTimeout,
+  TransmitGate,  // the transmit gate refused a frame while engaged (transmit_gate.hpp)
   Count  // the number of causes, for tables indexed by cause
 };
 inline constexpr int kSafeStopCauses = static_cast<int>(SafeStopCause::Count);
+
+// What each cause means, in logs and tables (lmpc-ecu, lmpc_longrun).
+inline const char* toString(SafeStopCause c) {
+  switch (c) {
+    case SafeStopCause::None: return "none";
+    case SafeStopCause::OdometryTimeout: return "odometry timeout";
+    case SafeStopCause::DeadReckonBudget: return "dead-reckoning budget spent (GNSS lost or drifted)";
+    case SafeStopCause::StepFailed: return "controller step failed";
+    case SafeStopCause::TimeJump: return "time jump";
+    case SafeStopCause::External: return "stop requested";
+    case SafeStopCause::BusOff: return "CAN bus-off (commands were lost)";
+    case SafeStopCause::RequestTimeout: return "VehicleRequest lost while engaged";
+    case SafeStopCause::TransmitGate: return "transmit gate refused a frame";
+    case SafeStopCause::Count: break;
+  }
+  return "?";
+}
 
 // MaxQpIterations: the QP's compile-time cap (a tiny one forces cap hits in the fault suite).
 template <class Dims, class PathT, int MaxQpIterations = 100>
@@ -113,7 +132,12 @@ class ControlLoop {
   // path must outlive the loop and be loaded; an invalid configuration or an unloaded path puts
   // the loop in EcuState::Fault, where it never sends a command.
   ControlLoop(const LoopConfig& cfg, const PathT& path, const hal::MonotonicClock& clock)
-      : cfg_(cfg), path_(path), clock_(clock), lmpc_(cfg.mpc, cfg.supervisor, cfg.adaptation), inputs_(kPeriodMs) {
+      : cfg_(cfg),
+        path_(path),
+        clock_(clock),
+        lmpc_(cfg.mpc, cfg.supervisor, cfg.adaptation),
+        inputs_(kPeriodMs),
+        gate_(gateTableFor(cfg.limits, static_cast<double>(Dims::kPeriodUs) / 1e6)) {
     lmpc_.setSupervision(cfg.mode != ControllerMode::Mpc);
     config_ok_ = path.loaded() && limitsValid(cfg.limits, cfg.mpc) && std::isfinite(cfg.v_ref_mps) &&
                  std::isfinite(cfg.mpc.reference_point_m) && cfg.mpc.reference_point_m >= 0 &&
@@ -178,6 +202,7 @@ class ControlLoop {
     rep.heartbeat_due = true;
     rep.status_due = false;
     encodeOutputs(rep, tx_, counters_, out);
+    gate_.newPeriod(out.send_commands);
     return out;
   }
 
@@ -213,7 +238,7 @@ class ControlLoop {
     }
 
     ControllerReport rep;
-    rep.fault_flags = faultFlags(in);
+    rep.fault_flags = static_cast<std::uint8_t>(faultFlags(in) | takeGateFlag());
     rep.request_timeout = cfg_.auto_engage ? request_lost : !rq.present;  // the product: from the start
     rep.request_rejected = rq.rejected;
     rep.route_id = cfg_.route_id;
@@ -253,11 +278,27 @@ class ControlLoop {
     rep.bus_off_count = counters_.bus_off > 255u ? 255u : static_cast<std::uint8_t>(counters_.bus_off);
     rep.heartbeat_due = steps_ % (protocol::kHeartbeatPeriodMs / kPeriodMs) == 0;
     encodeOutputs(rep, tx_, counters_, out);
+    gate_.newPeriod(out.send_commands);
     ++steps_;
     return out;
   }
 
   void countTxFailure() { bump(counters_.tx_failed); }
+
+  // app::sendOutputs asks this for every frame just before CanBus::send: the transmit gate's
+  // verdict (transmit_gate.hpp). A refused frame is not sent; it is counted (tx_refused, and by
+  // verdict in transmitGate().counts()), reported as FaultFlags.CommandRejected in the next
+  // ControllerStatus, and while engaged it latches a safe stop (SafeStopCause::TransmitGate).
+  bool admitForSend(const hal::CanFrame& f) {
+    if (gate_.check(f) == GateVerdict::Pass) return true;
+    bump(counters_.tx_refused);
+    gate_refused_ = true;
+    if (active_) latch(SafeStopCause::TransmitGate);
+    return false;
+  }
+  // f was admitted and CanBus::send took it: the gate's reference for the next frame of its id.
+  void onSent(const hal::CanFrame& f) { gate_.sent(f); }
+  const TransmitGate& transmitGate() const { return gate_; }
 
   const FaultCounters& counters() const { return counters_; }
   const InputStage& inputs() const { return inputs_; }
@@ -475,6 +516,13 @@ class ControlLoop {
     rep.dead_reckoning_s = std::isfinite(dr) ? static_cast<double>(dr) : 0.0;
   }
 
+  // FaultFlags.CommandRejected for a refusal of the gate since the last report, once.
+  std::uint8_t takeGateFlag() {
+    const bool refused = gate_refused_;
+    gate_refused_ = false;
+    return refused ? protocol::fault::kCommandRejected : 0;
+  }
+
   std::uint8_t faultFlags(const InputSnapshot& in) const {
     std::uint8_t f = 0;
     if (active_ && in.gnss_timeout) f |= protocol::fault::kGnssTimeout;
@@ -492,6 +540,8 @@ class ControlLoop {
   FaultCounters counters_;
   TxCounters tx_;
   StepOutput out_;
+  TransmitGate gate_;
+  bool gate_refused_ = false;  // a frame was refused since the last ControllerStatus/Released output
   LmpcStepResult last_;
   Input u_sent_ = Input::Zero();
   bool have_u_ = false;

@@ -249,21 +249,6 @@ bool stopRequested(const sigset_t& set) {
   return sig > 0;
 }
 
-const char* causeName(app::SafeStopCause c) {
-  switch (c) {
-    case app::SafeStopCause::None: return "none";
-    case app::SafeStopCause::OdometryTimeout: return "odometry timeout";
-    case app::SafeStopCause::DeadReckonBudget: return "dead-reckoning budget spent (GNSS lost or drifted)";
-    case app::SafeStopCause::StepFailed: return "controller step failed";
-    case app::SafeStopCause::TimeJump: return "time jump";
-    case app::SafeStopCause::External: return "stop requested";
-    case app::SafeStopCause::BusOff: return "CAN bus-off (commands were lost)";
-    case app::SafeStopCause::RequestTimeout: return "VehicleRequest lost while engaged";
-    case app::SafeStopCause::Count: break;
-  }
-  return "?";
-}
-
 // One line, "name value" pairs (tools/sil --bus reads it back for the fault suite).
 void printCounters(const char* label, const app::FaultCounters& c) {
   std::fprintf(stderr, "lmpc-ecu: %s:", label);
@@ -336,7 +321,7 @@ class Runner {
       } else {
         std::fprintf(stderr, "lmpc-ecu: state %s -> %s%s%s\n", stateName(last_state_), stateName(out.state),
                      out.state == protocol::EcuState::SafeStop ? ": " : "",
-                     out.state == protocol::EcuState::SafeStop ? causeName(loop_.safeStopCause()) : "");
+                     out.state == protocol::EcuState::SafeStop ? app::toString(loop_.safeStopCause()) : "");
       }
       last_state_ = out.state;
     }
@@ -409,7 +394,7 @@ class Runner {
       if (stopRequested(sigs_)) {
         // The run's record before the final safe-stop set (tools/sil --suite faults reads it).
         std::fprintf(stderr, "lmpc-ecu: safe-stop cause: %d (%s)\n", static_cast<int>(loop_.safeStopCause()),
-                     causeName(loop_.safeStopCause()));
+                     app::toString(loop_.safeStopCause()));
         printCounters("faults before stop", loop_.counters());
         loop_.requestSafeStop();
         if (loop_.active()) stepAndSend(last_tick_us_ + period_us);  // one last, safe-stop command set
@@ -454,7 +439,8 @@ class Runner {
 
  private:
   static const char* stateName(protocol::EcuState s) {
-    return protocol::kEcuStateNames[static_cast<int>(s)].name;
+    const auto i = static_cast<std::size_t>(s);
+    return i < static_cast<std::size_t>(protocol::EcuState::Count) ? protocol::kEcuStateNames[i].name : "?";
   }
 
   Loop& loop_;

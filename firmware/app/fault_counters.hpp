@@ -27,6 +27,7 @@ struct FaultCounters {
   std::uint32_t limit_clamps = 0;         // a finite command moved into the safety envelope
   std::uint32_t command_rejected = 0;     // the codec refused to encode an output
   std::uint32_t tx_failed = 0;            // CanBus::send() returned an error
+  std::uint32_t tx_refused = 0;           // the transmit gate refused a frame (not sent)
   std::uint32_t bus_off = 0;              // CAN bus-off events (from the HAL's counters)
   std::uint32_t overruns = 0;             // step time above the budget
   std::uint32_t time_backward = 0;        // now_us below the previous step's
@@ -64,6 +65,7 @@ inline constexpr FaultCounterField kFaultCounterFields[] = {
     {"limit_clamps", &FaultCounters::limit_clamps},
     {"command_rejected", &FaultCounters::command_rejected},
     {"tx_failed", &FaultCounters::tx_failed},
+    {"tx_refused", &FaultCounters::tx_refused},
     {"overruns", &FaultCounters::overruns},
     {"time_backward", &FaultCounters::time_backward},
     {"time_forward_jump", &FaultCounters::time_forward_jump},

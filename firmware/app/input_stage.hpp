@@ -13,8 +13,9 @@
 
 namespace lmpc::app {
 
-enum class InputId : std::uint8_t { GnssPosition = 0, GnssHeading = 1, Odometry = 2 };
-inline constexpr int kInputCount = 3;
+enum class InputId : std::uint8_t { GnssPosition = 0, GnssHeading = 1, Odometry = 2, Count };
+inline constexpr int kInputCount = static_cast<int>(InputId::Count);  // tables indexed by InputId
+static_assert(kInputCount == 3, "one receiver per measurement frame");
 
 // What one control period delivered.
 struct InputSnapshot {

@@ -11,14 +11,19 @@
 
 namespace lmpc::app {
 
+// The MPC's own envelope (eq. 36 and the increment bounds as rates, MpcConfig's defaults) is
+// where these numbers are written; the safety layer takes them from there.
+inline constexpr MpcConfig kMpcEnvelope{};
+
 struct SafetyLimits {
   // Absolute envelope (eq. 36), the same as MpcConfig's defaults: the MPC never needs a clamp.
-  Scalar steer_max_rad = degToRad(25);
-  Scalar speed_min_mps = 0;
-  Scalar speed_max_mps = 30;
-  // Rate envelope. Speed may fall faster than it may rise: the safe-stop ramp must fit in it.
-  Scalar steer_rate_max_rps = degToRad(static_cast<Scalar>(64.7));
-  Scalar accel_max_mps2 = static_cast<Scalar>(0.5);
+  Scalar steer_max_rad = kMpcEnvelope.steer_max_rad;
+  Scalar speed_min_mps = kMpcEnvelope.speed_min_mps;
+  Scalar speed_max_mps = kMpcEnvelope.speed_max_mps;
+  // Rate envelope. Speed may fall faster than it may rise: the safe-stop ramp must fit in it
+  // (productMpcConfig() brakes at this rate too; limitsValid() holds it inside).
+  Scalar steer_rate_max_rps = kMpcEnvelope.steer_rate_max_rps;
+  Scalar accel_max_mps2 = kMpcEnvelope.accel_max_mps2;
   Scalar decel_max_mps2 = 2;
   // Safe stop: speed ramps to zero at this deceleration; steering keeps tracking.
   Scalar safe_stop_decel_mps2 = 2;

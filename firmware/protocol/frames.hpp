@@ -21,7 +21,8 @@ enum class QpStatusCode : std::uint8_t {  // lmpc::QpStatus values, plus NotRun
 // the end of an open route, stopped there and holding (speed 0); Released: the program stopped
 // the car and hands it back before it exits (sent once, last).
 enum class EcuState : std::uint8_t {
-  Init = 0, Standby = 1, Active = 2, SafeStop = 3, Fault = 4, RouteComplete = 5, Ready = 6, Released = 7
+  Init = 0, Standby = 1, Active = 2, SafeStop = 3, Fault = 4, RouteComplete = 5, Ready = 6, Released = 7,
+  Count  // not a state: the number of states, for tables indexed by state (kEcuStateNames)
 };
 
 // ControllerDiag.NotReadyReasons bits (8): every reason that keeps the loop from Ready, all
@@ -45,7 +46,7 @@ inline constexpr std::uint8_t kOdometryTimeout = 1u << 1;
 inline constexpr std::uint8_t kGnssE2e = 1u << 2;      // a GNSS frame was rejected this step
 inline constexpr std::uint8_t kOdometryE2e = 1u << 3;  // an odometry frame was rejected this step
 inline constexpr std::uint8_t kOverrun = 1u << 4;      // step time above the period (or 65535 us)
-inline constexpr std::uint8_t kCommandRejected = 1u << 5;  // encode() refused a command
+inline constexpr std::uint8_t kCommandRejected = 1u << 5;  // encode() or the transmit gate refused a frame
 }  // namespace fault
 // ControllerStatus.DriftReasons carries bits 0..7 of lmpc::drift_reason (the supervisor's
 // SupervisorVerdict::reasons) unchanged; see docs/can.md for the list.
@@ -86,6 +87,8 @@ inline constexpr ValueName kEcuStateNames[] = {
     {enumValue(EcuState::Fault), "Fault"},       {enumValue(EcuState::RouteComplete), "RouteComplete"},
     {enumValue(EcuState::Ready), "Ready"},       {enumValue(EcuState::Released), "Released"}};
 inline constexpr ValueName kNoYesNames[] = {{0, "No"}, {1, "Yes"}};
+static_assert(std::size(kEcuStateNames) == static_cast<std::size_t>(EcuState::Count),
+              "kEcuStateNames is indexed by EcuState: one name per state");
 
 #define LMPC_E2E_SIGNALS                                  \
   {"Crc", 0, 8, false, 1, 0, 0, 255, ""},                 \

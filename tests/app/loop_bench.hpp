@@ -144,6 +144,7 @@ struct Bench {
     if (send_odometry) loop->onFrame(src.odometry(odo_v, car.yawRate(), car.steer_rad, rx_us));
     if (send_request) loop->onFrame(src.request(request, rx_us));
     const StepOutput& out = loop->step(now_us);
+    last_out = &out;
     last = decodeOutputs(out);
     if (out.send_commands) car.step(out.command(kV), out.command(kDelta), 1e-6 * kPeriodUs);
     else car.step(car.v_mps, car.steer_rad, 1e-6 * kPeriodUs);
@@ -164,6 +165,7 @@ struct Bench {
   double gnss_offset_m = 0;
   double odometry_speed_mps = std::nan("");  // finite: the wheel speed sent instead of the car's
   Decoded last;
+  const StepOutput* last_out = nullptr;  // the loop's output of the last tick (valid until the next)
 };
 
 }  // namespace lmpc::app::test

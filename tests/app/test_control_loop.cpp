@@ -2,6 +2,8 @@
 // reaction, the safe-stop ramp, timeouts, time jumps, overruns. Given/When/Then per test.
 #include <gtest/gtest.h>
 
+#include "app/bus_io.hpp"
+#include "hal/loopback/loopback_pair.hpp"
 #include "loop_bench.hpp"
 
 namespace lmpc::app::test {
@@ -488,6 +490,65 @@ TEST(AppControlLoop, QpCountersMatchTheControllerResults) {
   EXPECT_EQ(b.loop->counters().qp_not_solved, not_solved);
   EXPECT_EQ(b.loop->counters().qp_fallbacks, fallbacks);
   EXPECT_EQ(b.loop->counters().projections, projections);
+}
+
+TEST(AppControlLoop, TransmitGateRefusalIsNotSentCountedReportedAndLatchesASafeStop) {
+  // Given an active loop whose frames go out through sendOutputs over a loopback bus
+  Bench b;
+  hal::ManualClock bus_clock(1);
+  hal::LoopbackPair<64> pair(bus_clock);
+  hal::CanFrame rx;
+  for (int k = 0; k < 5; ++k) {
+    b.tick();
+    ASSERT_EQ(sendOutputs(pair.a(), *b.last_out, *b.loop), b.last_out->frame_count);
+    while (pair.b().receive(rx) == hal::kOk) {
+    }
+  }
+  EXPECT_EQ(b.loop->counters().tx_refused, 0u);
+  EXPECT_FALSE(b.loop->safeStopLatched());
+  // When this step's steering frame is corrupted between the encoder and the bus
+  b.tick();
+  StepOutput bad = *b.last_out;
+  ASSERT_EQ(bad.frames[0].id, protocol::kSteeringCommand.id);
+  bad.frames[0].data[2] ^= 0x40u;
+  const int sent = sendOutputs(pair.a(), bad, *b.loop);
+  // Then it is refused (the rest goes out), counted, and the engaged loop latches a safe stop
+  EXPECT_EQ(sent, bad.frame_count - 1);
+  int steering_frames = 0;
+  while (pair.b().receive(rx) == hal::kOk) steering_frames += rx.id == protocol::kSteeringCommand.id;
+  EXPECT_EQ(steering_frames, 0);
+  EXPECT_EQ(b.loop->counters().tx_refused, 1u);
+  EXPECT_EQ(b.loop->transmitGate().counts().by_verdict[static_cast<int>(GateVerdict::BadCrc)], 1u);
+  EXPECT_TRUE(b.loop->safeStopLatched());
+  EXPECT_EQ(b.loop->safeStopCause(), SafeStopCause::TransmitGate);
+  // And the next ControllerStatus reports it once; the ramp's frames pass the gate (the counter
+  // of the refused frame was skipped: two periods since the last steering frame sent)
+  b.tick();
+  EXPECT_TRUE((b.last.status.fault_flags & protocol::fault::kCommandRejected) != 0);
+  EXPECT_EQ(b.last.status.verdict, protocol::Verdict::SafeStop);
+  EXPECT_EQ(sendOutputs(pair.a(), *b.last_out, *b.loop), b.last_out->frame_count);
+  b.tick();
+  EXPECT_EQ(b.last.status.fault_flags & protocol::fault::kCommandRejected, 0);
+  EXPECT_EQ(sendOutputs(pair.a(), *b.last_out, *b.loop), b.last_out->frame_count);
+  EXPECT_EQ(b.loop->counters().tx_refused, 1u);
+}
+
+TEST(AppControlLoop, TransmitGateRefusalWhileNotEngagedIsCountedWithoutASafeStop) {
+  LoopConfig cfg;  // the product: Standby without a VehicleRequest, status frames only
+  Bench b(cfg);
+  hal::ManualClock bus_clock(1);
+  hal::LoopbackPair<64> pair(bus_clock);
+  b.tick();
+  ASSERT_FALSE(b.loop->active());
+  StepOutput bad = *b.last_out;
+  ASSERT_GT(bad.frame_count, 0);
+  bad.frames[0].len = 4;
+  EXPECT_EQ(sendOutputs(pair.a(), bad, *b.loop), bad.frame_count - 1);
+  EXPECT_EQ(b.loop->counters().tx_refused, 1u);
+  EXPECT_EQ(b.loop->transmitGate().counts().by_verdict[static_cast<int>(GateVerdict::WrongLength)], 1u);
+  EXPECT_FALSE(b.loop->safeStopLatched());
+  b.tick();
+  EXPECT_TRUE((b.last.status.fault_flags & protocol::fault::kCommandRejected) != 0);
 }
 
 }  // namespace

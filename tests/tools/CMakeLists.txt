@@ -10,3 +10,7 @@ foreach(name plant sensors drift routes_gen road_metric)
   lmpc_add_test(NAME tools_test_${name} SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_${name}.cpp
     LIBS lmpc_simlib LABELS unit)
 endforeach()
+# lmpc_longrun's safe-stop table (tools/sim/cause_tally.hpp, header-only over the firmware loop).
+lmpc_add_test(NAME tools_test_cause_tally SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_cause_tally.cpp
+  LIBS lmpc_app LABELS unit)
+target_include_directories(tools_test_cause_tally PRIVATE ${PROJECT_SOURCE_DIR}/tools)

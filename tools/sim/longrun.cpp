@@ -27,6 +27,7 @@
 #include "control/route_conditioning.hpp"
 #include "hal/loopback/loopback_pair.hpp"
 #include "hal/manual_clock.hpp"
+#include "sim/cause_tally.hpp"
 #include "sim/drift.hpp"
 #include "sim/plant.hpp"
 #include "sim/road_metric.hpp"
@@ -256,7 +257,7 @@ int main(int argc, char** argv) {
   int gnss_outage = 0, odo_outage = 0, outages_gnss = 0, outages_gnss_long = 0, outages_odo = 0;
   int bus_faults = 0, violations = 0, commanded = 0, restarts = 0, standstill = 0;
   bool prev_sent = false, prev_latched = false;
-  int causes[app::kSafeStopCauses] = {};  // safe stops by app::SafeStopCause
+  sim::CauseTally causes;  // safe stops by app::SafeStopCause
   int stops_in_drift = 0, stops_in_outage = 0, stops_after_restart = 0, last_restart_k = -1000000;
   Input prev = Input::Zero();
   Window first, last;
@@ -359,7 +360,7 @@ int main(int argc, char** argv) {
       violation(k, "command frames while not active", 0);
     }
     if (loop->safeStopLatched() && !prev_latched) {
-      ++causes[static_cast<int>(loop->safeStopCause())];
+      causes.add(loop->safeStopCause());
       stops_in_drift += drift.active(t) || drift.active(t - 3);  // the budget is 3 s
       stops_in_outage += gnss_outage > 0 || odo_outage > 0;
       stops_after_restart += k - last_restart_k < 200;  // within 20 s of a restart
@@ -394,10 +395,9 @@ int main(int argc, char** argv) {
               "%u bad crc, %u counter repeated, %u counter jumps, %u qp fallbacks, %u limit clamps, %u non-finite\n",
               commanded, fc.safe_stops, restarts, fc.gnss_timeouts, fc.odometry_timeouts, fc.bad_crc,
               fc.counter_repeated, fc.counter_jump, fc.qp_fallbacks, fc.limit_clamps, fc.non_finite_commands);
-  static_assert(app::kSafeStopCauses == 8, "one count per cause below");
-  std::printf("safe stops by cause: odometry timeout %d, dead-reckoning budget %d, step failed %d, time jump %d, "
-              "external %d, bus-off %d, request lost %d\n", causes[1], causes[2], causes[3], causes[4], causes[5],
-              causes[6], causes[7]);
+  char cause_line[512];
+  causes.format(cause_line, sizeof cause_line);
+  std::printf("safe stops by cause: %s\n", cause_line);
   std::printf("route: %s, %.1f m, progress %.1f m (%d laps)\n",
               opt.route.empty() ? "random open path" : opt.route.c_str(), road.length_m(), progress.progress_m(),
               progress.laps());

@@ -1,0 +1,217 @@
+// The transmit gate (the habit of panda's safety_tx_hook): the last check of every frame the ECU
+// sends, immediately before CanBus::send (app::sendOutputs), on the encoded bytes in raw CAN
+// units. It shares no code with limitCommand (safety_limits.hpp): only the one limit table,
+// SafetyLimits, from which gateTableFor() derives the raw envelope and rate once, at start-up.
+// A frame that fails is refused (not sent); the loop counts it, reports it and reacts
+// (docs/can.md, "Transmit gate").
+#pragma once
+
+#include <cstdint>
+
+#include "app/safety_limits.hpp"
+#include "hal/can_frame.hpp"
+#include "protocol/e2e.hpp"
+#include "protocol/frames.hpp"
+
+namespace lmpc::app {
+
+// Why the gate refused a frame (Pass: it did not). Indexes GateCounts::refused.
+enum class GateVerdict : std::uint8_t {
+  Pass = 0,
+  UnknownId,       // not a frame this ECU sends
+  WrongLength,     // dlc other than the table's
+  BadCrc,          // byte 0 is not the E2E CRC of the frame
+  BadCounter,      // counter 15, a repeat, or a jump beyond the periods since the last sent frame
+  OutOfEnvelope,   // command value outside [raw_min, raw_max]
+  RateExceeded,    // command value too far from the last sent one
+  Count            // the number of verdicts, for tables indexed by verdict
+};
+inline constexpr int kGateVerdicts = static_cast<int>(GateVerdict::Count);
+
+// One command signal in raw units: a 16-bit little-endian two's-complement field at value_byte.
+struct GateCommandRule {
+  std::uint32_t id = 0;
+  std::uint16_t data_id = 0;
+  std::uint8_t value_byte = 2;
+  std::int32_t raw_min = 0;
+  std::int32_t raw_max = 0;
+  // Largest rise and fall per period, one quantisation step included.
+  std::int32_t raw_rise_per_period = 0;
+  std::int32_t raw_fall_per_period = 0;
+};
+
+// The frames this ECU may send. The status frames are checked for id, length, CRC and counter.
+struct GateFrameRule {
+  std::uint32_t id = 0;
+  std::uint16_t data_id = 0;
+};
+
+inline constexpr int kGateCommands = 2;  // [0] SteeringCommand, [1] SpeedCommand
+inline constexpr int kGateStatusFrames = 3;
+inline constexpr std::uint8_t kGateDlc = 8;
+
+struct GateTable {
+  GateCommandRule command[kGateCommands] = {};
+  GateFrameRule status[kGateStatusFrames] = {};
+};
+
+namespace gate_detail {
+// floor() for the non-negative values it is used on (std::floor is not constexpr in C++17).
+constexpr std::int32_t floorNonNegative(double v) { return static_cast<std::int32_t>(v); }
+constexpr std::int32_t nearestRaw(double phys, double factor) {
+  return static_cast<std::int32_t>(protocol::roundToInt(phys / factor));
+}
+constexpr bool isPlainInt16(const protocol::SignalSpec& s) {
+  return s.start_bit % 8 == 0 && s.length == 16 && s.is_signed && s.offset == 0;
+}
+}  // namespace gate_detail
+
+// The raw table of limits l at control period period_s. Envelope: the limits rounded to the
+// nearest CAN step (as the encoder rounds a command that meets them). Rate: the change the
+// limits allow in one period, plus one step for the rounding of the two frames compared.
+constexpr GateTable gateTableFor(const SafetyLimits& l, double period_s) {
+  using gate_detail::floorNonNegative;
+  using gate_detail::nearestRaw;
+  const protocol::SignalSpec& steer = protocol::kSteeringCommand.signals[2];
+  const protocol::SignalSpec& speed = protocol::kSpeedCommand.signals[2];
+  const double steer_max = static_cast<double>(l.steer_max_rad);
+  const double steer_step = static_cast<double>(l.steer_rate_max_rps) * period_s / steer.factor;
+  const double rise_step = static_cast<double>(l.accel_max_mps2) * period_s / speed.factor;
+  const double fall_step = static_cast<double>(l.decel_max_mps2) * period_s / speed.factor;
+  GateTable t;
+  t.command[0] = {protocol::kSteeringCommand.id, protocol::kSteeringCommand.data_id,
+                  static_cast<std::uint8_t>(steer.start_bit / 8), nearestRaw(-steer_max, steer.factor),
+                  nearestRaw(steer_max, steer.factor), floorNonNegative(steer_step + 1 + 1e-6),
+                  floorNonNegative(steer_step + 1 + 1e-6)};
+  t.command[1] = {protocol::kSpeedCommand.id, protocol::kSpeedCommand.data_id,
+                  static_cast<std::uint8_t>(speed.start_bit / 8), nearestRaw(static_cast<double>(l.speed_min_mps), speed.factor),
+                  nearestRaw(static_cast<double>(l.speed_max_mps), speed.factor), floorNonNegative(rise_step + 1 + 1e-6),
+                  floorNonNegative(fall_step + 1 + 1e-6)};
+  t.status[0] = {protocol::kControllerStatus.id, protocol::kControllerStatus.data_id};
+  t.status[1] = {protocol::kControllerDiag.id, protocol::kControllerDiag.data_id};
+  t.status[2] = {protocol::kHeartbeat.id, protocol::kHeartbeat.data_id};
+  return t;
+}
+
+static_assert(gate_detail::isPlainInt16(protocol::kSteeringCommand.signals[2]) &&
+                  gate_detail::isPlainInt16(protocol::kSpeedCommand.signals[2]),
+              "the gate reads the command values as plain 16-bit fields");
+static_assert(protocol::kSteeringCommand.dlc == kGateDlc && protocol::kSpeedCommand.dlc == kGateDlc &&
+                  protocol::kControllerStatus.dlc == kGateDlc && protocol::kControllerDiag.dlc == kGateDlc &&
+                  protocol::kHeartbeat.dlc == kGateDlc,
+              "every frame the ECU sends has the gate's length");
+
+// The product's table at the 0.1 s period (docs/can.md lists these numbers).
+inline constexpr GateTable kDefaultGateTable = gateTableFor(kDefaultSafetyLimits, 0.1);
+static_assert(kDefaultGateTable.command[0].raw_min == -4363 && kDefaultGateTable.command[0].raw_max == 4363 &&
+                  kDefaultGateTable.command[0].raw_rise_per_period == 1130 &&
+                  kDefaultGateTable.command[0].raw_fall_per_period == 1130,
+              "SteeringCommand: +-25 deg, 64.7 deg/s at 0.1 s");
+static_assert(kDefaultGateTable.command[1].raw_min == 0 && kDefaultGateTable.command[1].raw_max == 3000 &&
+                  kDefaultGateTable.command[1].raw_rise_per_period == 6 &&
+                  kDefaultGateTable.command[1].raw_fall_per_period == 21,
+              "SpeedCommand: 0..30 m/s, +0.5 / -2 m/s^2 at 0.1 s");
+
+// Refusals by verdict (index GateVerdict; [Pass] counts the frames let through). Saturating.
+struct GateCounts {
+  std::uint32_t by_verdict[kGateVerdicts] = {};
+};
+
+class TransmitGate {
+ public:
+  explicit TransmitGate(const GateTable& table) : table_(table) {}
+
+  // A new control period (called before its frames are checked): every id's last sent frame is
+  // one period older. Without
+  // command frames this period (not engaged) the references are dropped: the next engagement
+  // starts from the measurement (docs/integration.md), checked against the envelope only.
+  // After more periods than the receiver's counter tolerance the actuator has timed out, and
+  // the reference is dropped too.
+  void newPeriod(bool commanding) {
+    for (int k = 0; k < kIds; ++k) {
+      Memory& m = memory_[k];
+      if ((k < kGateCommands && !commanding) || m.age_periods >= protocol::kDefaultMaxDeltaCounter) {
+        m = Memory{};
+      } else if (m.valid) {
+        ++m.age_periods;
+      }
+    }
+  }
+
+  // The verdict on f as the next frame of its id; changes nothing but the counts.
+  GateVerdict check(const hal::CanFrame& f) {
+    const GateVerdict v = judge(f);
+    std::uint32_t& c = counts_.by_verdict[static_cast<int>(v)];
+    if (c != UINT32_MAX) ++c;
+    return v;
+  }
+
+  // f (which passed) went out: the reference of its id for the rate and the counter.
+  void sent(const hal::CanFrame& f) {
+    const int k = find(f.id);
+    if (k < 0) return;
+    Memory& m = memory_[k];
+    m.valid = true;
+    m.age_periods = 0;
+    m.counter = static_cast<std::uint8_t>(f.data[1] & 0x0Fu);
+    m.raw = k < kGateCommands ? rawValue(f, table_.command[k].value_byte) : 0;
+  }
+
+  const GateCounts& counts() const { return counts_; }
+  const GateTable& table() const { return table_; }
+
+ private:
+  static constexpr int kIds = kGateCommands + kGateStatusFrames;
+
+  struct Memory {
+    bool valid = false;
+    std::uint8_t age_periods = 0;  // newPeriod() calls since it was sent (0: this period)
+    std::uint8_t counter = 0;
+    std::int32_t raw = 0;
+  };
+
+  static std::int32_t rawValue(const hal::CanFrame& f, std::uint8_t byte) {
+    const std::uint16_t u = static_cast<std::uint16_t>(f.data[byte] | (f.data[byte + 1] << 8));
+    return u >= 0x8000u ? static_cast<std::int32_t>(u) - 0x10000 : static_cast<std::int32_t>(u);
+  }
+
+  // Index into memory_: commands first, then the status frames; -1 when not ours.
+  int find(std::uint32_t id) const {
+    for (int i = 0; i < kGateCommands; ++i)
+      if (table_.command[i].id == id) return i;
+    for (int i = 0; i < kGateStatusFrames; ++i)
+      if (table_.status[i].id == id) return kGateCommands + i;
+    return -1;
+  }
+
+  GateVerdict judge(const hal::CanFrame& f) const {
+    const int k = find(f.id);
+    if (k < 0) return GateVerdict::UnknownId;
+    if (f.len != kGateDlc) return GateVerdict::WrongLength;
+    const std::uint16_t data_id = k < kGateCommands ? table_.command[k].data_id : table_.status[k - kGateCommands].data_id;
+    if (protocol::e2eCrc(data_id, f.data, f.len) != f.data[0]) return GateVerdict::BadCrc;
+    const std::uint8_t counter = static_cast<std::uint8_t>(f.data[1] & 0x0Fu);
+    const Memory& m = memory_[k];
+    if (counter >= protocol::kCounterModulo) return GateVerdict::BadCounter;
+    const int periods = m.age_periods;  // since the last sent frame (0: sent this period already)
+    if (m.valid) {
+      const int delta = protocol::counterDelta(m.counter, counter);
+      if (delta < 1 || delta > periods) return GateVerdict::BadCounter;
+    }
+    if (k >= kGateCommands) return GateVerdict::Pass;
+    const GateCommandRule& rule = table_.command[k];
+    const std::int32_t raw = rawValue(f, rule.value_byte);
+    if (raw < rule.raw_min || raw > rule.raw_max) return GateVerdict::OutOfEnvelope;
+    if (m.valid) {
+      if (raw - m.raw > rule.raw_rise_per_period * periods) return GateVerdict::RateExceeded;
+      if (m.raw - raw > rule.raw_fall_per_period * periods) return GateVerdict::RateExceeded;
+    }
+    return GateVerdict::Pass;
+  }
+
+  GateTable table_;
+  Memory memory_[kIds] = {};
+  GateCounts counts_;
+};
+
+}  // namespace lmpc::app
