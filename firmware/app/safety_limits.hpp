@@ -39,10 +39,11 @@ inline constexpr SafetyLimits kDefaultSafetyLimits{};
 
 // The limits must be at least as tight as the codec's signal ranges and consistent in themselves;
 // and the MPC's own bounds must lie inside them, or the safety layer would fight the controller.
+// (decel_max_mps2 > 0 follows from 0 < safe_stop_decel_mps2 <= decel_max_mps2.)
 inline bool limitsValid(const SafetyLimits& l, const MpcConfig& mpc) {
   const bool self = l.steer_max_rad > 0 && l.steer_max_rad <= 1 && l.speed_min_mps >= -20 &&
                     l.speed_min_mps <= 0 && l.speed_max_mps > 0 && l.speed_max_mps <= 80 &&
-                    l.steer_rate_max_rps > 0 && l.accel_max_mps2 > 0 && l.decel_max_mps2 > 0 &&
+                    l.steer_rate_max_rps > 0 && l.accel_max_mps2 > 0 &&
                     l.safe_stop_decel_mps2 > 0 && l.safe_stop_decel_mps2 <= l.decel_max_mps2 &&
                     l.max_consecutive_fallbacks >= 1;
   const bool mpc_inside = mpc.steer_max_rad <= l.steer_max_rad && mpc.speed_min_mps >= l.speed_min_mps &&

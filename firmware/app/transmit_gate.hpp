@@ -15,9 +15,9 @@
 
 namespace lmpc::app {
 
-// Why the gate refused a frame (Pass: it did not). Indexes GateCounts::refused.
+// Why the gate refused a frame (Pass: it did not). Indexes GateCounts::by_verdict.
 enum class GateVerdict : std::uint8_t {
-  Pass = 0,
+  Pass,            // 0
   UnknownId,       // not a frame this ECU sends
   WrongLength,     // dlc other than the table's
   BadCrc,          // byte 0 is not the E2E CRC of the frame
@@ -28,31 +28,28 @@ enum class GateVerdict : std::uint8_t {
 };
 inline constexpr int kGateVerdicts = static_cast<int>(GateVerdict::Count);
 
-// One command signal in raw units: a 16-bit little-endian two's-complement field at value_byte.
-struct GateCommandRule {
-  std::uint32_t id = 0;
-  std::uint16_t data_id = 0;
-  std::uint8_t value_byte = 2;
-  std::int32_t raw_min = 0;
-  std::int32_t raw_max = 0;
-  // Largest rise and fall per period, one quantisation step included.
-  std::int32_t raw_rise_per_period = 0;
-  std::int32_t raw_fall_per_period = 0;
+// One frame the ECU may send. A command (has_value) carries its value as a 16-bit
+// little-endian two's-complement field at value_byte, checked in raw units against the
+// envelope and the rise and fall per period (one quantisation step included); the status
+// frames are checked for id, length, CRC and counter only. No default member values:
+// gateTableFor() sets every field of the commands, GateTable{} is all zero.
+struct GateRule {
+  std::uint32_t id;
+  std::uint16_t data_id;
+  bool has_value;
+  std::uint8_t value_byte;
+  std::int32_t raw_min;
+  std::int32_t raw_max;
+  std::int32_t raw_rise_per_period;
+  std::int32_t raw_fall_per_period;
 };
 
-// The frames this ECU may send. The status frames are checked for id, length, CRC and counter.
-struct GateFrameRule {
-  std::uint32_t id = 0;
-  std::uint16_t data_id = 0;
-};
-
-inline constexpr int kGateCommands = 2;  // [0] SteeringCommand, [1] SpeedCommand
-inline constexpr int kGateStatusFrames = 3;
+// [0] SteeringCommand, [1] SpeedCommand, [2] ControllerStatus, [3] ControllerDiag, [4] Heartbeat.
+inline constexpr int kGateFrames = 5;
 inline constexpr std::uint8_t kGateDlc = 8;
 
 struct GateTable {
-  GateCommandRule command[kGateCommands] = {};
-  GateFrameRule status[kGateStatusFrames] = {};
+  GateRule frame[kGateFrames];
 };
 
 namespace gate_detail {
@@ -78,18 +75,23 @@ constexpr GateTable gateTableFor(const SafetyLimits& l, double period_s) {
   const double steer_step = static_cast<double>(l.steer_rate_max_rps) * period_s / steer.factor;
   const double rise_step = static_cast<double>(l.accel_max_mps2) * period_s / speed.factor;
   const double fall_step = static_cast<double>(l.decel_max_mps2) * period_s / speed.factor;
-  GateTable t;
-  t.command[0] = {protocol::kSteeringCommand.id, protocol::kSteeringCommand.data_id,
-                  static_cast<std::uint8_t>(steer.start_bit / 8), nearestRaw(-steer_max, steer.factor),
-                  nearestRaw(steer_max, steer.factor), floorNonNegative(steer_step + 1 + 1e-6),
-                  floorNonNegative(steer_step + 1 + 1e-6)};
-  t.command[1] = {protocol::kSpeedCommand.id, protocol::kSpeedCommand.data_id,
-                  static_cast<std::uint8_t>(speed.start_bit / 8), nearestRaw(static_cast<double>(l.speed_min_mps), speed.factor),
-                  nearestRaw(static_cast<double>(l.speed_max_mps), speed.factor), floorNonNegative(rise_step + 1 + 1e-6),
-                  floorNonNegative(fall_step + 1 + 1e-6)};
-  t.status[0] = {protocol::kControllerStatus.id, protocol::kControllerStatus.data_id};
-  t.status[1] = {protocol::kControllerDiag.id, protocol::kControllerDiag.data_id};
-  t.status[2] = {protocol::kHeartbeat.id, protocol::kHeartbeat.data_id};
+  // floor(step + 1): the change of one period and the rounding of the two frames compared; the
+  // 1e-6 keeps a limit that is a whole number of steps up to round-off at that number.
+  GateTable t{};
+  t.frame[0] = {protocol::kSteeringCommand.id, protocol::kSteeringCommand.data_id, true,
+                static_cast<std::uint8_t>(steer.start_bit / 8), nearestRaw(-steer_max, steer.factor),
+                nearestRaw(steer_max, steer.factor), floorNonNegative(steer_step + 1 + 1e-6),
+                floorNonNegative(steer_step + 1 + 1e-6)};
+  t.frame[1] = {protocol::kSpeedCommand.id, protocol::kSpeedCommand.data_id, true,
+                static_cast<std::uint8_t>(speed.start_bit / 8), nearestRaw(static_cast<double>(l.speed_min_mps), speed.factor),
+                nearestRaw(static_cast<double>(l.speed_max_mps), speed.factor), floorNonNegative(rise_step + 1 + 1e-6),
+                floorNonNegative(fall_step + 1 + 1e-6)};
+  t.frame[2].id = protocol::kControllerStatus.id;
+  t.frame[2].data_id = protocol::kControllerStatus.data_id;
+  t.frame[3].id = protocol::kControllerDiag.id;
+  t.frame[3].data_id = protocol::kControllerDiag.data_id;
+  t.frame[4].id = protocol::kHeartbeat.id;
+  t.frame[4].data_id = protocol::kHeartbeat.data_id;
   return t;
 }
 
@@ -103,13 +105,13 @@ static_assert(protocol::kSteeringCommand.dlc == kGateDlc && protocol::kSpeedComm
 
 // The product's table at the 0.1 s period (docs/can.md lists these numbers).
 inline constexpr GateTable kDefaultGateTable = gateTableFor(kDefaultSafetyLimits, 0.1);
-static_assert(kDefaultGateTable.command[0].raw_min == -4363 && kDefaultGateTable.command[0].raw_max == 4363 &&
-                  kDefaultGateTable.command[0].raw_rise_per_period == 1130 &&
-                  kDefaultGateTable.command[0].raw_fall_per_period == 1130,
+static_assert(kDefaultGateTable.frame[0].raw_min == -4363 && kDefaultGateTable.frame[0].raw_max == 4363 &&
+                  kDefaultGateTable.frame[0].raw_rise_per_period == 1130 &&
+                  kDefaultGateTable.frame[0].raw_fall_per_period == 1130,
               "SteeringCommand: +-25 deg, 64.7 deg/s at 0.1 s");
-static_assert(kDefaultGateTable.command[1].raw_min == 0 && kDefaultGateTable.command[1].raw_max == 3000 &&
-                  kDefaultGateTable.command[1].raw_rise_per_period == 6 &&
-                  kDefaultGateTable.command[1].raw_fall_per_period == 21,
+static_assert(kDefaultGateTable.frame[1].raw_min == 0 && kDefaultGateTable.frame[1].raw_max == 3000 &&
+                  kDefaultGateTable.frame[1].raw_rise_per_period == 6 &&
+                  kDefaultGateTable.frame[1].raw_fall_per_period == 21,
               "SpeedCommand: 0..30 m/s, +0.5 / -2 m/s^2 at 0.1 s");
 
 // Refusals by verdict (index GateVerdict; [Pass] counts the frames let through). Saturating.
@@ -122,15 +124,14 @@ class TransmitGate {
   explicit TransmitGate(const GateTable& table) : table_(table) {}
 
   // A new control period (called before its frames are checked): every id's last sent frame is
-  // one period older. Without
-  // command frames this period (not engaged) the references are dropped: the next engagement
-  // starts from the measurement (docs/integration.md), checked against the envelope only.
-  // After more periods than the receiver's counter tolerance the actuator has timed out, and
-  // the reference is dropped too.
+  // one period older. Without command frames this period (not engaged) the commands'
+  // references are dropped: the next engagement starts from the measurement
+  // (docs/integration.md), checked against the envelope only. More periods than the receiver's
+  // counter tolerance after the last sent frame, its receiver has timed out: dropped too.
   void newPeriod(bool commanding) {
-    for (int k = 0; k < kIds; ++k) {
+    for (int k = 0; k < kGateFrames; ++k) {
       Memory& m = memory_[k];
-      if ((k < kGateCommands && !commanding) || m.age_periods >= protocol::kDefaultMaxDeltaCounter) {
+      if ((table_.frame[k].has_value && !commanding) || m.age_periods >= protocol::kDefaultMaxDeltaCounter) {
         m = Memory{};
       } else if (m.valid) {
         ++m.age_periods;
@@ -149,57 +150,52 @@ class TransmitGate {
   // f (which passed) went out: the reference of its id for the rate and the counter.
   void sent(const hal::CanFrame& f) {
     const int k = find(f.id);
-    if (k < 0) return;
+    if (k == kGateFrames) return;
     Memory& m = memory_[k];
     m.valid = true;
     m.age_periods = 0;
     m.counter = static_cast<std::uint8_t>(f.data[1] & 0x0Fu);
-    m.raw = k < kGateCommands ? rawValue(f, table_.command[k].value_byte) : 0;
+    m.raw = rawValue(f, table_.frame[k].value_byte);  // meaningful for the commands only
   }
 
   const GateCounts& counts() const { return counts_; }
   const GateTable& table() const { return table_; }
 
  private:
-  static constexpr int kIds = kGateCommands + kGateStatusFrames;
-
-  struct Memory {
-    bool valid = false;
-    std::uint8_t age_periods = 0;  // newPeriod() calls since it was sent (0: this period)
-    std::uint8_t counter = 0;
-    std::int32_t raw = 0;
+  struct Memory {  // all zero (Memory{}): no reference
+    bool valid;
+    std::uint8_t age_periods;  // newPeriod() calls since it was sent (0: this period)
+    std::uint8_t counter;
+    std::int32_t raw;
   };
 
   static std::int32_t rawValue(const hal::CanFrame& f, std::uint8_t byte) {
-    const std::uint16_t u = static_cast<std::uint16_t>(f.data[byte] | (f.data[byte + 1] << 8));
-    return u >= 0x8000u ? static_cast<std::int32_t>(u) - 0x10000 : static_cast<std::int32_t>(u);
+    const auto u = static_cast<std::uint16_t>(f.data[byte] | (f.data[byte + 1] << 8));
+    return static_cast<std::int16_t>(u);  // two's complement (the only representation GCC and Clang use)
   }
 
-  // Index into memory_: commands first, then the status frames; -1 when not ours.
+  // Index into the table, kGateFrames when the id is not one this ECU sends.
   int find(std::uint32_t id) const {
-    for (int i = 0; i < kGateCommands; ++i)
-      if (table_.command[i].id == id) return i;
-    for (int i = 0; i < kGateStatusFrames; ++i)
-      if (table_.status[i].id == id) return kGateCommands + i;
-    return -1;
+    for (int k = 0; k < kGateFrames; ++k)
+      if (table_.frame[k].id == id) return k;
+    return kGateFrames;
   }
 
   GateVerdict judge(const hal::CanFrame& f) const {
     const int k = find(f.id);
-    if (k < 0) return GateVerdict::UnknownId;
+    if (k == kGateFrames) return GateVerdict::UnknownId;
+    const GateRule& rule = table_.frame[k];
     if (f.len != kGateDlc) return GateVerdict::WrongLength;
-    const std::uint16_t data_id = k < kGateCommands ? table_.command[k].data_id : table_.status[k - kGateCommands].data_id;
-    if (protocol::e2eCrc(data_id, f.data, f.len) != f.data[0]) return GateVerdict::BadCrc;
+    if (protocol::e2eCrc(rule.data_id, f.data, f.len) != f.data[0]) return GateVerdict::BadCrc;
     const std::uint8_t counter = static_cast<std::uint8_t>(f.data[1] & 0x0Fu);
-    const Memory& m = memory_[k];
     if (counter >= protocol::kCounterModulo) return GateVerdict::BadCounter;
-    const int periods = m.age_periods;  // since the last sent frame (0: sent this period already)
+    const Memory& m = memory_[k];
+    const int periods = m.age_periods;  // since the last sent frame (0: one was sent this period)
     if (m.valid) {
       const int delta = protocol::counterDelta(m.counter, counter);
       if (delta < 1 || delta > periods) return GateVerdict::BadCounter;
     }
-    if (k >= kGateCommands) return GateVerdict::Pass;
-    const GateCommandRule& rule = table_.command[k];
+    if (!rule.has_value) return GateVerdict::Pass;
     const std::int32_t raw = rawValue(f, rule.value_byte);
     if (raw < rule.raw_min || raw > rule.raw_max) return GateVerdict::OutOfEnvelope;
     if (m.valid) {
@@ -210,7 +206,7 @@ class TransmitGate {
   }
 
   GateTable table_;
-  Memory memory_[kIds] = {};
+  Memory memory_[kGateFrames] = {};
   GateCounts counts_;
 };
 

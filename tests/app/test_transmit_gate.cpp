@@ -56,18 +56,20 @@ GateVerdict offer(TransmitGate& g, const hal::CanFrame& f) {
 
 TEST(AppTransmitGate, TableIsTheLimitsInRawUnits) {
   const GateTable& t = kDefaultGateTable;
-  EXPECT_EQ(t.command[kSteer].id, protocol::kSteeringCommand.id);
-  EXPECT_EQ(t.command[kSpeed].id, protocol::kSpeedCommand.id);
-  EXPECT_EQ(t.command[kSteer].data_id, protocol::kSteeringCommand.data_id);
-  EXPECT_EQ(t.command[kSpeed].data_id, protocol::kSpeedCommand.data_id);
-  EXPECT_EQ(t.command[kSteer].value_byte, 2);
-  EXPECT_EQ(t.command[kSpeed].value_byte, 2);
-  EXPECT_EQ(t.status[0].id, protocol::kControllerStatus.id);
-  EXPECT_EQ(t.status[1].id, protocol::kControllerDiag.id);
-  EXPECT_EQ(t.status[2].id, protocol::kHeartbeat.id);
-  EXPECT_EQ(t.status[0].data_id, protocol::kControllerStatus.data_id);
-  EXPECT_EQ(t.status[1].data_id, protocol::kControllerDiag.data_id);
-  EXPECT_EQ(t.status[2].data_id, protocol::kHeartbeat.data_id);
+  EXPECT_EQ(t.frame[kSteer].id, protocol::kSteeringCommand.id);
+  EXPECT_EQ(t.frame[kSpeed].id, protocol::kSpeedCommand.id);
+  EXPECT_EQ(t.frame[kSteer].data_id, protocol::kSteeringCommand.data_id);
+  EXPECT_EQ(t.frame[kSpeed].data_id, protocol::kSpeedCommand.data_id);
+  EXPECT_EQ(t.frame[kSteer].value_byte, 2);
+  EXPECT_EQ(t.frame[kSpeed].value_byte, 2);
+  const protocol::FrameSpec* status[] = {&protocol::kControllerStatus, &protocol::kControllerDiag, &protocol::kHeartbeat};
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(t.frame[2 + i].id, status[i]->id);
+    EXPECT_EQ(t.frame[2 + i].data_id, status[i]->data_id);
+    EXPECT_FALSE(t.frame[2 + i].has_value);
+  }
+  EXPECT_TRUE(t.frame[kSteer].has_value);
+  EXPECT_TRUE(t.frame[kSpeed].has_value);
   // Other limits give other numbers: 0.2 rad at 1 rad/s, 2..10 m/s at +1/-3 m/s^2, at 0.05 s.
   SafetyLimits l;
   l.steer_max_rad = static_cast<Scalar>(0.2);
@@ -77,19 +79,37 @@ TEST(AppTransmitGate, TableIsTheLimitsInRawUnits) {
   l.accel_max_mps2 = 1;
   l.decel_max_mps2 = 3;
   const GateTable o = gateTableFor(l, 0.05);
-  EXPECT_EQ(o.command[kSteer].raw_min, -2000);
-  EXPECT_EQ(o.command[kSteer].raw_max, 2000);
-  EXPECT_EQ(o.command[kSteer].raw_rise_per_period, 501);
-  EXPECT_EQ(o.command[kSteer].raw_fall_per_period, 501);
-  EXPECT_EQ(o.command[kSpeed].raw_min, -200);
-  EXPECT_EQ(o.command[kSpeed].raw_max, 1000);
-  EXPECT_EQ(o.command[kSpeed].raw_rise_per_period, 6);
-  EXPECT_EQ(o.command[kSpeed].raw_fall_per_period, 16);
+  EXPECT_EQ(o.frame[kSteer].raw_min, -2000);
+  EXPECT_EQ(o.frame[kSteer].raw_max, 2000);
+  EXPECT_EQ(o.frame[kSteer].raw_rise_per_period, 501);
+  EXPECT_EQ(o.frame[kSteer].raw_fall_per_period, 501);
+  EXPECT_EQ(o.frame[kSpeed].raw_min, -200);
+  EXPECT_EQ(o.frame[kSpeed].raw_max, 1000);
+  EXPECT_EQ(o.frame[kSpeed].raw_rise_per_period, 6);
+  EXPECT_EQ(o.frame[kSpeed].raw_fall_per_period, 16);
+}
+
+// A limit a whole number of steps per period, up to round-off, keeps that number (+1 for the
+// rounding of the two frames): 1e-6 of a step decides. 999 - 1.5e-6 steps -> 999 + 1 - 1 = 999;
+// 999 - 0.5e-6 steps (within 1e-6 of 999) -> 1000.
+TEST(AppTransmitGate, RateStepIsFlooredWithAMillionthOfAStepTolerance) {
+  for (double below : {1.5e-6, 0.5e-6}) {
+    const std::int32_t want = below > 1e-6 ? 999 : 1000;
+    SafetyLimits l;
+    l.steer_rate_max_rps = static_cast<Scalar>((1000 - 1 - below) * 1e-4 / kT);
+    l.accel_max_mps2 = static_cast<Scalar>((1000 - 1 - below) * 1e-2 / kT);
+    l.decel_max_mps2 = static_cast<Scalar>((1000 - 1 - below) * 1e-2 / kT);
+    const GateTable t = gateTableFor(l, kT);
+    EXPECT_EQ(t.frame[kSteer].raw_rise_per_period, want) << below;
+    EXPECT_EQ(t.frame[kSteer].raw_fall_per_period, want) << below;
+    EXPECT_EQ(t.frame[kSpeed].raw_rise_per_period, want) << below;
+    EXPECT_EQ(t.frame[kSpeed].raw_fall_per_period, want) << below;
+  }
 }
 
 TEST(AppTransmitGate, EnvelopeBoundsArePassedAndOneStepBeyondIsRefused) {
   for (int c : {kSteer, kSpeed}) {
-    const GateCommandRule& r = kDefaultGateTable.command[c];
+    const GateRule& r = kDefaultGateTable.frame[c];
     TransmitGate g(kDefaultGateTable);
     EXPECT_EQ(g.check(forged(c, r.raw_max, 0)), GateVerdict::Pass) << c;
     EXPECT_EQ(g.check(forged(c, r.raw_min, 0)), GateVerdict::Pass) << c;
@@ -102,7 +122,7 @@ TEST(AppTransmitGate, EnvelopeBoundsArePassedAndOneStepBeyondIsRefused) {
 
 TEST(AppTransmitGate, RateAgainstTheLastSentFrameBothWays) {
   for (int c : {kSteer, kSpeed}) {
-    const GateCommandRule& r = kDefaultGateTable.command[c];
+    const GateRule& r = kDefaultGateTable.frame[c];
     const std::int32_t mid = (r.raw_min + r.raw_max) / 2;
     TransmitGate g(kDefaultGateTable);
     ASSERT_EQ(offer(g, forged(c, mid, 0)), GateVerdict::Pass);
@@ -124,7 +144,7 @@ TEST(AppTransmitGate, RateAgainstTheLastSentFrameBothWays) {
 
 TEST(AppTransmitGate, ARefusedOrUnsentFrameIsNoReference) {
   const int c = kSpeed;
-  const GateCommandRule& r = kDefaultGateTable.command[c];
+  const GateRule& r = kDefaultGateTable.frame[c];
   TransmitGate g(kDefaultGateTable);
   ASSERT_EQ(offer(g, forged(c, 1000, 3)), GateVerdict::Pass);
   g.newPeriod(true);
@@ -142,7 +162,7 @@ TEST(AppTransmitGate, ARefusedOrUnsentFrameIsNoReference) {
 
 TEST(AppTransmitGate, ReferencesAreDroppedWithoutCommandsOrAfterTheCounterTolerance) {
   const int c = kSteer;
-  const GateCommandRule& r = kDefaultGateTable.command[c];
+  const GateRule& r = kDefaultGateTable.frame[c];
   {
     TransmitGate g(kDefaultGateTable);
     ASSERT_EQ(offer(g, forged(c, r.raw_max, 0)), GateVerdict::Pass);
@@ -166,12 +186,22 @@ TEST(AppTransmitGate, ReferencesAreDroppedWithoutCommandsOrAfterTheCounterTolera
   {
     // The status frames keep their counter reference while no command is sent.
     TransmitGate g(kDefaultGateTable);
-    hal::CanFrame diag = protocol::encode(protocol::ControllerDiag{}, 5).frame;
-    ASSERT_EQ(offer(g, diag), GateVerdict::Pass);
+    const hal::CanFrame sent[] = {protocol::encode(protocol::ControllerStatus{}, 5).frame,
+                                  protocol::encode(protocol::ControllerDiag{}, 5).frame,
+                                  protocol::encode(protocol::Heartbeat{}, 5).frame};
+    const hal::CanFrame next[] = {protocol::encode(protocol::ControllerStatus{}, 6).frame,
+                                  protocol::encode(protocol::ControllerDiag{}, 6).frame,
+                                  protocol::encode(protocol::Heartbeat{}, 6).frame};
+    const hal::CanFrame jump[] = {protocol::encode(protocol::ControllerStatus{}, 8).frame,
+                                  protocol::encode(protocol::ControllerDiag{}, 8).frame,
+                                  protocol::encode(protocol::Heartbeat{}, 8).frame};
+    for (const hal::CanFrame& f : sent) ASSERT_EQ(offer(g, f), GateVerdict::Pass);
     g.newPeriod(false);
-    EXPECT_EQ(g.check(diag), GateVerdict::BadCounter);
-    EXPECT_EQ(g.check(protocol::encode(protocol::ControllerDiag{}, 6).frame), GateVerdict::Pass);
-    EXPECT_EQ(g.check(protocol::encode(protocol::ControllerDiag{}, 8).frame), GateVerdict::BadCounter);
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_EQ(g.check(sent[i]), GateVerdict::BadCounter) << i;
+      EXPECT_EQ(g.check(next[i]), GateVerdict::Pass) << i;
+      EXPECT_EQ(g.check(jump[i]), GateVerdict::BadCounter) << i;
+    }
   }
 }
 
@@ -212,6 +242,8 @@ TEST(AppTransmitGate, IdLengthAndEveryBitFlipAreRefused) {
     EXPECT_EQ(g.check(other), GateVerdict::UnknownId) << f.id;
     other.id = f.id + 0x10;
     EXPECT_EQ(g.check(other), GateVerdict::UnknownId) << f.id;
+    other.id = 0;  // the id of an all-zero table entry
+    EXPECT_EQ(g.check(other), GateVerdict::UnknownId) << f.id;
   }
   // A steering frame's bytes under the speed id: the CRC over the other data ID fails.
   hal::CanFrame swapped = frames[0];
@@ -221,7 +253,7 @@ TEST(AppTransmitGate, IdLengthAndEveryBitFlipAreRefused) {
 
 TEST(AppTransmitGate, CountsEveryVerdictInItsSlot) {
   TransmitGate g(kDefaultGateTable);
-  const GateCommandRule& r = kDefaultGateTable.command[kSteer];
+  const GateRule& r = kDefaultGateTable.frame[kSteer];
   hal::CanFrame f = forged(kSteer, 0, 0);
   ASSERT_EQ(offer(g, f), GateVerdict::Pass);
   g.newPeriod(true);

@@ -1,13 +1,15 @@
 // Route file loader: text -> readRouteFile (through a memfd, so that the reader opens a real
 // file) and parseRouteText -> the route conditioner, then the conditioned path's queries.
 // Properties: the file reader and the text parser agree exactly; both agree with an
-// independent reading of the documented rules (docs/routes.md) written with std::string,
-// std::regex and std::strtod (status, line, point count, speed column, coordinates to 1e-12);
+// independent reading of the documented rules (docs/routes.md: line records classified by
+// regular expressions, a three-phase state machine, fields cut by std::sregex_token_iterator,
+// numbers by std::strtod; status, line, point count, speed column, coordinates to 1e-12);
 // a loaded path has a finite length and answers every query with finite values.
 #include <sys/mman.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cfloat>
 #include <cmath>
@@ -35,7 +37,11 @@ constexpr int kCapacity = 64;  // small, so that TooManyPoints is reachable
 using RoutePath = ReferencePath<4096>;  // the conditioned samples
 using Conditioner = RouteConditioner<kCapacity>;
 
-// ---- The oracle: the rules of docs/routes.md read again, line by line on std::string.
+// ---- The oracle: docs/routes.md read again, in another shape than the parser. The text is
+// first cut into line records, each classified on its own by regular expressions (no state);
+// then a three-phase machine (Preamble -> Named -> Points) walks the records; fields are cut
+// with std::sregex_token_iterator and numbers read with std::strtod. It shares no code with
+// firmware/app/route_file.cpp and decimal_number.cpp.
 struct Oracle {
   RouteFileStatus status = RouteFileStatus::Ok;
   int line = 0;
@@ -45,211 +51,221 @@ struct Oracle {
   std::vector<double> x, y, v;
 };
 
-const std::regex& numberSyntax() {
-  static const std::regex re("[+-]?[0-9]+(\\.[0-9]+)?([eE][+-]?[0-9]+)?");
-  return re;
-}
-const std::regex& commaSyntax() {
-  static const std::regex re("[+-]?[0-9]+,[0-9]+([eE][+-]?[0-9]+)?");
-  return re;
-}
-const std::regex& wordSyntax() {
-  static const std::regex re("[+-]?(nan|inf|infinity)", std::regex::icase);
-  return re;
-}
-const std::regex& nameSyntax() {
-  static const std::regex re("[A-Za-z_][A-Za-z0-9_]*");
-  return re;
-}
+// Anchored patterns of the page's grammar.
+const std::regex kDecimal("[+-]?[0-9]+(\\.[0-9]+)?([eE][+-]?[0-9]+)?");
+const std::regex kDecimalComma("[+-]?[0-9]+,[0-9]+([eE][+-]?[0-9]+)?");
+const std::regex kNanInf("[+-]?(nan|inf|infinity)", std::regex::icase);
+const std::regex kIdentifier("[A-Za-z_][A-Za-z0-9_]*");
+const std::regex kEdgeBlanks("^[ \t]+|[ \t]+$");
+const std::regex kEdgeBlanksQuotes("^[ \t\"']+|[ \t\"']+$");
+const std::regex kBlankRun("[^ \t]+");
 
-std::string strip(const std::string& s, const char* set) {
-  const std::size_t a = s.find_first_not_of(set);
-  if (a == std::string::npos) return "";
-  return s.substr(a, s.find_last_not_of(set) - a + 1);
-}
+enum class Kind { Blank, Comment, Text, TooLong, HasNul };
 
-std::vector<std::string> split(const std::string& line, char sep) {
-  std::vector<std::string> out;
-  if (sep == ' ') {
-    std::size_t at = line.find_first_not_of(" \t");
-    while (at != std::string::npos) {
-      const std::size_t end = line.find_first_of(" \t", at);
-      out.push_back(line.substr(at, end == std::string::npos ? std::string::npos : end - at));
-      at = end == std::string::npos ? end : line.find_first_not_of(" \t", end);
-    }
-    return out;
+struct Record {
+  int number = 0;
+  Kind kind = Kind::Blank;
+  std::string body;  // blanks trimmed (Comment: after the '#')
+};
+
+std::vector<Record> records(std::string text) {
+  if (text.rfind("\xEF\xBB\xBF", 0) == 0) text = text.substr(3);
+  std::vector<Record> out;
+  std::size_t at = 0;
+  int number = 0;
+  while (at < text.size()) {
+    const std::size_t nl = std::min(text.find('\n', at), text.size());
+    std::string raw = text.substr(at, nl - at);
+    at = nl + 1;
+    Record r;
+    r.number = ++number;
+    if (!raw.empty() && raw[raw.size() - 1] == '\r') raw.erase(raw.size() - 1);
+    const std::string body = std::regex_replace(raw, kEdgeBlanks, "");
+    if (raw.size() > 255) r.kind = Kind::TooLong;
+    else if (raw.find('\0') != std::string::npos) r.kind = Kind::HasNul;
+    else if (body.empty()) r.kind = Kind::Blank;
+    else if (body[0] == '#') r.kind = Kind::Comment, r.body = std::regex_replace(body.substr(1), kEdgeBlanks, "");
+    else r.kind = Kind::Text, r.body = body;
+    out.push_back(r);
   }
-  std::size_t from = 0;
-  for (;;) {
-    const std::size_t at = line.find(sep, from);
-    out.push_back(strip(line.substr(from, at == std::string::npos ? std::string::npos : at - from), " \t"));
-    if (at == std::string::npos) return out;
-    from = at + 1;
-  }
+  return out;
 }
 
-char separator(const std::string& line) {
-  for (char c : {';', '\t', ','})
-    if (line.find(c) != std::string::npos) return c;
+// The separator rule of the page, on one line: ';' beats tab beats ','; none of them: blanks.
+char separatorFor(const std::string& line) {
+  if (line.find(';') != std::string::npos) return ';';
+  if (line.find('\t') != std::string::npos) return '\t';
+  if (line.find(',') != std::string::npos) return ',';
   return ' ';
 }
 
-std::string lowered(std::string s) {
-  for (char& c : s)
-    if (c >= 'A' && c <= 'Z') c = static_cast<char>(c + 32);
-  return s;
+std::vector<std::string> cut(const std::string& line, char sep) {
+  std::vector<std::string> fields;
+  if (sep == ' ') {
+    for (std::sregex_iterator it(line.begin(), line.end(), kBlankRun), end; it != end; ++it) fields.push_back(it->str());
+    return fields;
+  }
+  // Split at every separator, empty fields kept (the token iterator drops a trailing empty one).
+  const std::regex at(std::string(1, sep));
+  for (std::sregex_token_iterator it(line.begin(), line.end(), at, -1), end; it != end; ++it)
+    fields.push_back(std::regex_replace(it->str(), kEdgeBlanks, ""));
+  if (!line.empty() && line.back() == sep) fields.push_back("");
+  if (line.empty()) fields.push_back("");
+  return fields;
 }
 
-// 0 x, 1 y, 2 v, -1 another name.
-int role(const std::string& raw) {
-  const std::string n = lowered(strip(raw, " \t\"'"));
-  if (n == "x" || n == "x_m") return 0;
-  if (n == "y" || n == "y_m") return 1;
-  if (n == "v" || n == "v_mps" || n == "speed" || n == "speed_mps") return 2;
-  return -1;
+// Column role of a header name: 'x', 'y', 'v' or 0.
+char roleOfName(std::string name) {
+  name = std::regex_replace(name, kEdgeBlanksQuotes, "");
+  std::transform(name.begin(), name.end(), name.begin(), [](unsigned char c) { return std::tolower(c); });
+  static const char* const kX[] = {"x", "x_m"};
+  static const char* const kY[] = {"y", "y_m"};
+  static const char* const kV[] = {"v", "v_mps", "speed", "speed_mps"};
+  for (const char* n : kX)
+    if (name == n) return 'x';
+  for (const char* n : kY)
+    if (name == n) return 'y';
+  for (const char* n : kV)
+    if (name == n) return 'v';
+  return 0;
 }
 
-struct Reader {
-  Oracle e;
-  bool header = false;
-  char sep = 0;
-  int col[3] = {0, 1, -1};
-  int lineno = 0;
-
-  bool stop(RouteFileStatus s) {
-    e.status = s;
-    e.line = lineno;
-    return false;
-  }
-
-  bool headerFrom(const std::string& text, char header_sep) {
-    header = true;
-    int named[3] = {-1, -1, -1};
-    const std::vector<std::string> names = split(text, header_sep);
-    for (int i = 0; i < static_cast<int>(names.size()); ++i) {
-      const int r = role(names[i]);
-      if (r < 0) continue;
-      if (named[r] >= 0) return stop(RouteFileStatus::BadHeader);
-      named[r] = i;
-    }
-    col[0] = named[0] < 0 ? 0 : named[0];
-    col[1] = named[1] < 0 ? 1 : named[1];
-    col[2] = named[2];
-    if (col[0] == col[1] || (col[2] >= 0 && (col[2] == col[0] || col[2] == col[1])))
-      return stop(RouteFileStatus::BadHeader);
-    return true;
-  }
-
-  bool hashLine(const std::string& rest_raw) {
-    const std::string rest = strip(rest_raw, " \t");
-    const char s = separator(rest);
-    const std::vector<std::string> names = split(rest, s);
-    bool has_x = false, has_y = false;
-    for (const std::string& n : names) {
-      if (!std::regex_match(strip(n, " \t\"'"), nameSyntax())) return true;
-      has_x = has_x || role(n) == 0;
-      has_y = has_y || role(n) == 1;
-    }
-    if (names.size() < 2 || !has_x || !has_y) return true;
-    return headerFrom(rest, s);
-  }
-
-  // A number field: 0 ok, else the refusal for x/y (speed=false) or v (speed=true).
-  RouteFileStatus value(const std::string& f, bool speed, double& out) {
-    if (std::regex_match(f, numberSyntax())) {
-      errno = 0;
-      out = std::strtod(f.c_str(), nullptr);  // "C" locale: the fuzzer never sets one
-      const bool overflow = errno == ERANGE && std::fabs(out) > 1;
-      if (!overflow && std::fabs(out) >= DBL_MAX * (1 - 1e-15)) e.undecided = true;
-      if (overflow) return speed ? RouteFileStatus::BadSpeed : RouteFileStatus::NonFinite;
-      if (!speed) return RouteFileStatus::Ok;
-      if (std::fabs(out - app::kRouteSpeedMax_mps) < 1e-12 || (out < 0 && out > -1e-300)) e.undecided = true;
-      return out >= 0 && out <= app::kRouteSpeedMax_mps ? RouteFileStatus::Ok : RouteFileStatus::BadSpeed;
-    }
-    if (std::regex_match(f, wordSyntax())) return speed ? RouteFileStatus::BadSpeed : RouteFileStatus::NonFinite;
-    if (std::regex_match(f, commaSyntax())) return RouteFileStatus::DecimalComma;
-    return RouteFileStatus::BadLine;
-  }
-
-  bool line(std::string s) {
-    ++lineno;
-    if (!s.empty() && s.back() == '\r') s.pop_back();
-    if (s.size() > 255) return stop(RouteFileStatus::LineTooLong);
-    if (s.find('\0') != std::string::npos) return stop(RouteFileStatus::BadLine);
-    const std::string t = strip(s, " \t");
-    if (t.empty()) return true;
-    if (t[0] == '#') return header || sep != 0 || hashLine(t.substr(1));
-    if (sep == 0) {
-      const char s0 = separator(t);
-      if (s0 == ',') {
-        const std::vector<std::string> tokens = split(t, ' ');
-        bool all = tokens.size() >= 2;
-        for (const std::string& tok : tokens) all = all && std::regex_match(tok, commaSyntax());
-        if (all) return stop(RouteFileStatus::DecimalComma);
-      }
-      const std::string first = split(t, s0)[0];
-      const bool numeric = !first.empty() && (std::string("0123456789+-.").find(first[0]) != std::string::npos ||
-                                              std::regex_match(first, wordSyntax()));
-      if (!header && !numeric) return headerFrom(t, s0);
-      sep = s0;
-      if (!header) col[2] = split(t, sep).size() >= 3 ? 2 : -1;
-      e.has_speed = col[2] >= 0;
-    }
-    const std::vector<std::string> f = split(t, sep);
-    double xyz[3] = {0, 0, 0};
-    for (int r = 0; r < 3; ++r) {
-      if (col[r] < 0) continue;
-      if (col[r] >= static_cast<int>(f.size())) return stop(RouteFileStatus::BadLine);
-      const RouteFileStatus st = value(f[static_cast<std::size_t>(col[r])], r == 2, xyz[r]);
-      if (st != RouteFileStatus::Ok) return stop(st);
-    }
-    if (e.points < kCapacity) {
-      e.x.push_back(xyz[0]);
-      e.y.push_back(xyz[1]);
-      e.v.push_back(xyz[2]);
-    }
-    ++e.points;
-    return true;
-  }
+struct Columns {
+  int x = 0, y = 1, v = -1;
 };
 
-bool looksLikeDegrees(const Oracle& e, double bound, double step) {
-  for (std::size_t i = 0; i < e.x.size(); ++i)
-    if (!(std::fabs(e.x[i]) <= bound && std::fabs(e.y[i]) <= bound)) return false;
+// One field of x/y (speed false) or v: Ok and the value, or the refusal the page names.
+RouteFileStatus readField(const std::string& f, bool speed, double& out, bool& undecided) {
+  if (std::regex_match(f, kDecimal)) {
+    errno = 0;
+    out = std::strtod(f.c_str(), nullptr);  // "C" locale: the fuzzer never sets one
+    const bool overflow = errno == ERANGE && std::fabs(out) > 1;
+    if (overflow) return speed ? RouteFileStatus::BadSpeed : RouteFileStatus::NonFinite;
+    if (std::fabs(out) >= DBL_MAX * (1 - 1e-15)) undecided = true;
+    if (!speed) return RouteFileStatus::Ok;
+    if (std::fabs(out - app::kRouteSpeedMax_mps) < 1e-12 || (out < 0 && out > -1e-300)) undecided = true;
+    return out >= 0 && out <= app::kRouteSpeedMax_mps ? RouteFileStatus::Ok : RouteFileStatus::BadSpeed;
+  }
+  if (std::regex_match(f, kNanInf)) return speed ? RouteFileStatus::BadSpeed : RouteFileStatus::NonFinite;
+  return std::regex_match(f, kDecimalComma) ? RouteFileStatus::DecimalComma : RouteFileStatus::BadLine;
+}
+
+// Header names -> columns; false: a name twice or two roles on one column (BadHeader).
+bool columnsFromNames(const std::vector<std::string>& names, Columns& c) {
+  int seen[3] = {-1, -1, -1};
+  const std::string roles = "xyv";
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    const char r = roleOfName(names[i]);
+    if (r == 0) continue;
+    int& slot = seen[roles.find(r)];
+    if (slot >= 0) return false;
+    slot = static_cast<int>(i);
+  }
+  c.x = seen[0] >= 0 ? seen[0] : 0;
+  c.y = seen[1] >= 0 ? seen[1] : 1;
+  c.v = seen[2];
+  return c.x != c.y && (c.v < 0 || (c.v != c.x && c.v != c.y));
+}
+
+// A '#' line that is a header: two or more identifiers, an x and a y among them.
+bool isHashHeader(const std::string& rest, std::vector<std::string>& names) {
+  names = cut(rest, separatorFor(rest));
+  if (names.size() < 2) return false;
+  bool x = false, y = false;
+  for (const std::string& n : names) {
+    if (!std::regex_match(std::regex_replace(n, kEdgeBlanksQuotes, ""), kIdentifier)) return false;
+    x = x || roleOfName(n) == 'x';
+    y = y || roleOfName(n) == 'y';
+  }
+  return x && y;
+}
+
+bool numericStart(const std::string& field) {
+  return !field.empty() && (std::isdigit(static_cast<unsigned char>(field[0])) || field[0] == '+' || field[0] == '-' ||
+                            field[0] == '.' || std::regex_match(field, kNanInf));
+}
+
+bool allDecimalCommaTokens(const std::string& line) {
+  const std::vector<std::string> tokens = cut(line, ' ');
+  return tokens.size() >= 2 && std::all_of(tokens.begin(), tokens.end(), [](const std::string& t) {
+           return std::regex_match(t, kDecimalComma);
+         });
+}
+
+double medianSegment(const Oracle& e) {
   std::vector<double> d;
   const std::size_t m = e.x.size() - 1;
-  const std::size_t k_max = m <= 257 ? m : 257;
-  for (std::size_t k = 0; k < k_max; ++k) {
+  for (std::size_t k = 0; k < std::min<std::size_t>(m, 257); ++k) {
     const std::size_t i = m <= 257 ? k : k * (m - 1) / 256;
     d.push_back(std::hypot(e.x[i + 1] - e.x[i], e.y[i + 1] - e.y[i]));
   }
   std::sort(d.begin(), d.end());
-  return d[d.size() / 2] < step;
+  return d[d.size() / 2];
 }
 
 Oracle expected(const std::uint8_t* data, std::size_t size) {
-  std::string text(reinterpret_cast<const char*>(data), size);
-  if (text.compare(0, 3, "\xEF\xBB\xBF") == 0) text.erase(0, 3);
-  Reader rd;
-  std::size_t from = 0;
-  bool going = true;
-  while (going && from < text.size()) {
-    std::size_t nl = text.find('\n', from);
-    if (nl == std::string::npos) nl = text.size();
-    going = rd.line(text.substr(from, nl - from));
-    from = nl + 1;
+  Oracle e;
+  enum class Phase { Preamble, Named, Points } phase = Phase::Preamble;
+  Columns col;
+  char sep = 0;
+  double max_abs = 0;
+  const auto refuse = [&e](RouteFileStatus s, int line) {
+    e.status = s;
+    e.line = line;
+    return e;
+  };
+  for (const Record& r : records(std::string(reinterpret_cast<const char*>(data), size))) {
+    switch (r.kind) {
+      case Kind::TooLong: return refuse(RouteFileStatus::LineTooLong, r.number);
+      case Kind::HasNul: return refuse(RouteFileStatus::BadLine, r.number);
+      case Kind::Blank: continue;
+      case Kind::Comment: {
+        std::vector<std::string> names;
+        if (phase != Phase::Preamble || !isHashHeader(r.body, names)) continue;
+        if (!columnsFromNames(names, col)) return refuse(RouteFileStatus::BadHeader, r.number);
+        phase = Phase::Named;
+        continue;
+      }
+      case Kind::Text: break;
+    }
+    if (phase != Phase::Points) {  // the line that fixes the layout, or the header
+      const char s0 = separatorFor(r.body);
+      if (s0 == ',' && allDecimalCommaTokens(r.body)) return refuse(RouteFileStatus::DecimalComma, r.number);
+      if (phase == Phase::Preamble && !numericStart(cut(r.body, s0)[0])) {
+        if (!columnsFromNames(cut(r.body, s0), col)) return refuse(RouteFileStatus::BadHeader, r.number);
+        phase = Phase::Named;
+        continue;
+      }
+      if (phase == Phase::Preamble) col.v = cut(r.body, s0).size() >= 3 ? 2 : -1;
+      sep = s0;
+      phase = Phase::Points;
+      e.has_speed = col.v >= 0;
+    }
+    const std::vector<std::string> f = cut(r.body, sep);
+    double value[3] = {0, 0, 0};
+    const int want[3] = {col.x, col.y, col.v};
+    for (int k = 0; k < 3; ++k) {
+      if (want[k] < 0) continue;
+      if (want[k] >= static_cast<int>(f.size())) return refuse(RouteFileStatus::BadLine, r.number);
+      const RouteFileStatus st = readField(f[static_cast<std::size_t>(want[k])], k == 2, value[k], e.undecided);
+      if (st != RouteFileStatus::Ok) return refuse(st, r.number);
+    }
+    max_abs = std::max({max_abs, std::fabs(value[0]), std::fabs(value[1])});
+    if (e.points < kCapacity) {
+      e.x.push_back(value[0]);
+      e.y.push_back(value[1]);
+      e.v.push_back(value[2]);
+    }
+    ++e.points;
   }
-  Oracle& e = rd.e;
-  if (!going) return e;
-  if (e.points > kCapacity) {
-    e.status = RouteFileStatus::TooManyPoints;
-  } else if (e.points < 3) {
-    e.status = RouteFileStatus::TooFewPoints;
-  } else {
-    const bool lo = looksLikeDegrees(e, 180 * (1 - 1e-12), 0.01 * (1 - 1e-9));
-    const bool hi = looksLikeDegrees(e, 180 * (1 + 1e-12), 0.01 * (1 + 1e-9));
-    if (lo != hi) e.undecided = true;
-    if (hi) e.status = RouteFileStatus::LooksLikeDegrees;
+  if (e.points > kCapacity) return refuse(RouteFileStatus::TooManyPoints, 0);
+  if (e.points < 3) return refuse(RouteFileStatus::TooFewPoints, 0);
+  if (max_abs <= 180) {
+    const double med = medianSegment(e);
+    if (std::fabs(max_abs - 180) < 1e-9 || std::fabs(med - 0.01) < 1e-11) e.undecided = true;
+    if (med < 0.01) e.status = RouteFileStatus::LooksLikeDegrees;
+  } else if (max_abs - 180 < 1e-9) {
+    e.undecided = true;
   }
   return e;
 }

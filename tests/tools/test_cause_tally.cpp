@@ -57,7 +57,8 @@ TEST(CauseTally, AShortBufferIsCutNotOverrun) {
   CauseTally t;
   char line[16];
   std::memset(line, 'x', sizeof line);
-  const int n = t.format(line, 8);
+  volatile std::size_t small = 8;  // not a constant: the truncation is what is tested
+  const int n = t.format(line, small);
   EXPECT_GT(n, 8);
   EXPECT_EQ(std::strlen(line), 7u);
   EXPECT_EQ(line[8], 'x');
