@@ -349,6 +349,7 @@ class ControlLoop {
       have_u_ = true;
     }
     inputs_.restartTimeouts(now_us);
+    gate_.newEngagement();  // the first commands start from the measurement
     active_ = true;
     steps_active_ = 0;
     fallback_run_ = 0;

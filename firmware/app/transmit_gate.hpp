@@ -139,6 +139,14 @@ class TransmitGate {
     }
   }
 
+  // A new engagement (ControlLoop::activate): its first commands start from the measurement,
+  // not from the last command of the previous engagement; the commands' references are dropped
+  // (the status frames keep theirs).
+  void newEngagement() {
+    for (int k = 0; k < kGateFrames; ++k)
+      if (table_.frame[k].has_value) memory_[k] = Memory{};
+  }
+
   // The verdict on f as the next frame of its id; changes nothing but the counts.
   GateVerdict check(const hal::CanFrame& f) {
     const GateVerdict v = judge(f);

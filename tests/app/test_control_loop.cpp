@@ -533,6 +533,32 @@ TEST(AppControlLoop, TransmitGateRefusalIsNotSentCountedReportedAndLatchesASafeS
   EXPECT_EQ(b.loop->counters().tx_refused, 1u);
 }
 
+TEST(AppControlLoop, ARestartEngagesFromTheMeasurementThroughTheGate) {
+  // Given an engaged loop sending through the gate, stopped and reset at once (lmpc_longrun's
+  // restart after a safe stop), with the wheels turned far from the last steering command
+  Bench b;
+  hal::ManualClock bus_clock(1);
+  hal::LoopbackPair<64> pair(bus_clock);
+  hal::CanFrame rx;
+  for (int k = 0; k < 5; ++k) {
+    b.tick();
+    ASSERT_EQ(sendOutputs(pair.a(), *b.last_out, *b.loop), b.last_out->frame_count);
+  }
+  b.loop->reset();
+  b.car.steer_rad = 0.4;
+  b.car.v_mps = 0;
+  // When it engages again in the next step, from the measured angle
+  b.tick();
+  ASSERT_TRUE(b.loop->active());
+  EXPECT_NEAR(b.loop->lastCommand()(kDelta), 0.4, 0.12);
+  // Then its commands pass the gate: the new engagement is not rate-checked against the old one
+  EXPECT_EQ(sendOutputs(pair.a(), *b.last_out, *b.loop), b.last_out->frame_count);
+  EXPECT_EQ(b.loop->counters().tx_refused, 0u);
+  EXPECT_FALSE(b.loop->safeStopLatched());
+  while (pair.b().receive(rx) == hal::kOk) {
+  }
+}
+
 TEST(AppControlLoop, TransmitGateRefusalWhileNotEngagedIsCountedWithoutASafeStop) {
   LoopConfig cfg;  // the product: Standby without a VehicleRequest, status frames only
   Bench b(cfg);

@@ -205,6 +205,21 @@ TEST(AppTransmitGate, ReferencesAreDroppedWithoutCommandsOrAfterTheCounterTolera
   }
 }
 
+TEST(AppTransmitGate, ANewEngagementDropsTheCommandReferencesOnly) {
+  const GateRule& r = kDefaultGateTable.frame[kSteer];
+  TransmitGate g(kDefaultGateTable);
+  ASSERT_EQ(offer(g, forged(kSteer, r.raw_max, 0)), GateVerdict::Pass);
+  ASSERT_EQ(offer(g, forged(kSpeed, 3000, 0)), GateVerdict::Pass);
+  const hal::CanFrame diag = protocol::encode(protocol::ControllerDiag{}, 4).frame;
+  ASSERT_EQ(offer(g, diag), GateVerdict::Pass);
+  g.newPeriod(true);
+  EXPECT_EQ(g.check(forged(kSteer, r.raw_min, 1)), GateVerdict::RateExceeded);
+  g.newEngagement();
+  EXPECT_EQ(g.check(forged(kSteer, r.raw_min, 7)), GateVerdict::Pass);
+  EXPECT_EQ(g.check(forged(kSpeed, 0, 9)), GateVerdict::Pass);
+  EXPECT_EQ(g.check(diag), GateVerdict::BadCounter);  // the status frames keep their reference
+}
+
 TEST(AppTransmitGate, CounterRepeatJumpAndFifteenAreRefused) {
   for (int c : {kSteer, kSpeed}) {
     TransmitGate g(kDefaultGateTable);

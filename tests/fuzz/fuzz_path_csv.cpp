@@ -143,7 +143,11 @@ RouteFileStatus readField(const std::string& f, bool speed, double& out, bool& u
     if (overflow) return speed ? RouteFileStatus::BadSpeed : RouteFileStatus::NonFinite;
     if (std::fabs(out) >= DBL_MAX * (1 - 1e-15)) undecided = true;
     if (!speed) return RouteFileStatus::Ok;
-    if (std::fabs(out - app::kRouteSpeedMax_mps) < 1e-12 || (out < 0 && out > -1e-300)) undecided = true;
+    // strtod and the parser's reader agree to the bit on up to 15 digits without an exponent;
+    // beyond, within rounding of a bound either verdict is right.
+    const bool short_form = f.find_first_of("eE") == std::string::npos &&
+                            std::count_if(f.begin(), f.end(), [](char c) { return c >= '0' && c <= '9'; }) <= 15;
+    if (!short_form && (std::fabs(out - app::kRouteSpeedMax_mps) < 1e-12 || (out < 0 && out > -1e-300))) undecided = true;
     return out >= 0 && out <= app::kRouteSpeedMax_mps ? RouteFileStatus::Ok : RouteFileStatus::BadSpeed;
   }
   if (std::regex_match(f, kNanInf)) return speed ? RouteFileStatus::BadSpeed : RouteFileStatus::NonFinite;

@@ -398,6 +398,11 @@ int main(int argc, char** argv) {
   char cause_line[512];
   causes.format(cause_line, sizeof cause_line);
   std::printf("safe stops by cause: %s\n", cause_line);
+  const app::GateCounts& gate = loop->transmitGate().counts();
+  std::printf("transmit gate: %u frames passed, refused: unknown id %u, length %u, crc %u, counter %u, envelope %u, "
+              "rate %u\n", gate.by_verdict[0], gate.by_verdict[1], gate.by_verdict[2], gate.by_verdict[3],
+              gate.by_verdict[4], gate.by_verdict[5], gate.by_verdict[6]);
+  static_assert(app::kGateVerdicts == 7, "one count per verdict above");
   std::printf("route: %s, %.1f m, progress %.1f m (%d laps)\n",
               opt.route.empty() ? "random open path" : opt.route.c_str(), road.length_m(), progress.progress_m(),
               progress.laps());
