@@ -58,8 +58,33 @@ constexpr std::int32_t floorNonNegative(double v) { return static_cast<std::int3
 constexpr std::int32_t nearestRaw(double phys, double factor) {
   return static_cast<std::int32_t>(protocol::roundToInt(phys / factor));
 }
+// A signal the gate can read: a whole 16-bit two's-complement field on a byte boundary.
 constexpr bool isPlainInt16(const protocol::SignalSpec& s) {
   return s.start_bit % 8 == 0 && s.length == 16 && s.is_signed && s.offset == 0;
+}
+constexpr const protocol::SignalSpec& signalOf(const protocol::FrameSpec& f, const char* name) {
+  return f.signals[protocol::signalIndex(f, name)];
+}
+// A command: value of signal s in [lo, hi] (physical), changing by at most rise/fall steps per
+// period before the rounding step is added: floor(step + 1), where the 1e-6 keeps a limit that
+// is a whole number of steps up to round-off at that number.
+constexpr GateRule commandRule(const protocol::FrameSpec& f, const protocol::SignalSpec& s, double lo, double hi,
+                               double rise_steps, double fall_steps) {
+  return {f.id,
+          f.data_id,
+          true,
+          static_cast<std::uint8_t>(s.start_bit / 8),
+          nearestRaw(lo, s.factor),
+          nearestRaw(hi, s.factor),
+          floorNonNegative(rise_steps + 1 + 1e-6),
+          floorNonNegative(fall_steps + 1 + 1e-6)};
+}
+// A status frame: id, length, CRC and counter only (every other field zero).
+constexpr GateRule statusRule(const protocol::FrameSpec& f) {
+  GateRule r{};
+  r.id = f.id;
+  r.data_id = f.data_id;
+  return r;
 }
 }  // namespace gate_detail
 
@@ -67,36 +92,23 @@ constexpr bool isPlainInt16(const protocol::SignalSpec& s) {
 // nearest CAN step (as the encoder rounds a command that meets them). Rate: the change the
 // limits allow in one period, plus one step for the rounding of the two frames compared.
 constexpr GateTable gateTableFor(const SafetyLimits& l, double period_s) {
-  using gate_detail::floorNonNegative;
-  using gate_detail::nearestRaw;
-  const protocol::SignalSpec& steer = protocol::kSteeringCommand.signals[2];
-  const protocol::SignalSpec& speed = protocol::kSpeedCommand.signals[2];
+  using gate_detail::commandRule;
+  using gate_detail::statusRule;
+  const protocol::SignalSpec& steer = gate_detail::signalOf(protocol::kSteeringCommand, "SteerAngleCmd");
+  const protocol::SignalSpec& speed = gate_detail::signalOf(protocol::kSpeedCommand, "SpeedCmd");
   const double steer_max = static_cast<double>(l.steer_max_rad);
-  const double steer_step = static_cast<double>(l.steer_rate_max_rps) * period_s / steer.factor;
-  const double rise_step = static_cast<double>(l.accel_max_mps2) * period_s / speed.factor;
-  const double fall_step = static_cast<double>(l.decel_max_mps2) * period_s / speed.factor;
-  // floor(step + 1): the change of one period and the rounding of the two frames compared; the
-  // 1e-6 keeps a limit that is a whole number of steps up to round-off at that number.
-  GateTable t{};
-  t.frame[0] = {protocol::kSteeringCommand.id, protocol::kSteeringCommand.data_id, true,
-                static_cast<std::uint8_t>(steer.start_bit / 8), nearestRaw(-steer_max, steer.factor),
-                nearestRaw(steer_max, steer.factor), floorNonNegative(steer_step + 1 + 1e-6),
-                floorNonNegative(steer_step + 1 + 1e-6)};
-  t.frame[1] = {protocol::kSpeedCommand.id, protocol::kSpeedCommand.data_id, true,
-                static_cast<std::uint8_t>(speed.start_bit / 8), nearestRaw(static_cast<double>(l.speed_min_mps), speed.factor),
-                nearestRaw(static_cast<double>(l.speed_max_mps), speed.factor), floorNonNegative(rise_step + 1 + 1e-6),
-                floorNonNegative(fall_step + 1 + 1e-6)};
-  t.frame[2].id = protocol::kControllerStatus.id;
-  t.frame[2].data_id = protocol::kControllerStatus.data_id;
-  t.frame[3].id = protocol::kControllerDiag.id;
-  t.frame[3].data_id = protocol::kControllerDiag.data_id;
-  t.frame[4].id = protocol::kHeartbeat.id;
-  t.frame[4].data_id = protocol::kHeartbeat.data_id;
-  return t;
+  const double steer_steps = static_cast<double>(l.steer_rate_max_rps) * period_s / steer.factor;
+  const double rise_steps = static_cast<double>(l.accel_max_mps2) * period_s / speed.factor;
+  const double fall_steps = static_cast<double>(l.decel_max_mps2) * period_s / speed.factor;
+  return GateTable{{commandRule(protocol::kSteeringCommand, steer, -steer_max, steer_max, steer_steps, steer_steps),
+                    commandRule(protocol::kSpeedCommand, speed, static_cast<double>(l.speed_min_mps),
+                                static_cast<double>(l.speed_max_mps), rise_steps, fall_steps),
+                    statusRule(protocol::kControllerStatus), statusRule(protocol::kControllerDiag),
+                    statusRule(protocol::kHeartbeat)}};
 }
 
-static_assert(gate_detail::isPlainInt16(protocol::kSteeringCommand.signals[2]) &&
-                  gate_detail::isPlainInt16(protocol::kSpeedCommand.signals[2]),
+static_assert(gate_detail::isPlainInt16(gate_detail::signalOf(protocol::kSteeringCommand, "SteerAngleCmd")) &&
+                  gate_detail::isPlainInt16(gate_detail::signalOf(protocol::kSpeedCommand, "SpeedCmd")),
               "the gate reads the command values as plain 16-bit fields");
 static_assert(protocol::kSteeringCommand.dlc == kGateDlc && protocol::kSpeedCommand.dlc == kGateDlc &&
                   protocol::kControllerStatus.dlc == kGateDlc && protocol::kControllerDiag.dlc == kGateDlc &&

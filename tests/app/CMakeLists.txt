@@ -18,3 +18,15 @@ foreach(src ${lmpc_app_tests})
     lmpc_add_test(NAME app_${name} SOURCES ${src} LIBS lmpc_app)
   endif()
 endforeach()
+
+# A subset of the mutation run of the safety layer and the transmit gate (tools/mutate-safety,
+# docs/safety.md): every 16th mutant, built from the tests' own compile commands. The full run
+# (all mutants) is a long run: tools/mutate-safety.
+if(NOT CMAKE_CROSSCOMPILING AND TARGET app_test_safety_limits AND TARGET app_test_transmit_gate)
+  find_package(Python3 COMPONENTS Interpreter)
+  if(Python3_FOUND)
+    add_test(NAME app_mutation_subset
+      COMMAND Python3::Interpreter ${PROJECT_SOURCE_DIR}/tools/mutate-safety --build ${PROJECT_BINARY_DIR} --every 16)
+    set_tests_properties(app_mutation_subset PROPERTIES LABELS mutation TIMEOUT 900)
+  endif()
+endif()

@@ -492,18 +492,33 @@ TEST(AppControlLoop, QpCountersMatchTheControllerResults) {
   EXPECT_EQ(b.loop->counters().projections, projections);
 }
 
-TEST(AppControlLoop, TransmitGateRefusalIsNotSentCountedReportedAndLatchesASafeStop) {
-  // Given an active loop whose frames go out through sendOutputs over a loopback bus
-  Bench b;
-  hal::ManualClock bus_clock(1);
-  hal::LoopbackPair<64> pair(bus_clock);
-  hal::CanFrame rx;
-  for (int k = 0; k < 5; ++k) {
+// The bench with its frames sent through sendOutputs (and so the transmit gate) over a
+// loopback bus; the vehicle side counts what arrived.
+struct BusBench {
+  explicit BusBench(const LoopConfig& cfg = benchConfig()) : b(cfg) {}
+  int send(const StepOutput& out) { return sendOutputs(pair.a(), out, *b.loop); }
+  // One step, its frames offered to the gate; true when every frame went out.
+  bool tickAndSend() {
     b.tick();
-    ASSERT_EQ(sendOutputs(pair.a(), *b.last_out, *b.loop), b.last_out->frame_count);
-    while (pair.b().receive(rx) == hal::kOk) {
-    }
+    return send(*b.last_out) == b.last_out->frame_count;
   }
+  int received(std::uint32_t id) {  // frames of id on the bus since the last call
+    int n = 0;
+    hal::CanFrame rx;
+    while (pair.b().receive(rx) == hal::kOk) n += rx.id == id;
+    return n;
+  }
+  Bench b;
+  hal::ManualClock bus_clock{1};
+  hal::LoopbackPair<64> pair{bus_clock};
+};
+
+TEST(AppControlLoop, TransmitGateRefusalIsNotSentCountedReportedAndLatchesASafeStop) {
+  // Given an active loop whose frames go out through the gate
+  BusBench bb;
+  Bench& b = bb.b;
+  for (int k = 0; k < 5; ++k) ASSERT_TRUE(bb.tickAndSend());
+  EXPECT_EQ(bb.received(protocol::kSteeringCommand.id), 5);
   EXPECT_EQ(b.loop->counters().tx_refused, 0u);
   EXPECT_FALSE(b.loop->safeStopLatched());
   // When this step's steering frame is corrupted between the encoder and the bus
@@ -511,39 +526,30 @@ TEST(AppControlLoop, TransmitGateRefusalIsNotSentCountedReportedAndLatchesASafeS
   StepOutput bad = *b.last_out;
   ASSERT_EQ(bad.frames[0].id, protocol::kSteeringCommand.id);
   bad.frames[0].data[2] ^= 0x40u;
-  const int sent = sendOutputs(pair.a(), bad, *b.loop);
   // Then it is refused (the rest goes out), counted, and the engaged loop latches a safe stop
-  EXPECT_EQ(sent, bad.frame_count - 1);
-  int steering_frames = 0;
-  while (pair.b().receive(rx) == hal::kOk) steering_frames += rx.id == protocol::kSteeringCommand.id;
-  EXPECT_EQ(steering_frames, 0);
+  EXPECT_EQ(bb.send(bad), bad.frame_count - 1);
+  EXPECT_EQ(bb.received(protocol::kSteeringCommand.id), 0);
   EXPECT_EQ(b.loop->counters().tx_refused, 1u);
   EXPECT_EQ(b.loop->transmitGate().counts().by_verdict[static_cast<int>(GateVerdict::BadCrc)], 1u);
   EXPECT_TRUE(b.loop->safeStopLatched());
   EXPECT_EQ(b.loop->safeStopCause(), SafeStopCause::TransmitGate);
   // And the next ControllerStatus reports it once; the ramp's frames pass the gate (the counter
   // of the refused frame was skipped: two periods since the last steering frame sent)
-  b.tick();
+  EXPECT_TRUE(bb.tickAndSend());
   EXPECT_TRUE((b.last.status.fault_flags & protocol::fault::kCommandRejected) != 0);
   EXPECT_EQ(b.last.status.verdict, protocol::Verdict::SafeStop);
-  EXPECT_EQ(sendOutputs(pair.a(), *b.last_out, *b.loop), b.last_out->frame_count);
-  b.tick();
+  EXPECT_TRUE(bb.tickAndSend());
   EXPECT_EQ(b.last.status.fault_flags & protocol::fault::kCommandRejected, 0);
-  EXPECT_EQ(sendOutputs(pair.a(), *b.last_out, *b.loop), b.last_out->frame_count);
+  EXPECT_EQ(bb.received(protocol::kSteeringCommand.id), 2);
   EXPECT_EQ(b.loop->counters().tx_refused, 1u);
 }
 
 TEST(AppControlLoop, ARestartEngagesFromTheMeasurementThroughTheGate) {
   // Given an engaged loop sending through the gate, stopped and reset at once (lmpc_longrun's
   // restart after a safe stop), with the wheels turned far from the last steering command
-  Bench b;
-  hal::ManualClock bus_clock(1);
-  hal::LoopbackPair<64> pair(bus_clock);
-  hal::CanFrame rx;
-  for (int k = 0; k < 5; ++k) {
-    b.tick();
-    ASSERT_EQ(sendOutputs(pair.a(), *b.last_out, *b.loop), b.last_out->frame_count);
-  }
+  BusBench bb;
+  Bench& b = bb.b;
+  for (int k = 0; k < 5; ++k) ASSERT_TRUE(bb.tickAndSend());
   b.loop->reset();
   b.car.steer_rad = 0.4;
   b.car.v_mps = 0;
@@ -552,24 +558,20 @@ TEST(AppControlLoop, ARestartEngagesFromTheMeasurementThroughTheGate) {
   ASSERT_TRUE(b.loop->active());
   EXPECT_NEAR(b.loop->lastCommand()(kDelta), 0.4, 0.12);
   // Then its commands pass the gate: the new engagement is not rate-checked against the old one
-  EXPECT_EQ(sendOutputs(pair.a(), *b.last_out, *b.loop), b.last_out->frame_count);
+  EXPECT_EQ(bb.send(*b.last_out), b.last_out->frame_count);
   EXPECT_EQ(b.loop->counters().tx_refused, 0u);
   EXPECT_FALSE(b.loop->safeStopLatched());
-  while (pair.b().receive(rx) == hal::kOk) {
-  }
 }
 
 TEST(AppControlLoop, TransmitGateRefusalWhileNotEngagedIsCountedWithoutASafeStop) {
-  LoopConfig cfg;  // the product: Standby without a VehicleRequest, status frames only
-  Bench b(cfg);
-  hal::ManualClock bus_clock(1);
-  hal::LoopbackPair<64> pair(bus_clock);
+  BusBench bb(LoopConfig{});  // the product: Standby without a VehicleRequest, status frames only
+  Bench& b = bb.b;
   b.tick();
   ASSERT_FALSE(b.loop->active());
   StepOutput bad = *b.last_out;
   ASSERT_GT(bad.frame_count, 0);
   bad.frames[0].len = 4;
-  EXPECT_EQ(sendOutputs(pair.a(), bad, *b.loop), bad.frame_count - 1);
+  EXPECT_EQ(bb.send(bad), bad.frame_count - 1);
   EXPECT_EQ(b.loop->counters().tx_refused, 1u);
   EXPECT_EQ(b.loop->transmitGate().counts().by_verdict[static_cast<int>(GateVerdict::WrongLength)], 1u);
   EXPECT_FALSE(b.loop->safeStopLatched());

@@ -107,6 +107,24 @@ TEST(AppTransmitGate, RateStepIsFlooredWithAMillionthOfAStepTolerance) {
   }
 }
 
+TEST(AppTransmitGate, OnlyWhole16BitSignedFieldsOnAByteAreReadable) {
+  using gate_detail::isPlainInt16;
+  constexpr protocol::SignalSpec plain{"S", 16, 16, true, 0.01, 0, -1, 1, ""};
+  EXPECT_TRUE(isPlainInt16(plain));
+  protocol::SignalSpec s = plain;
+  s.start_bit = 12;  // not on a byte
+  EXPECT_FALSE(isPlainInt16(s));
+  s = plain;
+  s.length = 12;
+  EXPECT_FALSE(isPlainInt16(s));
+  s = plain;
+  s.is_signed = false;
+  EXPECT_FALSE(isPlainInt16(s));
+  s = plain;
+  s.offset = 1;
+  EXPECT_FALSE(isPlainInt16(s));
+}
+
 TEST(AppTransmitGate, EnvelopeBoundsArePassedAndOneStepBeyondIsRefused) {
   for (int c : {kSteer, kSpeed}) {
     const GateRule& r = kDefaultGateTable.frame[c];
