@@ -542,7 +542,7 @@ class ControlLoop {
   TxCounters tx_;
   StepOutput out_;
   TransmitGate gate_;
-  bool gate_refused_ = false;  // a frame was refused since the last ControllerStatus/Released output
+  bool gate_refused_ = false;  // a frame was refused since the last ControllerStatus was built
   LmpcStepResult last_;
   Input u_sent_ = Input::Zero();
   bool have_u_ = false;
