@@ -2,6 +2,8 @@
 // reaction, the safe-stop ramp, timeouts, time jumps, overruns. Given/When/Then per test.
 #include <gtest/gtest.h>
 
+#include "app/bus_io.hpp"
+#include "hal/loopback/loopback_pair.hpp"
 #include "loop_bench.hpp"
 
 namespace lmpc::app::test {
@@ -513,6 +515,93 @@ TEST(AppControlLoop, QpCountersMatchTheControllerResults) {
   EXPECT_EQ(b.loop->counters().qp_not_solved, not_solved);
   EXPECT_EQ(b.loop->counters().qp_fallbacks, fallbacks);
   EXPECT_EQ(b.loop->counters().projections, projections);
+}
+
+// The bench with its frames sent through sendOutputs (and so the transmit gate) over a
+// loopback bus; the vehicle side counts what arrived.
+struct BusBench {
+  explicit BusBench(const LoopConfig& cfg = benchConfig()) : b(cfg) {}
+  int send(const StepOutput& out) { return sendOutputs(pair.a(), out, *b.loop); }
+  // One step, its frames offered to the gate; true when every frame went out.
+  bool tickAndSend() {
+    b.tick();
+    return send(*b.last_out) == b.last_out->frame_count;
+  }
+  int received(std::uint32_t id) {  // frames of id on the bus since the last call
+    int n = 0;
+    hal::CanFrame rx;
+    while (pair.b().receive(rx) == hal::kOk) n += rx.id == id;
+    return n;
+  }
+  Bench b;
+  hal::ManualClock bus_clock{1};
+  hal::LoopbackPair<64> pair{bus_clock};
+};
+
+TEST(AppControlLoop, TransmitGateRefusalIsNotSentCountedReportedAndLatchesASafeStop) {
+  // Given an active loop whose frames go out through the gate
+  BusBench bb;
+  Bench& b = bb.b;
+  for (int k = 0; k < 5; ++k) ASSERT_TRUE(bb.tickAndSend());
+  EXPECT_EQ(bb.received(protocol::kSteeringCommand.id), 5);
+  EXPECT_EQ(b.loop->counters().tx_refused, 0u);
+  EXPECT_FALSE(b.loop->safeStopLatched());
+  // When this step's steering frame is corrupted between the encoder and the bus
+  b.tick();
+  StepOutput bad = *b.last_out;
+  ASSERT_EQ(bad.frames[0].id, protocol::kSteeringCommand.id);
+  bad.frames[0].data[2] ^= 0x40u;
+  // Then it is refused (the rest goes out), counted, and the engaged loop latches a safe stop
+  EXPECT_EQ(bb.send(bad), bad.frame_count - 1);
+  EXPECT_EQ(bb.received(protocol::kSteeringCommand.id), 0);
+  EXPECT_EQ(b.loop->counters().tx_refused, 1u);
+  EXPECT_EQ(b.loop->transmitGate().counts().by_verdict[static_cast<int>(GateVerdict::BadCrc)], 1u);
+  EXPECT_TRUE(b.loop->safeStopLatched());
+  EXPECT_EQ(b.loop->safeStopCause(), SafeStopCause::TransmitGate);
+  // And the next ControllerStatus reports it once; the ramp's frames pass the gate (the counter
+  // of the refused frame was skipped: two periods since the last steering frame sent)
+  EXPECT_TRUE(bb.tickAndSend());
+  EXPECT_TRUE((b.last.status.fault_flags & protocol::fault::kCommandRejected) != 0);
+  EXPECT_EQ(b.last.status.verdict, protocol::Verdict::SafeStop);
+  EXPECT_TRUE(bb.tickAndSend());
+  EXPECT_EQ(b.last.status.fault_flags & protocol::fault::kCommandRejected, 0);
+  EXPECT_EQ(bb.received(protocol::kSteeringCommand.id), 2);
+  EXPECT_EQ(b.loop->counters().tx_refused, 1u);
+}
+
+TEST(AppControlLoop, ARestartEngagesFromTheMeasurementThroughTheGate) {
+  // Given an engaged loop sending through the gate, stopped and reset at once (lmpc_longrun's
+  // restart after a safe stop), with the wheels turned far from the last steering command
+  BusBench bb;
+  Bench& b = bb.b;
+  for (int k = 0; k < 5; ++k) ASSERT_TRUE(bb.tickAndSend());
+  b.loop->reset();
+  b.car.steer_rad = 0.4;
+  b.car.v_mps = 0;
+  // When it engages again in the next step, from the measured angle
+  b.tick();
+  ASSERT_TRUE(b.loop->active());
+  EXPECT_NEAR(b.loop->lastCommand()(kDelta), 0.4, 0.12);
+  // Then its commands pass the gate: the new engagement is not rate-checked against the old one
+  EXPECT_EQ(bb.send(*b.last_out), b.last_out->frame_count);
+  EXPECT_EQ(b.loop->counters().tx_refused, 0u);
+  EXPECT_FALSE(b.loop->safeStopLatched());
+}
+
+TEST(AppControlLoop, TransmitGateRefusalWhileNotEngagedIsCountedWithoutASafeStop) {
+  BusBench bb(LoopConfig{});  // the product: Standby without a VehicleRequest, status frames only
+  Bench& b = bb.b;
+  b.tick();
+  ASSERT_FALSE(b.loop->active());
+  StepOutput bad = *b.last_out;
+  ASSERT_GT(bad.frame_count, 0);
+  bad.frames[0].len = 4;
+  EXPECT_EQ(bb.send(bad), bad.frame_count - 1);
+  EXPECT_EQ(b.loop->counters().tx_refused, 1u);
+  EXPECT_EQ(b.loop->transmitGate().counts().by_verdict[static_cast<int>(GateVerdict::WrongLength)], 1u);
+  EXPECT_FALSE(b.loop->safeStopLatched());
+  b.tick();
+  EXPECT_TRUE((b.last.status.fault_flags & protocol::fault::kCommandRejected) != 0);
 }
 
 }  // namespace
