@@ -39,3 +39,7 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/bus/bus.cmake)
 
 # Fault injection over the loopback bus (tools/sil --suite faults).
 include(${CMAKE_CURRENT_SOURCE_DIR}/faults/faults.cmake)
+
+# A vehicle of our own on vcan0 against lmpc-ecu --rt (docs/vehicle.md): model tests (unit), the
+# CI subset in the vcan suite boot.
+include(${CMAKE_CURRENT_SOURCE_DIR}/vehicle/vehicle.cmake)

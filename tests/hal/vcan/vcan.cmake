@@ -21,9 +21,9 @@ function(lmpc_register_vcan_suite)
     return()
   endif()
   add_test(NAME vcan_suite
-    COMMAND ${PROJECT_SOURCE_DIR}/tools/vcan-run --timeout 900 --
+    COMMAND ${PROJECT_SOURCE_DIR}/tools/vcan-run --timeout 1500 --
             ${PROJECT_SOURCE_DIR}/tests/hal/vcan/run-suite ${binaries})
-  set_tests_properties(vcan_suite PROPERTIES LABELS vcan TIMEOUT 1000 RUN_SERIAL TRUE)
+  set_tests_properties(vcan_suite PROPERTIES LABELS vcan TIMEOUT 1600 RUN_SERIAL TRUE)
 endfunction()
 
 get_property(lmpc_vcan_deferred GLOBAL PROPERTY LMPC_VCAN_DEFERRED)
