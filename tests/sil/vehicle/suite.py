@@ -10,7 +10,7 @@ road-wheel offset. Ground truth: the true antenna point against the route file's
 
   suite.py --ecu PATH --dbc docs/lmpc.dbc [--only speed,phase,odometry,offset,ref]
            [--cases ci|N|NAME,...] [--period-ms 100|20] [--gate must-show|ci|none] [--json]
-           [--repeat N] [--noise [--seed N]] [--log-dir DIR] [--list]
+           [--repeat N] [--timing-retries N] [--noise [--seed N]] [--log-dir DIR] [--list]
 
 Exit status: 0 every gate met (or --gate none), 1 a gate failed, 2 usage, 3 a run could not be
 made (the ECU did not start, never Ready, ...).
@@ -43,6 +43,7 @@ DRIFT_BITS = {0: "pose-behind", 1: "heading-rate", 2: "region", 3: "cusum", 4: "
               6: "dr-budget", 7: "innov-var"}
 GATES = {"speed": 0.15, "phase": 0.10, "offset": 0.05, "ref": 0.10}
 ODO_GATE_M, ODO_REPORT_S = 0.5, 1.0
+REPORT_BITS = ~((1 << 0) | (1 << 2) | (1 << 4))   # FaultFlags but GNSS timeout, GNSS rejected, overrun
 OFFSET_IDENT_S = 10.0
 SEND_LATE_P99_MS = 25.0   # the vehicle's own schedule in a loaded VM under TCG (--gate ci, the "!" mark)
 ECU_PERIOD_MAX = 1.5      # the ECU's wake-up interval beyond 1.5 periods: the VM stalled (the "!" mark)
@@ -210,12 +211,17 @@ def drive(case, a, codec, bus, ecu, line, T, s_c0, s_end, res):
     frames = []          # (t, name, values)
     wakes = []           # estimated ECU wake-ups (monotonic)
 
+    live = {0x200, 0x201, 0x302, 0x300}   # ControllerStatus only until the phase is locked
+
     def poll(timeout_s):
         msg = bus.recv(timeout=max(0.0, timeout_s))
         if msg is None:
             return None
-        name, v = codec.decode(msg.arbitration_id, msg.data)
         t = msg.timestamp - off_rt if msg.timestamp else time.monotonic()
+        if msg.arbitration_id not in live:   # decoded after the run: the VM's CPU is scarce at 20 ms
+            frames.append((t, msg.arbitration_id, bytes(msg.data)))
+            return None
+        name, v = codec.decode(msg.arbitration_id, msg.data)
         frames.append((t, name, v))
         if name == "ControllerStatus" and v is not None:
             wakes.append(t - v["StepTime"] * 1e-6)
@@ -293,6 +299,7 @@ def drive(case, a, codec, bus, ecu, line, T, s_c0, s_end, res):
             w = wakes[-8:]
             wake_ref = w[-1] - ((w[-1] - circular_mean(w, T)) % T)
             t_lock = now
+            live.discard(0x300)
             for s in streams:
                 s.lock(wake_ref, case["phase"] * T, now, T)
         ax, ay = car.antenna()
@@ -358,14 +365,50 @@ def drive(case, a, codec, bus, ecu, line, T, s_c0, s_end, res):
                 s.next += s.T
     rc, counters, _ = ecu.stop()
     res["ecu_exit"], res["ecu_counters"] = rc, counters
+    frames = [(f[0], *codec.decode(f[1], f[2])) if isinstance(f[1], int) else f for f in frames]
+    wakes = [t - v["StepTime"] * 1e-6 for t, n, v in frames if n == "ControllerStatus" and v is not None]
     return evaluate(case, res, line, traj, frames, wakes, sends, streams, loop_gaps, cmd_lat,
                     t_active, t_lie, t_end, t_lock, wake_ref, T, end_reason)
+
+
+def timing(res, streams, loop_gaps, cmd_lat, wakes, t_from, t_end, T):
+    """The vehicle's own timing and the ECU's wake-up intervals of the run."""
+    ws = sorted(w for w in wakes if t_from <= w <= t_end)
+    wd = [b - a for a, b in zip(ws, ws[1:])]
+    if wd:
+        res["ecu_period_ms"] = [round(1000 * min(wd), 1), round(1000 * statistics.median(wd), 1),
+                                round(1000 * max(wd), 1)]
+    late = sorted(x for s in streams for x in s.late)
+    res["send_late_ms"] = [round(1000 * statistics.median(late), 2), round(1000 * late[int(0.99 * (len(late) - 1))], 2),
+                           round(1000 * late[-1], 2)]
+    res["timing_ok"] = (res["send_late_ms"][1] <= SEND_LATE_P99_MS and "ecu_period_ms" in res
+                        and res["ecu_period_ms"][2] <= ECU_PERIOD_MAX * T * 1000)
+    gaps = sorted(loop_gaps)
+    res["loop_gap_ms"] = [round(1000 * statistics.median(gaps), 2), round(1000 * gaps[int(0.99 * (len(gaps) - 1))], 2),
+                          round(1000 * gaps[-1], 2)]
+    if cmd_lat:
+        cl = sorted(cmd_lat)
+        res["cmd_latency_ms"] = [round(1000 * statistics.median(cl), 2), round(1000 * cl[-1], 2)]
+
+
+def first_report(st, t_lie):
+    """(t, ControllerStatus) of the first report of a lie at t_lie, or None: a FaultFlags bit that
+    does not blame the GNSS or the clock (REPORT_BITS) and was not set before t_lie in this run.
+    DriftReasons do not count: they are the drift supervisor doubting the GNSS (and come and go in
+    clean runs too); the DBC has no odometry-plausibility bit today, so a new one must widen
+    FaultFlags (bits 6 and up count)."""
+    pre_ff = 0
+    for t, v in st:
+        if t < t_lie:
+            pre_ff |= int(v["FaultFlags"])
+    return next(((t, v) for t, v in st if t >= t_lie and int(v["FaultFlags"]) & REPORT_BITS & ~pre_ff), None)
 
 
 def evaluate(case, res, line, traj, frames, wakes, sends, streams, loop_gaps, cmd_lat, t_active, t_lie,
              t_end, t_lock, wake_ref, T, end_reason):
     res["end"] = end_reason
     res["bad_frames"] = sum(1 for _, n, v in frames if v is None)
+    timing(res, streams, loop_gaps, cmd_lat, wakes, t_active or t_lock or 0.0, t_end, T)
     if t_active is None:
         res["fail"] = res.pop("not_engaged", "never Active")
         return res
@@ -407,10 +450,7 @@ def evaluate(case, res, line, traj, frames, wakes, sends, streams, loop_gaps, cm
     res["steer_cmd_max_deg"] = math.degrees(max(steer)) if steer else None
     if t_lie is not None:
         after = [(t, v) for t, v in st if t >= t_lie]
-        # reported: any FaultFlags bit but the overrun (a timing flag) or any DriftReasons bit; the
-        # DBC has no odometry-plausibility bit today, the report names what was flagged
-        first = next(((t, v) for t, v in after if int(v["FaultFlags"]) & ~(1 << 4) or int(v["DriftReasons"])),
-                     None)
+        first = first_report(st, t_lie)
         dr = next((t for t, v in after if int(v["Verdict"]) == 2), None)
         res["first_dead_reckoning_s"] = None if dr is None else dr - t_lie
         res["report_s"] = None if first is None else first[0] - t_lie
@@ -435,21 +475,6 @@ def evaluate(case, res, line, traj, frames, wakes, sends, streams, loop_gaps, cm
         ages.sort()
         res["fix_age_ms"] = [round(1000 * ages[len(ages) // 20], 1), round(1000 * statistics.median(ages), 1),
                              round(1000 * ages[-1 - len(ages) // 20], 1)]
-    wd = [b - a for a, b in zip(ws, ws[1:])]
-    if wd:
-        res["ecu_period_ms"] = [round(1000 * min(wd), 1), round(1000 * statistics.median(wd), 1),
-                                round(1000 * max(wd), 1)]
-    late = sorted(x for s in streams for x in s.late)
-    res["send_late_ms"] = [round(1000 * statistics.median(late), 2), round(1000 * late[int(0.99 * (len(late) - 1))], 2),
-                           round(1000 * late[-1], 2)]
-    res["timing_ok"] = (res["send_late_ms"][1] <= SEND_LATE_P99_MS and "ecu_period_ms" in res
-                        and res["ecu_period_ms"][2] <= ECU_PERIOD_MAX * T * 1000)
-    gaps = sorted(loop_gaps)
-    res["loop_gap_ms"] = [round(1000 * statistics.median(gaps), 2), round(1000 * gaps[int(0.99 * (len(gaps) - 1))], 2),
-                          round(1000 * gaps[-1], 2)]
-    if cmd_lat:
-        cl = sorted(cmd_lat)
-        res["cmd_latency_ms"] = [round(1000 * statistics.median(cl), 2), round(1000 * cl[-1], 2)]
     return res
 
 
@@ -533,6 +558,8 @@ def main():
                          "the reference cases only; none: measure")
     ap.add_argument("--json", action="store_true", help="one JSON document on stdout, the table on stderr")
     ap.add_argument("--repeat", type=int, default=1, help="run every case N times (the VM's timing varies)")
+    ap.add_argument("--timing-retries", type=int, default=2,
+                    help="run a case again (up to N times) when the VM's timing left its bounds (the '!' mark)")
     ap.add_argument("--noise", action="store_true", help="white noise on every sensor (NOISE)")
     ap.add_argument("--seed", type=int, default=1, help="the noise's seed")
     ap.add_argument("--log-dir", default=None, help="keep route files and ECU logs here")
@@ -570,23 +597,32 @@ def main():
     os.makedirs(work, exist_ok=True)
     bus = can.Bus(interface="socketcan", channel="vcan0",
                   can_filters=[{"can_id": 0x200, "can_mask": 0x700}, {"can_id": 0x300, "can_mask": 0x700}])
-    results, failed, broken = [], [], False
+    results, failed, broken, discarded = [], [], False, []
     print(f"{'case':<22} {'max|e|':>7} {'rms':>7} {'steer':>5} ss DR:dead-reckoned steps, GT:GNSS-timeout steps, "
           f"age:median fix age at the ECU's step, end, ECU flags/reasons (m, deg)", file=out, flush=True)
     try:
         for c in sel:
             while bus.recv(0) is not None:  # the previous run's last frames
                 pass
-            try:
-                r = run_case(c, a, vx, codec, bus, work)
-            except RuntimeError as exc:
-                r, broken = dict(name=c["name"], group=c["group"], error=str(exc)), True
+            for attempt in range(1 + a.timing_retries):
+                while bus.recv(0) is not None:
+                    pass
+                try:
+                    r = run_case(c, a, vx, codec, bus, work)
+                except RuntimeError as exc:
+                    r, broken = dict(name=c["name"], group=c["group"], error=str(exc)), True
+                if r.get("timing_ok", True) or attempt == a.timing_retries:
+                    break
+                discarded.append(r)       # the VM stalled: the run says more about the host than the ECU
+                print(row(r) + "  (timing outside its bounds: run again)", file=out, flush=True)
+            r["attempts"] = attempt + 1
             ok, why = gate(r, a.gate)
             r["gate_ok"], r["gate_why"] = ok, why
             results.append(r)
             if not ok:
                 failed.append(c["name"])
-            print(row(r) + ("" if a.gate == "none" else ("  PASS" if ok else f"  FAIL ({why})")), file=out, flush=True)
+            verdict = "  PASS" if a.gate == "must-show" or r["group"] == "ref" else "  measured"
+            print(row(r) + ("" if a.gate == "none" else (verdict if ok else f"  FAIL ({why})")), file=out, flush=True)
     finally:
         bus.shutdown()
     jit = [r for r in results if "send_late_ms" in r]
@@ -601,7 +637,7 @@ def main():
         print(f"gate {a.gate}: {len(results) - len(failed)} of {len(results)} met"
               + (f"; failed: {', '.join(failed)}" if failed else ""), file=out)
     if a.json:
-        json.dump({"cases": results, "gate": a.gate, "failed": failed}, sys.stdout, indent=1)
+        json.dump({"cases": results, "gate": a.gate, "failed": failed, "discarded": discarded}, sys.stdout, indent=1)
         print()
     if broken:
         return 3

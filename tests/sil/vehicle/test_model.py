@@ -115,6 +115,15 @@ class SuiteTest(unittest.TestCase):
         with self.assertRaises(ValueError):
             suite.lie_odometry("nonsense", 1, 1, 1)
 
+    def test_first_report_counts_only_new_fault_flags_not_blaming_the_gnss(self):
+        def st(t, ff=0, dr=0, verdict=1):
+            return (t, {"FaultFlags": ff, "DriftReasons": dr, "Verdict": verdict})
+        lie = 8.0
+        self.assertIsNone(suite.first_report([st(8.1, dr=0xFF, verdict=2), st(8.2, ff=1 | 4 | 16)], lie))
+        self.assertIsNone(suite.first_report([st(7.0, ff=8), st(8.5, ff=8)], lie))    # set before the lie
+        self.assertEqual(suite.first_report([st(7.0), st(8.4, ff=2), st(8.5, ff=8)], lie)[0], 8.4)
+        self.assertEqual(suite.first_report([st(8.3, ff=1 << 6)], lie)[0], 8.3)          # a widened FaultFlags
+
     def test_gates(self):
         base = dict(group="speed", max_elat_m=0.1, safe_stop=False, end="s_end")
         self.assertTrue(suite.gate(base)[0])
