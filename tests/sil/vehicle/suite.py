@@ -13,7 +13,7 @@ road-wheel offset. Ground truth: the true antenna point against the route file's
            [--repeat N] [--timing-retries N] [--noise [--seed N]] [--log-dir DIR] [--list]
 
 Exit status: 0 every gate met (or --gate none), 1 a gate failed, 2 usage, 3 a run could not be
-made (the ECU did not start, never Ready, ...).
+made (lmpc-ecu sent no ControllerStatus within 20 s). A car the ECU never engages is a gate failure.
 """
 import argparse
 import importlib.machinery
