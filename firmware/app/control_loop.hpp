@@ -11,6 +11,7 @@
 #include "app/input_stage.hpp"
 #include "app/output_stage.hpp"
 #include "app/safety_limits.hpp"
+#include "control/fix_propagation.hpp"
 #include "control/lmpc.hpp"
 #include "hal/can_bus.hpp"
 #include "hal/monotonic_clock.hpp"
@@ -69,6 +70,12 @@ inline constexpr Scalar kStandstill_mps = static_cast<Scalar>(0.1);
 // or late frame does not toggle Ready), and an Engage edge while Ready engages in the first of
 // this many periods that brings a fresh fix and odometry (the estimator starts on a fresh fix).
 inline constexpr int kReadyInputPeriods = 2;
+// The same in time: two control periods, and at least two periods of the slowest input the ECU
+// is made for (kInputTiming, 10 Hz), so that a 10 Hz receiver keeps Ready at a 20 ms loop.
+constexpr std::uint64_t readyInputAge_us(std::uint64_t control_period_us) {
+  const std::uint64_t by_rate = kReadyInputPeriods * std::uint64_t{kInputTiming[0].period_ms} * 1000u;
+  return kReadyInputPeriods * control_period_us > by_rate ? kReadyInputPeriods * control_period_us : by_rate;
+}
 inline constexpr int kEngagePendingPeriods = 3;
 
 // The configuration of each mode, as tools/sim's controllers of the same name use it. The
@@ -113,7 +120,7 @@ class ControlLoop {
   // path must outlive the loop and be loaded; an invalid configuration or an unloaded path puts
   // the loop in EcuState::Fault, where it never sends a command.
   ControlLoop(const LoopConfig& cfg, const PathT& path, const hal::MonotonicClock& clock)
-      : cfg_(cfg), path_(path), clock_(clock), lmpc_(cfg.mpc, cfg.supervisor, cfg.adaptation), inputs_(kPeriodMs) {
+      : cfg_(cfg), path_(path), clock_(clock), lmpc_(cfg.mpc, cfg.supervisor, cfg.adaptation) {
     lmpc_.setSupervision(cfg.mode != ControllerMode::Mpc);
     config_ok_ = path.loaded() && limitsValid(cfg.limits, cfg.mpc) && std::isfinite(cfg.v_ref_mps) &&
                  std::isfinite(cfg.mpc.reference_point_m) && cfg.mpc.reference_point_m >= 0 &&
@@ -127,7 +134,10 @@ class ControlLoop {
                                                   : std::uint64_t{inputs_.timeoutMs(InputId::Odometry)} * 1000u;
   }
 
+  // A received frame with the HAL's receive stamp (frame.stamp_us), or with rx_us, its arrival
+  // on the loop's monotonic clock (docs/integration.md, "Timing contract").
   void onFrame(const hal::CanFrame& frame) { inputs_.onFrame(frame, counters_); }
+  void onFrame(const hal::CanFrame& frame, std::uint64_t rx_us) { inputs_.onFrame(frame, rx_us, counters_); }
 
   // The bus's counters after a receive pass (app::reportBusState). A new bus-off event means
   // command frames were lost for an unknown time and the actuators may have fallen back on their
@@ -206,7 +216,7 @@ class ControlLoop {
     if (!active_ && config_ok_) {
       if (cfg_.auto_engage) {
         // The behaviour before the lifecycle: fresh inputs engage, no geometry check.
-        if (in.gnss_fresh && in.odometry_fresh && !rq.driver_override && !request_lost) activate(in, now_us);
+        if (in.gnss_fresh && in.odometry_recent && !rq.driver_override && !request_lost) activate(in, now_us);
       } else {
         productEngage(in, rq, ready, now_us);
       }
@@ -298,7 +308,7 @@ class ControlLoop {
   // First complete input set: the pose starts the estimator, the measured speed and steering
   // are the input "applied over the last period".
   void activate(const InputSnapshot& in, std::uint64_t now_us) {
-    lmpc_.reset(in.gnss_pose);
+    lmpc_.reset(fixAtStep(in));
     Input measured(in.odometry.wheel_speed_mps, in.measured_steer_rad);
     if (!have_u_) {
       const Scalar l = cfg_.limits.steer_max_rad;
@@ -352,7 +362,7 @@ class ControlLoop {
     namespace nr = protocol::not_ready;
     std::uint8_t r = 0;
     if (!fixRecent(in)) r |= nr::kGnss;
-    if (in.odometry_age_us > kReadyInputPeriods * static_cast<std::uint64_t>(Dims::kPeriodUs)) r |= nr::kOdometry;
+    if (in.odometry_age_us > readyInputAge_us(Dims::kPeriodUs)) r |= nr::kOdometry;
     if (geo.known) {
       if (!(std::fabs(geo.lateral_m) <= cfg_.ready_distance_m)) r |= nr::kOffPath;
       if (!(std::fabs(geo.heading_err_rad) <= cfg_.ready_heading_rad)) r |= nr::kHeading;
@@ -367,7 +377,7 @@ class ControlLoop {
   }
 
   static bool fixRecent(const InputSnapshot& in) {
-    return in.fix_age_us <= kReadyInputPeriods * static_cast<std::uint64_t>(Dims::kPeriodUs);
+    return in.fix_age_us <= readyInputAge_us(Dims::kPeriodUs);
   }
 
   // An Engage edge while Ready engages at once when this period's fix and odometry are fresh,
@@ -389,7 +399,7 @@ class ControlLoop {
     } else if (!ready) {
       engage_pending_ = 0;
       bump(counters_.engage_refused);
-    } else if (in.gnss_fresh && in.odometry_fresh) {
+    } else if (in.gnss_fresh && in.odometry_recent) {
       engage_pending_ = 0;
       activate(in, now_us);
     } else if (--engage_pending_ == 0) {
@@ -439,15 +449,30 @@ class ControlLoop {
     return v;
   }
 
+  // This step's fix moved from its receive instant to now over its age (gnss_age_us): with the
+  // odometry's speed and yaw rate when it is at most its max age old, otherwise with the last
+  // command through the model (as the supervisor predicts without odometry). NaN when not fresh.
+  State fixAtStep(const InputSnapshot& in) const {
+    if (!in.gnss_fresh) return in.gnss_pose;
+    const Scalar age_s = static_cast<Scalar>(in.gnss_age_us) * static_cast<Scalar>(1e-6);
+    const bool odo = in.odometry_recent && odometryUsable(in.odometry);
+    const Scalar v = odo ? in.odometry.wheel_speed_mps : u_sent_(kV);
+    const Scalar r = odo ? in.odometry.yaw_rate_rps : KinematicBicycle{cfg_.mpc.wheelbase_m}.yawRate(u_sent_);
+    return propagatePose(in.gnss_pose, cfg_.mpc.reference_point_m, v, r, age_s);
+  }
+
   void runController(const InputSnapshot& in, Scalar cruise_mps, ControllerReport& rep) {
     if (in.odometry_timeout) latch(SafeStopCause::OdometryTimeout);
-    if (!in.gnss_fresh) bump(counters_.gnss_missing_steps);
+    // No fix this step: between two fixes of a slower GNSS (predicted, not drift), or one was
+    // due (lost, rejected, timed out, too old: dead reckoning as a drift).
+    const FixInput fix_in = !in.gnss_fresh && in.gnss_between_fixes ? FixInput::NoNewFix : FixInput::Measured;
+    if (!in.gnss_fresh) bump(fix_in == FixInput::NoNewFix ? counters_.gnss_between_steps : counters_.gnss_missing_steps);
     // In a safe stop the reference runs at the ramp's speed, so the horizon matches the car.
     const Scalar ramp_v = safeStopSpeed(cfg_.limits, u_sent_(kV), kPeriod_s);
     const Scalar v_ref = safe_stop_ ? ramp_v : cruise_mps;
     // The road-wheel angle travels in the odometry frame: stale with it.
     const Scalar steer_meas = in.odometry_fresh ? in.measured_steer_rad : std::numeric_limits<Scalar>::quiet_NaN();
-    last_ = lmpc_.step(path_, in.gnss_pose, in.odometry, u_sent_, v_ref, steer_meas);
+    last_ = lmpc_.step(path_, fixAtStep(in), in.odometry, u_sent_, v_ref, steer_meas, fix_in);
     ++steps_active_;
     const MpcStepResult& m = last_.mpc;
     if (m.status != QpStatus::Solved) bump(counters_.qp_not_solved);

@@ -401,9 +401,10 @@ class Runner {
   }
 
   // Lockstep (docs/app.md): the SIL harness is the time master. The frames received since the
-  // previous SilTick are the period's; the tick carries the step's simulated time t, the frames
-  // are stamped t - T + 1 us (received during the period the step closes), then the step runs at
-  // t. Loss, delay, reordering or a total outage of input frames cannot stall or shift a step.
+  // previous SilTick are the period's; the tick carries the step's simulated time t, at which the
+  // harness sampled them: they are stamped t - 1 us (received in the period the step closes, an
+  // age under kMinPropagationAge_s: used as they are), then the step runs at t. Loss, delay,
+  // reordering or a total outage of input frames cannot stall or shift a step.
   int runLockstep(std::uint32_t period_us) {
     for (;;) {
       if (stopRequested(sigs_)) {
@@ -435,7 +436,7 @@ class Runner {
           continue;
         }
         const std::uint64_t now_us = std::uint64_t{t.value.sim_time_ms} * 1000u;
-        const std::uint64_t stamp_us = now_us >= period_us ? now_us - period_us + 1 : 1;
+        const std::uint64_t stamp_us = now_us >= 1 ? now_us - 1 : 0;
         for (std::size_t i = 0; i < pending_count_; ++i) {
           pending_[i].stamp_us = stamp_us;  // simulated time: timeouts count simulated periods
           loop_.onFrame(pending_[i]);

@@ -17,7 +17,12 @@ struct FaultCounters {
   std::uint32_t gnss_no_fix = 0;       // valid frame, but FixQuality/HeadingQuality unusable
   std::uint32_t gnss_timeouts = 0;     // outages of GNSS_Position or GNSS_Heading, once each
   std::uint32_t odometry_timeouts = 0; // outages of Odometry, once each
-  std::uint32_t gnss_missing_steps = 0;  // steps run without a fresh GNSS pose (dead reckoned)
+  std::uint32_t gnss_missing_steps = 0;  // steps run without a fresh GNSS pose where one was due (dead reckoned)
+  std::uint32_t gnss_between_steps = 0;  // steps between two fixes of a slower GNSS (predicted, not drift)
+  std::uint32_t gnss_unpaired = 0;       // a GNSS_Position or GNSS_Heading dropped without its partner
+  std::uint32_t gnss_too_old = 0;        // a complete fix older than its max age at the step: not used
+  std::uint32_t stamp_behind = 0;        // a receive stamp behind the input's previous one: raised to it
+  std::uint32_t stamp_future = 0;        // a receive stamp after the step's time: pulled back to it
   // Controller.
   std::uint32_t qp_not_solved = 0;     // QpStatus other than Solved
   std::uint32_t qp_fallbacks = 0;      // QP result unusable: shifted previous plan applied
@@ -57,6 +62,11 @@ inline constexpr FaultCounterField kFaultCounterFields[] = {
     {"gnss_timeouts", &FaultCounters::gnss_timeouts},
     {"odometry_timeouts", &FaultCounters::odometry_timeouts},
     {"gnss_missing_steps", &FaultCounters::gnss_missing_steps},
+    {"gnss_between_steps", &FaultCounters::gnss_between_steps},
+    {"gnss_unpaired", &FaultCounters::gnss_unpaired},
+    {"gnss_too_old", &FaultCounters::gnss_too_old},
+    {"stamp_behind", &FaultCounters::stamp_behind},
+    {"stamp_future", &FaultCounters::stamp_future},
     {"qp_not_solved", &FaultCounters::qp_not_solved},
     {"qp_fallbacks", &FaultCounters::qp_fallbacks},
     {"projections", &FaultCounters::projections},

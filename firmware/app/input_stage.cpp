@@ -22,50 +22,51 @@ void countRejection(protocol::Status s, FaultCounters& c) {
   }
 }
 
-// Timeout at this control period: the table's timeout is for its own period.
-std::uint32_t scaledTimeoutMs(const protocol::FrameSpec& f, std::uint16_t period_ms) {
-  return static_cast<std::uint32_t>(f.timeout_ms) * period_ms / f.period_ms;
-}
-
 bool positionUsable(const protocol::GnssPosition& p) {
   return p.fix != protocol::FixQuality::NoFix && p.fix != protocol::FixQuality::DeadReckoning;
 }
 
 }  // namespace
 
-InputStage::InputStage(std::uint16_t control_period_ms) {
-  timeout_ms_[0] = scaledTimeoutMs(protocol::kGnssPosition, control_period_ms);
-  timeout_ms_[1] = scaledTimeoutMs(protocol::kGnssHeading, control_period_ms);
-  timeout_ms_[2] = scaledTimeoutMs(protocol::kOdometry, control_period_ms);
-  req_timeout_ms_ = scaledTimeoutMs(protocol::kVehicleRequest, control_period_ms);
-  pair_window_us_ = static_cast<std::uint32_t>(control_period_ms) * 1000u / 4u;
+InputStage::InputStage() {
+  for (int i = 0; i < kInputCount; ++i) timeout_ms_[i] = kInputTiming[i].timeout_ms;
+  req_timeout_ms_ = kRequestTiming.timeout_ms;
 }
 
-void InputStage::onFrame(const hal::CanFrame& frame, FaultCounters& c) {
-  protocol::Status s = protocol::Status::UnknownId;
+void InputStage::onFrame(const hal::CanFrame& frame_in, std::uint64_t rx_us, FaultCounters& c) {
+  hal::CanFrame frame = frame_in;
   int i = -1;
-  if (frame.id == protocol::kGnssPosition.id) {
-    i = 0;
+  if (frame.id == protocol::kGnssPosition.id) i = 0;
+  else if (frame.id == protocol::kGnssHeading.id) i = 1;
+  else if (frame.id == protocol::kOdometry.id) i = 2;
+  // Receive stamps never run backwards per input: a stamp behind the last accepted one is raised.
+  const bool is_request = frame.id == protocol::kVehicleRequest.id;
+  const bool have_prev = is_request ? req_ever_ : (i >= 0 && ever_[i]);
+  const std::uint64_t prev_us = is_request ? req_stamp_us_ : (i >= 0 ? stamp_us_[i] : 0);
+  const bool behind = have_prev && rx_us < prev_us;
+  frame.stamp_us = behind ? prev_us : rx_us;
+  protocol::Status s = protocol::Status::UnknownId;
+  if (i == 0) {
     const auto d = protocol::decode<protocol::GnssPosition>(frame, rx_[i]);
     s = d.status;
     if (s == protocol::Status::Ok) pos_ = d.value;
-  } else if (frame.id == protocol::kGnssHeading.id) {
-    i = 1;
+  } else if (i == 1) {
     const auto d = protocol::decode<protocol::GnssHeading>(frame, rx_[i]);
     s = d.status;
     if (s == protocol::Status::Ok) heading_ = d.value;
-  } else if (frame.id == protocol::kOdometry.id) {
-    i = 2;
+  } else if (i == 2) {
     const auto d = protocol::decode<protocol::Odometry>(frame, rx_[i]);
     s = d.status;
     if (s == protocol::Status::Ok) odo_ = d.value;
-  } else if (frame.id == protocol::kVehicleRequest.id) {
+  } else if (is_request) {
     const auto d = protocol::decode<protocol::VehicleRequest>(frame, req_rx_);
     countRejection(d.status, c);
     if (d.status != protocol::Status::Ok) {
       req_rejected_ = true;
       return;
     }
+    if (behind) bump(c.stamp_behind);
+    req_stamp_us_ = frame.stamp_us;
     const protocol::VehicleRequest& r = d.value;
     if (!req_stale_) {  // edges only between frames of one unbroken sequence
       if (r.engage && !req_prev_engage_) req_engage_rise_ = true;
@@ -82,6 +83,8 @@ void InputStage::onFrame(const hal::CanFrame& frame, FaultCounters& c) {
   countRejection(s, c);
   if (i < 0) return;
   if (s == protocol::Status::Ok) {
+    if (behind) bump(c.stamp_behind);
+    stamp_us_[i] = frame.stamp_us;
     fresh_[i] = true;
     ever_[i] = true;
   } else {
@@ -89,8 +92,43 @@ void InputStage::onFrame(const hal::CanFrame& frame, FaultCounters& c) {
   }
 }
 
+// A stamp after the step's time (a clock that jumped, a wrong stamp) would keep its input from
+// ever timing out: it is pulled back to now_us, once, and counted.
+void InputStage::clampFutureStamps(std::uint64_t now_us, FaultCounters& c) {
+  for (int i = 0; i < kInputCount; ++i) {
+    if (!ever_[i] || stamp_us_[i] <= now_us) continue;
+    stamp_us_[i] = now_us;
+    if (rx_[i].last_valid_us > now_us) rx_[i].last_valid_us = now_us;
+    bump(c.stamp_future);
+  }
+  if (req_ever_ && req_stamp_us_ > now_us) {
+    req_stamp_us_ = now_us;
+    if (req_rx_.last_valid_us > now_us) req_rx_.last_valid_us = now_us;
+    bump(c.stamp_future);
+  }
+}
+
+// Position and heading become one fix once both came since the last fix, received within
+// kGnssPairWindowMs of each other, wherever the steps fall between them. Two that are further
+// apart: the older is dropped (counted) and the newer waits for its partner.
+bool InputStage::pairGnss(FaultCounters& c) {
+  pending_[0] = pending_[0] || fresh_[0];
+  pending_[1] = pending_[1] || fresh_[1];
+  if (!pending_[0] || !pending_[1]) return false;
+  const std::uint64_t tp = stamp_us_[0], th = stamp_us_[1];
+  const std::uint64_t gap_us = tp > th ? tp - th : th - tp;
+  if (gap_us <= std::uint64_t{kGnssPairWindowMs} * 1000u) {
+    pending_[0] = pending_[1] = false;
+    return true;
+  }
+  pending_[tp < th ? 0 : 1] = false;
+  bump(c.gnss_unpaired);
+  return false;
+}
+
 InputSnapshot InputStage::take(std::uint64_t now_us, bool check_timeouts, FaultCounters& c) {
   InputSnapshot s;
+  clampFutureStamps(now_us, c);
   bool timed_out[kInputCount] = {};
   if (check_timeouts) {
     for (int i = 0; i < kInputCount; ++i) {
@@ -104,36 +142,38 @@ InputSnapshot InputStage::take(std::uint64_t now_us, bool check_timeouts, FaultC
   s.gnss_rejected = rejected_[0] || rejected_[1];
   s.odometry_rejected = rejected_[2];
 
-  // A pair: both this period, or straddling the boundary (each frame once).
-  const std::uint64_t tp = rx_[0].last_valid_us, th = rx_[1].last_valid_us;
-  const bool close = (tp > th ? tp - th : th - tp) <= pair_window_us_;
-  const bool straddle = ((fresh_[0] && !fresh_[1] && half_[1]) || (fresh_[1] && !fresh_[0] && half_[0])) && close;
-  const bool gnss_arrived = (fresh_[0] && fresh_[1]) || straddle;
-  half_[0] = fresh_[0] && !gnss_arrived;
-  half_[1] = fresh_[1] && !gnss_arrived;
+  const bool gnss_arrived = pairGnss(c);
   const bool gnss_fix = positionUsable(pos_) && heading_.quality != protocol::HeadingQuality::None;
-  s.gnss_fresh = gnss_arrived && gnss_fix && !s.gnss_timeout;
+  const std::uint64_t pair_us = stamp_us_[0] > stamp_us_[1] ? stamp_us_[0] : stamp_us_[1];
+  const std::uint64_t pair_age_us = now_us - pair_us;  // stamps are at most now_us (above)
+  s.gnss_too_old = gnss_arrived && gnss_fix && pair_age_us > std::uint64_t{kInputTiming[0].max_age_ms} * 1000u;
+  if (s.gnss_too_old) bump(c.gnss_too_old);
+  s.gnss_fresh = gnss_arrived && gnss_fix && !s.gnss_timeout && !s.gnss_too_old;
   if (gnss_arrived && !gnss_fix) bump(c.gnss_no_fix);
   if (s.gnss_fresh) {
     s.gnss_pose = State(static_cast<Scalar>(pos_.x_m), static_cast<Scalar>(pos_.y_m),
                         static_cast<Scalar>(heading_.heading_rad));
+    s.gnss_age_us = pair_age_us;
     have_fix_ = true;
     fix_pose_ = s.gnss_pose;
-    fix_stamp_us_ = tp > th ? tp : th;
+    fix_stamp_us_ = pair_us;
   } else {
     s.gnss_pose.setConstant(std::numeric_limits<Scalar>::quiet_NaN());
   }
+  if (have_fix_) {
+    s.last_fix_pose = fix_pose_;
+    s.fix_age_us = now_us > fix_stamp_us_ ? now_us - fix_stamp_us_ : 0;
+  }
+  s.gnss_between_fixes = !s.gnss_fresh && !gnss_arrived && !s.gnss_rejected && !s.gnss_timeout && have_fix_ &&
+                         s.fix_age_us <= std::uint64_t{kInputTiming[0].timeout_ms} * 1000u;
   // Odometry is held for up to its timeout: a frame landing just after the step is not lost.
   s.odometry_fresh = fresh_[2];
   s.odometry.valid = ever_[2] && !s.odometry_timeout;
   s.odometry.wheel_speed_mps = static_cast<Scalar>(odo_.wheel_speed_mps);
   s.odometry.yaw_rate_rps = static_cast<Scalar>(odo_.yaw_rate_rps);
   s.measured_steer_rad = static_cast<Scalar>(odo_.steer_rad);
-  if (have_fix_) {
-    s.last_fix_pose = fix_pose_;
-    s.fix_age_us = now_us > fix_stamp_us_ ? now_us - fix_stamp_us_ : 0;
-  }
-  if (ever_[2]) s.odometry_age_us = now_us > rx_[2].last_valid_us ? now_us - rx_[2].last_valid_us : 0;
+  if (ever_[2]) s.odometry_age_us = now_us - stamp_us_[2];
+  s.odometry_recent = s.odometry.valid && s.odometry_age_us <= std::uint64_t{kInputTiming[2].max_age_ms} * 1000u;
 
   for (int i = 0; i < kInputCount; ++i) fresh_[i] = rejected_[i] = false;
   return s;
@@ -176,7 +216,7 @@ void InputStage::clearValues() {
     rx_[i].timed_out = false;
     fresh_[i] = rejected_[i] = ever_[i] = false;
   }
-  half_[0] = half_[1] = false;
+  pending_[0] = pending_[1] = false;
   have_fix_ = false;
   pos_ = protocol::GnssPosition{};
   heading_ = protocol::GnssHeading{};

@@ -1,5 +1,6 @@
-// Receive side of the loop: E2E receivers per input frame, the latest accepted values, and
-// freshness per step. Frames are fed as they arrive; take() closes one control period.
+// Receive side of the loop: E2E receivers per input frame, the latest accepted values with their
+// receive stamps, and what is new per step. Frames are fed as they arrive; take() closes one
+// control period. Timing contract (rates, ages, timeouts): docs/integration.md, "Timing contract".
 #pragma once
 
 #include <cstdint>
@@ -16,14 +17,43 @@ namespace lmpc::app {
 enum class InputId : std::uint8_t { GnssPosition = 0, GnssHeading = 1, Odometry = 2 };
 inline constexpr int kInputCount = 3;
 
+// What the ECU expects of one input, in milliseconds of the loop's monotonic clock and the same
+// at every control period: the slowest period it is made for, the oldest a new value may be at
+// a step to be used (moved to the step's instant), and the timeout after the last accepted frame.
+struct InputTiming {
+  std::uint16_t period_ms;   // sent at least this often (10 Hz); faster is fine
+  std::uint16_t max_age_ms;  // older at the step that takes it: not used (GNSS) / not propagated with (odometry)
+  std::uint16_t timeout_ms;  // no accepted frame for longer: timeout (FaultFlags, docs/can.md)
+};
+inline constexpr InputTiming kInputTiming[kInputCount] = {
+    {100, 150, 300},  // GNSS_Position
+    {100, 150, 300},  // GNSS_Heading
+    {100, 150, 300},  // Odometry
+};
+inline constexpr InputTiming kRequestTiming = {100, 0, 300};  // VehicleRequest (not a measurement)
+// GNSS_Position and GNSS_Heading received at most this far apart are one fix.
+inline constexpr std::uint32_t kGnssPairWindowMs = 25;
+static_assert(kInputTiming[0].timeout_ms == protocol::kGnssPosition.timeout_ms &&
+                  kInputTiming[1].timeout_ms == protocol::kGnssHeading.timeout_ms &&
+                  kInputTiming[2].timeout_ms == protocol::kOdometry.timeout_ms &&
+                  kRequestTiming.timeout_ms == protocol::kVehicleRequest.timeout_ms,
+              "the timeouts are the DBC's LmpcTimeoutMs");
+
 // What one control period delivered.
 struct InputSnapshot {
-  // Position and heading accepted this period, both with a usable fix; or, when the two straddle
-  // the period boundary, one this period and the other in the previous one within a quarter
-  // period of it (a receiver sends them back to back; the ECU's wake-up can fall between them).
+  // A new fix this step: a position and a heading accepted since the last fix, received within
+  // kGnssPairWindowMs of each other (wherever the step falls between them), both with a usable
+  // fix and at most max_age_ms old.
   bool gnss_fresh = false;
-  State gnss_pose = State::Zero();  // NaN unless gnss_fresh: the supervisor then dead-reckons
+  State gnss_pose = State::Zero();  // NaN unless gnss_fresh; as received (not moved to now_us)
+  std::uint64_t gnss_age_us = 0;    // of gnss_pose at now_us (the later of its two stamps)
+  // No new fix is due: none arrived, nothing GNSS was rejected this step, no timeout, and the
+  // last fix is younger than the GNSS timeout (a receiver slower than the control rate). The
+  // supervisor predicts without counting it as drift (FixInput::NoNewFix).
+  bool gnss_between_fixes = false;
+  bool gnss_too_old = false;      // a complete pair came, older than its max age: not used, counted
   bool odometry_fresh = false;    // an odometry frame was accepted this period
+  bool odometry_recent = false;   // valid and at most its max age old: the fix is moved with it
   lmpc::Odometry odometry;        // latest accepted; valid false once timed out or never seen
   Scalar measured_steer_rad = 0;  // latest accepted road-wheel angle
   bool gnss_timeout = false;      // GNSS_Position or GNSS_Heading older than its timeout
@@ -54,11 +84,16 @@ struct RequestSnapshot {
 
 class InputStage {
  public:
-  // control_period_ms scales the tables' timeouts (3 periods at the table's 100 ms).
-  explicit InputStage(std::uint16_t control_period_ms);
+  // Timeouts and ages come from kInputTiming, the same at every control period.
+  InputStage();
 
-  // Decodes one received frame; every rejection is counted in c and in the frame's receiver.
-  void onFrame(const hal::CanFrame& frame, FaultCounters& c);
+  // Decodes one received frame stamped rx_us on arrival (the loop's monotonic clock); every
+  // rejection is counted in c and in the frame's receiver. A stamp behind the input's previous
+  // accepted one is raised to it and counted (stamp_behind); one ahead of the next step's time is
+  // pulled back to it there and counted (stamp_future).
+  void onFrame(const hal::CanFrame& frame, std::uint64_t rx_us, FaultCounters& c);
+  // The same with the HAL's receive stamp, frame.stamp_us.
+  void onFrame(const hal::CanFrame& frame, FaultCounters& c) { onFrame(frame, frame.stamp_us, c); }
 
   // Closes the period ending at now_us. check_timeouts false (before the loop is active) leaves
   // the timeout counters alone.
@@ -84,8 +119,10 @@ class InputStage {
   bool fresh_[kInputCount] = {};
   bool rejected_[kInputCount] = {};
   bool ever_[kInputCount] = {};
-  bool half_[2] = {};             // an unpaired GNSS frame of the previous period (position, heading)
-  std::uint32_t pair_window_us_ = 0;
+  std::uint64_t stamp_us_[kInputCount] = {};  // receive stamp of the last accepted frame
+  bool pending_[2] = {};          // a GNSS frame not yet part of a fix (position, heading)
+  bool pairGnss(FaultCounters& c);
+  void clampFutureStamps(std::uint64_t now_us, FaultCounters& c);
   bool have_fix_ = false;
   State fix_pose_ = State::Zero();
   std::uint64_t fix_stamp_us_ = 0;
@@ -97,6 +134,7 @@ class InputStage {
   std::uint32_t req_timeout_ms_ = 0;
   protocol::VehicleRequest req_{};
   bool req_ever_ = false;
+  std::uint64_t req_stamp_us_ = 0;
   bool req_stale_ = true;        // no frame within the timeout (start-up: none yet)
   bool req_rejected_ = false;
   bool req_prev_engage_ = true;  // true: an Engage of 1 is not an edge (first frame, after an outage)

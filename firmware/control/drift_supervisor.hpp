@@ -4,6 +4,8 @@
 // held; only the selected one runs. Nothing is allocated.
 #pragma once
 
+#include <limits>
+
 #include "control/drift_supervisor_params.hpp"
 #include "control/paper_supervisor.hpp"
 #include "control/robust_supervisor.hpp"
@@ -35,10 +37,13 @@ class DriftSupervisor {
   // meas: GNSS pose chi_meas(k); prev_estimate: the estimate this supervisor returned last step;
   // applied_u: input applied over the last period; odo: odometry of the last period (the
   // paper's supervisor uses none).
+  // fix: FixInput::NoNewFix on a step between two fixes of a slower GNSS (robust mode: predicted,
+  // not drift; paper mode: a missing fix).
   SupervisorVerdict update(const State& meas, const State& prev_estimate, const Input& applied_u,
-                           const Odometry& odo, Scalar period_s) {
-    return robustMode() ? robust_.update(meas, prev_estimate, applied_u, odo, period_s, nullptr)
-                        : paper_.update(meas, prev_estimate, applied_u, period_s, nullptr);
+                           const Odometry& odo, Scalar period_s, FixInput fix = FixInput::Measured) {
+    if (robustMode()) return robust_.update(meas, prev_estimate, applied_u, odo, period_s, nullptr, fix);
+    return paper_.update(fix == FixInput::NoNewFix ? State::Constant(std::numeric_limits<Scalar>::quiet_NaN()) : meas,
+                         prev_estimate, applied_u, period_s, nullptr);
   }
 
   // Same, with the reference point of eq. 22 for PredictionModel::Linearized.

@@ -136,8 +136,17 @@ struct SupervisorParams {
   Scalar lever_arm_heading_tol_rad = degToRad(static_cast<Scalar>(2));
 };
 
+// What the measurement given to update() is. A GNSS slower than the control rate has steps with
+// no fix due: the robust supervisor then predicts without counting drift (docs/supervisor.md,
+// "Steps between fixes"); the paper's supervisor treats them as a missing fix.
+enum class FixInput : std::uint8_t {
+  Measured,  // this step's fix; non-finite: lost, rejected or timed out (drift, dead reckoning)
+  NoNewFix,  // no fix is due this step and the last is younger than its timeout (meas ignored)
+};
+
 struct SupervisorVerdict {
   bool drifted = false;               // true: estimate is the prediction, not the measurement
+  bool no_new_fix = false;            // a step between fixes: estimate predicted, not drift
   std::uint16_t reasons = drift_reason::kNone;
   State estimate = State::Zero();     // pose to give the MPC (eq. 21)
   Scalar dead_reckon_time_s = 0;      // since the last accepted measurement

@@ -72,13 +72,16 @@ class Lmpc {
   // meas: GNSS pose of this instant; odo: odometry of the last period; u_prev: the input
   // applied over the last period (what was really sent, after the safety layer);
   // steer_actual_rad: measured road-wheel angle (NaN when unknown: no understeer or steering-lag
-  // identification, and the prediction starts from the commanded angle).
+  // identification, and the prediction starts from the commanded angle); fix: NoNewFix on a step
+  // between two fixes of a GNSS slower than the control rate (meas_point is then ignored).
   template <class PathT>
   const LmpcStepResult& step(const PathT& path, const State& meas_point, const Odometry& odo, const Input& u_prev,
-                             Scalar v_ref_mps, Scalar steer_actual_rad = std::numeric_limits<Scalar>::quiet_NaN()) {
+                             Scalar v_ref_mps, Scalar steer_actual_rad = std::numeric_limits<Scalar>::quiet_NaN(),
+                             FixInput fix = FixInput::Measured) {
     LmpcStepResult& r = result_;
     // Supervisor, estimator, adaptation and MPC work at the rear axle, the model's point.
-    const State meas = measuredRearAxle(meas_point, odo, u_prev);
+    const State meas = fix == FixInput::NoNewFix ? State::Constant(std::numeric_limits<Scalar>::quiet_NaN())
+                                                 : measuredRearAxle(meas_point, odo, u_prev);
     if (!have_estimate_ && allFinite(meas.data(), kNx)) {
       estimate_ = meas;
       have_estimate_ = true;
@@ -92,7 +95,7 @@ class Lmpc {
       return r;
     }
     if (supervised_) {
-      r.verdict = supervisor_.update(meas, estimate_, u_prev, odo, kPeriod_s);
+      r.verdict = supervisor_.update(meas, estimate_, u_prev, odo, kPeriod_s, fix);
     } else {
       r.verdict = SupervisorVerdict{};
       const bool finite = allFinite(meas.data(), kNx);

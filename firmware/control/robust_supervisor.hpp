@@ -65,8 +65,16 @@ class RobustSupervisor {
   // u_in: input applied over the last period; odo: odometry of the last period; ref: the
   // reference point of eq. 22 for PredictionModel::Linearized without odometry (or nullptr).
   // Kept out of line: the Cortex-M7 timing (tools/timing/m7_icount.py) starts at its entry.
+  // fix NoNewFix (a step between two fixes of a slower GNSS, meas_in ignored): while Trusting the
+  // estimate is predicted like dead reckoning but the verdict is not drifted and no budget runs;
+  // the prediction's uncertainty grows until the next fix widens its gates by it, and the
+  // step-to-step tests span the whole gap. Should dead reckoning follow (a missing or rejected
+  // fix), its budget counts from the last fix, these steps included. While dead reckoning
+  // NoNewFix is a missing fix, as before.
   [[gnu::noinline]] inline SupervisorVerdict update(const State& meas_in, const State& prev, const Input& u_in,
-                                                    const Odometry& odo, Scalar period_s, const LinearizationPoint* ref);
+                                                    const Odometry& odo, Scalar period_s, const LinearizationPoint* ref,
+                                                    FixInput fix = FixInput::Measured);
+  Scalar timeBetweenFixes_s() const { return coast_time_s_; }  // steps predicted since the last fix (Trusting)
 
  private:
   struct Motion {  // what the prediction assumes over this period
@@ -95,6 +103,7 @@ class RobustSupervisor {
   // and their uncertainties, and what the checks found.
   struct StepContext {
     Scalar t_s = 0;
+    Scalar gap_s = 0;  // since the previous fix: t_s plus the steps between fixes
     bool meas_ok = false;
     State meas = State::Zero();
     Input u = Input::Zero();
@@ -146,6 +155,7 @@ class RobustSupervisor {
   Decision decide(const StepContext& c, const State& prev, SupervisorVerdict& v);
   void transitions(const StepContext& c, Decision& d, SupervisorVerdict& v);
   void carryAnchor(const StepContext& c, const Decision& d, const SupervisorVerdict& v);
+  SupervisorVerdict betweenFixes(StepContext& c, const State& prev, const LinearizationPoint* ref);
 
   LocationEstimator estimator_;
   SupervisorParams params_;
@@ -171,6 +181,9 @@ class RobustSupervisor {
   Scalar innov_mean_[2] = {0, 0};
   Scalar innov_var_[2] = {0, 0};
   Scalar variance_time_s_ = 0;  // time the variance has been fed, for its warm-up
+  Scalar coast_time_s_ = 0;  // steps between fixes since the last fix (Trusting)
+  Scalar coast_dist_m_ = 0;
+  TrackUnc coast_unc_;       // bounds on the predicted pose's error over them
   bool safe_stop_latched_ = false;
   bool started_ = false;         // false until the first call after reset()
   bool last_odo_valid_ = false;  // odometry sample of the previous call, for linear v, r
@@ -439,10 +452,12 @@ inline void RobustSupervisor::predictTracks(StepContext& c, const State& prev, c
       unc0.base_yaw_rate_rps = heading_unc_.base_yaw_rate_rps;
     }
   }
+  if (!deadReckoning() && coast_time_s_ > 0) unc0 = coast_unc_;  // the track since the last fix
   c.unc_next = grow(unc0, c);
   TrackUnc step0;
   step0.base_valid = c.m.two_samples;
   step0.base_yaw_rate_rps = last_odo_.yaw_rate_rps;
+  if (coast_time_s_ > 0) step0 = coast_unc_;  // the previous fix was carried on over the gap
   const TrackUnc step_unc = grow(step0, c);
   c.step_pos_unc = step_unc.pos_m;
   c.step_head_unc = step_unc.heading();
@@ -467,7 +482,7 @@ inline void RobustSupervisor::checkStepConsistency(StepContext& c, const Lineari
   const CheckResult sc = robustChecks(c.meas, last_meas_, pred_last, c.m.speed_mps,
                                       robustGates(c.m, c.t_s, c.step_pos_unc, c.step_head_unc));
   c.step_ok = (sc.reasons & ~drift_reason::kHeadingRate) == drift_reason::kNone;
-  if (c.step_ok && c.use_odo) updateInnovationTests(c.meas, pred_last, c.m, c.t_s);
+  if (c.step_ok && c.use_odo) updateInnovationTests(c.meas, pred_last, c.m, c.gap_s);
   // A fix that breaks the chain while dead reckoning starts a new one: the sums measured the
   // old chain (e.g. a ramp that has just stopped), not this one.
   if (!c.step_ok && deadReckoning()) {
@@ -477,7 +492,7 @@ inline void RobustSupervisor::checkStepConsistency(StepContext& c, const Lineari
   // The slip model learns only from fixes the slow-drift tests find quiet, so a ramp that
   // correlates with v r for a while is not absorbed into the gains.
   if (c.step_ok && (sc.reasons & drift_reason::kHeadingRate) == 0 && c.m.two_samples && params_.slip_model &&
-      !deadReckoning() && heading_state_ == HeadingState::Measured &&
+      coast_time_s_ == 0 && !deadReckoning() && heading_state_ == HeadingState::Measured &&
       cusumRatio() < params_.slip_adapt_max_cusum_ratio) {
     c.slip_fit = true;
     c.slip_fit_pred = predict(last_meas_, c.u, c.odo, c.m, c.t_s, ref, false);
@@ -581,8 +596,9 @@ inline void RobustSupervisor::transitions(const StepContext& c, Decision& d, Sup
     v.estimate = rollback ? c.anchor_pred : c.pred;  // eq. 21
     unc_ = rollback ? c.anchor_unc_next : c.unc_next;
     v.rolled_back = rollback;
-    if (state_ == TrustState::Trusting) {
-      dr_time_s_ = dr_dist_m_ = 0;
+    if (state_ == TrustState::Trusting) {  // from the last fix: steps between fixes before it count
+      dr_time_s_ = coast_time_s_;
+      dr_dist_m_ = coast_dist_m_;
       consistent_count_ = 0;
     }
     state_ = consistent_count_ > 0 ? TrustState::Reacquiring : TrustState::DeadReckoning;
@@ -626,10 +642,55 @@ inline void RobustSupervisor::carryAnchor(const StepContext& c, const Decision& 
   }
 }
 
+// A step between two fixes while Trusting: the estimate, the previous fix (the base of the
+// step-to-step tests) and the anchor are carried on by the prediction, the uncertainty grows;
+// no state changes, no budget runs (a predicted heading keeps its own time running).
+inline SupervisorVerdict RobustSupervisor::betweenFixes(StepContext& c, const State& prev,
+                                                        const LinearizationPoint* ref) {
+  predictTracks(c, prev, ref);
+  SupervisorVerdict v;
+  v.estimate = c.pred;
+  v.no_new_fix = true;
+  if (last_meas_valid_) {
+    const State carried = predict(last_meas_, c.u, c.odo, c.m, c.t_s, ref);
+    last_raw_heading_rad_ = wrapAngle(last_raw_heading_rad_ + wrapAngle(carried(kPhi) - last_meas_(kPhi)));
+    last_meas_ = carried;
+  }
+  if (anchor_valid_) {
+    anchor_ = c.anchor_pred;
+    anchor_valid_ = allFinite(c.anchor_pred.data(), kNx);
+    anchor_age_s_ += c.t_s;
+    anchor_unc_ = c.anchor_unc_next;
+  }
+  coast_unc_ = c.unc_next;
+  coast_time_s_ += c.t_s;
+  coast_dist_m_ += c.m.dist_m;
+  if (heading_state_ == HeadingState::Predicted) heading_time_s_ += c.t_s;
+  const Scalar tol = static_cast<Scalar>(1e-4);
+  if (heading_time_s_ >= params_.heading_budget_time_s * (1 - tol)) {
+    v.reasons |= drift_reason::kDeadReckonBudget;
+    safe_stop_latched_ = true;
+  }
+  last_odo_valid_ = c.use_odo;
+  if (c.use_odo) last_odo_ = c.odo;
+  v.drifted = heading_state_ == HeadingState::Predicted;
+  v.heading_predicted = v.drifted;
+  v.heading_predicted_time_s = heading_time_s_;
+  v.cusum_ratio = cusumRatio();
+  v.variance_ratio = varianceRatio(c.t_s);
+  v.dead_reckon_time_s = dr_time_s_;
+  v.dead_reckon_distance_m = dr_dist_m_;
+  v.safe_stop_requested = safe_stop_latched_;
+  v.reacquire_progress = consistent_count_;
+  return v;
+}
+
 SupervisorVerdict RobustSupervisor::update(const State& meas_in, const State& prev, const Input& u_in,
-                                                  const Odometry& odo, Scalar period_s, const LinearizationPoint* ref) {
+                                                  const Odometry& odo, Scalar period_s, const LinearizationPoint* ref,
+                                                  FixInput fix) {
   StepContext c;
-  c.meas_ok = allFinite(meas_in.data(), kNx);
+  const bool between = fix == FixInput::NoNewFix;
+  c.meas_ok = !between && allFinite(meas_in.data(), kNx);
   c.meas = meas_in;
   if (c.meas_ok) c.meas(kPhi) = wrapAngle(c.meas(kPhi));
   c.use_odo = odometryUsable(odo);
@@ -652,6 +713,10 @@ SupervisorVerdict RobustSupervisor::update(const State& meas_in, const State& pr
   c.u = allFinite(u_in.data(), kNu) ? u_in : Input::Zero();
   c.odo = odo_scaled;
   c.m = motionOver(c.u, odo_scaled, c.use_odo, c.t_s);
+  c.gap_s = c.t_s + coast_time_s_;
+  if (between && state_ == TrustState::Trusting && coast_time_s_ + c.t_s <= params_.dr_budget_time_s) {
+    return betweenFixes(c, prev, ref);
+  }
   predictTracks(c, prev, ref);
   checkStepConsistency(c, ref);
   SupervisorVerdict v;
@@ -664,6 +729,8 @@ SupervisorVerdict RobustSupervisor::update(const State& meas_in, const State& pr
   if (c.meas_ok && heading_state_ == HeadingState::Predicted) last_meas_(kPhi) = v.estimate(kPhi);
   last_odo_valid_ = c.use_odo;
   if (c.use_odo) last_odo_ = odo_scaled;
+  coast_time_s_ = coast_dist_m_ = 0;
+  coast_unc_ = TrackUnc{};
   v.dead_reckon_time_s = dr_time_s_;
   v.dead_reckon_distance_m = dr_dist_m_;
   v.safe_stop_requested = safe_stop_latched_;

@@ -133,9 +133,10 @@ struct Bench {
   }
 
   // Frames of this period as the bench's switches say, then one step.
-  // Frames are stamped mid-period: they arrived during the period that this step closes.
+  // The frames carry the car's state at now_us and are stamped rx_lead_us before it (default
+  // 1 us: sampled at the step, as the SIL's lockstep stamps them).
   Decoded tick() {
-    const std::uint64_t rx_us = now_us - kPeriodUs / 2;
+    const std::uint64_t rx_us = now_us - rx_lead_us;
     if (send_gnss) {
       loop->onFrame(src.position(car.x_m + gnss_offset_m, car.y_m, rx_us));
       loop->onFrame(src.heading(car.phi_rad, rx_us));
@@ -158,6 +159,7 @@ struct Bench {
   Car car;
   FrameSource src;
   std::uint64_t now_us = 0;
+  std::uint64_t rx_lead_us = 1;
   bool send_gnss = true, send_odometry = true;
   bool send_request = false;         // VehicleRequest each period (the lifecycle tests)
   protocol::VehicleRequest request{false, false, false, 80};

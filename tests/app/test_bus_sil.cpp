@@ -128,8 +128,9 @@ TEST(AppBusSil, LoopOverLoopbackBusMatchesInProcessController) {
     const double t = k * T;
     sim::SensorReading m = w.sensors.measure(w.plant->pose());
     w.drift.apply(t, m.gnss);
-    // Sender: the GNSS node and the vehicle gateway, during period k.
-    clock.set_us(static_cast<std::uint64_t>(k) * PaperDims::kPeriodUs + 1);
+    // Sender: the GNSS node and the vehicle gateway, 1 us before the step that uses them (the
+    // in-process controller takes the reading as of the step; an age under 250 us is not moved).
+    clock.set_us(static_cast<std::uint64_t>(k + 1) * PaperDims::kPeriodUs - 1);
     const protocol::GnssPosition pos{m.gnss.x_m, m.gnss.y_m, protocol::FixQuality::RtkFixed};
     const protocol::GnssHeading head{m.gnss.heading_rad, 0.001, protocol::HeadingQuality::DualAntennaFixed};
     const protocol::Odometry odo{m.odometry.wheel_speed_mps, m.odometry.yaw_rate_rps, m.odometry.steer_rad};

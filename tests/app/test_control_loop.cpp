@@ -210,7 +210,9 @@ TEST(AppControlLoop, GnssTimeoutDeadReckonsWithinBudgetThenSafeStopRamp) {
     env.check(*b.loop);
     if (first_timeout_step < 0 && (d.status.fault_flags & protocol::fault::kGnssTimeout)) first_timeout_step = k;
     if (!b.loop->safeStopLatched()) {
-      EXPECT_EQ(d.status.verdict, protocol::Verdict::DeadReckoning);
+      // The first two missing periods are steps between fixes (the last fix is younger than the
+      // 300 ms timeout): predicted, not drift; from the timeout on, dead reckoning.
+      EXPECT_EQ(d.status.verdict, k < 2 ? protocol::Verdict::Trusted : protocol::Verdict::DeadReckoning) << k;
       EXPECT_FALSE(d.status.safe_stop_request);
       EXPECT_GT(d.speed.speed_mps, 8.0);  // still driving on the dead-reckoned pose
     }
@@ -218,10 +220,12 @@ TEST(AppControlLoop, GnssTimeoutDeadReckonsWithinBudgetThenSafeStopRamp) {
   // Then the timeout is flagged once the third period is missing, and counted once per frame
   EXPECT_EQ(first_timeout_step, 2);
   EXPECT_EQ(b.loop->counters().gnss_timeouts, 2u);  // position and heading
-  // And the safe stop latches when the dead-reckoning budget is spent (3 s = 30 steps)
+  // And the safe stop latches when the dead-reckoning budget is spent: 3 s = 30 steps from the
+  // last fix (the two steps between fixes before the timeout count once dead reckoning starts)
   ASSERT_TRUE(b.loop->safeStopLatched());
   EXPECT_EQ(b.loop->safeStopCause(), SafeStopCause::DeadReckonBudget);
   EXPECT_EQ(k, static_cast<int>(std::lround(budget_s / kT)));
+  EXPECT_EQ(b.loop->counters().gnss_between_steps, 2u);
   EXPECT_TRUE(b.last.status.safe_stop_request);
   EXPECT_EQ(b.last.status.verdict, protocol::Verdict::SafeStop);
   EXPECT_TRUE(b.last.status.drift_reasons & drift_reason::kDeadReckonBudget);

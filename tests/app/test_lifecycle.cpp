@@ -430,7 +430,7 @@ TEST(AppLifecycle, ReleaseSendsTheReleasedStateAndNoCommand) {
 
 TEST(AppLifecycle, PositionAndHeadingStraddlingThePeriodBoundaryAreOneFix) {
   // Given a receiver whose position lands just before a wake-up and its heading just after
-  InputStage st(100);
+  InputStage st;
   FaultCounters c;
   FrameSource src;
   st.onFrame(src.position(1, 0, 99900), c);
@@ -487,12 +487,11 @@ TEST(AppLifecycle, EngageInAPeriodWithoutAFreshFixEngagesWithTheNextFix) {
   EXPECT_EQ(d.diag.not_ready_reasons, nr::kEngageHeld);
 }
 
-TEST(AppLifecycle, RequestTimeoutIsThreePeriodsAtEitherControlPeriod) {
-  EXPECT_EQ(InputStage(100).requestTimeoutMs(), 300u);
-  EXPECT_EQ(InputStage(20).requestTimeoutMs(), 60u);
+TEST(AppLifecycle, RequestTimeoutIs300MsAtEitherControlPeriod) {
+  EXPECT_EQ(InputStage().requestTimeoutMs(), 300u);  // no control period in it (kRequestTiming)
   // Given a request accepted at t = 0, Then it is present up to the timeout and stale after it,
   // counted once
-  InputStage st(100);
+  InputStage st;
   FaultCounters c;
   FrameSource src;
   st.onFrame(src.request(protocol::VehicleRequest{false, false, false, 5}, 0), c);

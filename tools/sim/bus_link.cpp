@@ -308,7 +308,7 @@ class SocketLink final : public Link {
 
 // The firmware loop in-process behind a loopback pair, stepped by lmpc-ecu's lockstep rule
 // (ecu_main.cpp runLockstep): the frames received since the previous SilTick are the period's,
-// stamped t - T + 1 us, and the step runs at the tick's time t.
+// stamped t - 1 us (sampled at t), and the step runs at the tick's time t.
 template <class Dims, int MaxQpIterations = 100>
 class LoopbackLink final : public Link {
  public:
@@ -356,7 +356,7 @@ class LoopbackLink final : public Link {
       const protocol::DecodeResult<protocol::SilTick> t = protocol::decode<protocol::SilTick>(f, tick_rx_);
       if (t.status != protocol::Status::Ok) throw BusError("loopback: SilTick rejected");
       const std::uint64_t now_us = std::uint64_t{t.value.sim_time_ms} * 1000u;
-      const std::uint64_t stamp_us = now_us >= Dims::kPeriodUs ? now_us - Dims::kPeriodUs + 1 : 1;
+      const std::uint64_t stamp_us = now_us >= 1 ? now_us - 1 : 0;
       for (hal::CanFrame& p : pending_) {
         p.stamp_us = stamp_us;
         loop_->onFrame(p);

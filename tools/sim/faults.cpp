@@ -26,8 +26,8 @@ const char* toString(Reaction r) {
 // Written down before measuring: docs/app.md "Fault reactions" applied to each injection.
 const FaultCase kFaultCases[] = {
     {"none", FaultKind::None, 4, 5, 0, 10, Reaction::Continue, "baseline: no fault"},
-    {"loss-5pct", FaultKind::LossRandom, 2, 10, 0.05, 12, Reaction::DeadReckon,
-     "a lost GNSS frame leaves the step without a fresh pose: dead-reckoned; odometry held"},
+    {"loss-5pct", FaultKind::LossRandom, 2, 10, 0.05, 12, Reaction::Continue,
+     "a lost GNSS frame leaves a step between fixes (the last one 100 ms old): predicted, not drift; odometry held"},
     {"loss-30pct", FaultKind::LossRandom, 2, 22, 0.30, 25, Reaction::SafeStop,
      "3 odometry frames lost in a row (p = 0.027 per step, ~1 - 1e-2 over 20 s): odometry timeout, safe stop"},
     {"loss-burst-1s", FaultKind::LossBurst, 4, 5, 0, 10, Reaction::SafeStop,
@@ -36,8 +36,8 @@ const FaultCase kFaultCases[] = {
      "frames land one period late: the first delayed period has no GNSS pose (dead-reckoned), odometry held"},
     {"duplicate", FaultKind::Duplicate, 4, 5, 0, 10, Reaction::Continue,
      "every copy is a repeated counter: dropped and flagged, the original is used"},
-    {"reorder", FaultKind::Reorder, 4, 5, 0, 10, Reaction::DeadReckon,
-     "every other frame arrives after its successor: that period has no GNSS pose, the late frame is a counter jump"},
+    {"reorder", FaultKind::Reorder, 4, 5, 0, 10, Reaction::Continue,
+     "every other frame arrives after its successor: that period is a step between fixes (predicted, not drift), the late frame is a counter jump"},
     {"gnss-outage-0.5s", FaultKind::GnssOutage, 4, 4.5, 0, 10, Reaction::DeadReckon,
      "GNSS timeout: dead reckoning inside the 3 s budget, trusted again with GNSS"},
     {"gnss-outage-3s", FaultKind::GnssOutage, 4, 7, 0, 12, Reaction::SafeStop,
