@@ -318,6 +318,7 @@ class ControlLoop {
       have_u_ = true;
     }
     inputs_.restartTimeouts(now_us);
+    have_odo_cmd_ = false;
     active_ = true;
     steps_active_ = 0;
     fallback_run_ = 0;
@@ -452,13 +453,36 @@ class ControlLoop {
   // This step's fix moved from its receive instant to now over its age (gnss_age_us): with the
   // odometry's speed and yaw rate when it is at most its max age old, otherwise with the last
   // command through the model (as the supervisor predicts without odometry). NaN when not fresh.
-  State fixAtStep(const InputSnapshot& in) const {
+  State fixAtStep(const InputSnapshot& in, const Odometry& odo_now) const {
     if (!in.gnss_fresh) return in.gnss_pose;
     const Scalar age_s = static_cast<Scalar>(in.gnss_age_us) * static_cast<Scalar>(1e-6);
-    const bool odo = in.odometry_recent && odometryUsable(in.odometry);
-    const Scalar v = odo ? in.odometry.wheel_speed_mps : u_sent_(kV);
-    const Scalar r = odo ? in.odometry.yaw_rate_rps : KinematicBicycle{cfg_.mpc.wheelbase_m}.yawRate(u_sent_);
+    const bool odo = in.odometry_recent && odometryUsable(odo_now);
+    const Scalar v = odo ? odo_now.wheel_speed_mps : u_sent_(kV);
+    const Scalar r = odo ? odo_now.yaw_rate_rps : KinematicBicycle{cfg_.mpc.wheelbase_m}.yawRate(u_sent_);
     return propagatePose(in.gnss_pose, cfg_.mpc.reference_point_m, v, r, age_s);
+  }
+  State fixAtStep(const InputSnapshot& in) const { return fixAtStep(in, in.odometry); }
+
+  // The odometry of this step. A frame new this period is used as it is, and the model's yaw rate
+  // of the command in force when it was sampled is kept. A loop faster than the odometry's 10 Hz
+  // (kInputTiming) has steps without a new frame by design: there its yaw rate is carried on by
+  // the change of that model yaw rate since, so the steering the loop commanded after the sample
+  // is not lost until the next frame. At the 100 ms period a step without a frame is a loss and
+  // the value is held (the commanded change leads a lagging car's yaw rate: the faults suite's
+  // reorder case dead-reckons at 50 km/h with it).
+  static constexpr bool kOdometrySlowerThanLoop =
+      static_cast<std::uint64_t>(Dims::kPeriodUs) < std::uint64_t{kInputTiming[2].period_ms} * 1000u;
+  Odometry odometryAtStep(const InputSnapshot& in) {
+    Odometry o = in.odometry;
+    if (!kOdometrySlowerThanLoop) return o;
+    const Scalar r_cmd = KinematicBicycle{cfg_.mpc.wheelbase_m}.yawRate(u_sent_);
+    if (in.odometry_fresh) {
+      odo_cmd_yaw_rps_ = r_cmd;
+      have_odo_cmd_ = std::isfinite(r_cmd);
+    } else if (have_odo_cmd_ && in.odometry_recent && odometryUsable(o) && std::isfinite(r_cmd)) {
+      o.yaw_rate_rps += r_cmd - odo_cmd_yaw_rps_;
+    }
+    return o;
   }
 
   void runController(const InputSnapshot& in, Scalar cruise_mps, ControllerReport& rep) {
@@ -472,7 +496,8 @@ class ControlLoop {
     const Scalar v_ref = safe_stop_ ? ramp_v : cruise_mps;
     // The road-wheel angle travels in the odometry frame: stale with it.
     const Scalar steer_meas = in.odometry_fresh ? in.measured_steer_rad : std::numeric_limits<Scalar>::quiet_NaN();
-    last_ = lmpc_.step(path_, fixAtStep(in), in.odometry, u_sent_, v_ref, steer_meas, fix_in);
+    const Odometry odo = odometryAtStep(in);
+    last_ = lmpc_.step(path_, fixAtStep(in, odo), odo, u_sent_, v_ref, steer_meas, fix_in);
     ++steps_active_;
     const MpcStepResult& m = last_.mpc;
     if (m.status != QpStatus::Solved) bump(counters_.qp_not_solved);
@@ -538,6 +563,8 @@ class ControlLoop {
   std::uint8_t last_reasons_ = 0;
   int engage_pending_ = 0;  // periods left for an accepted Engage edge to find fresh inputs
   InputSnapshot last_in_;
+  Scalar odo_cmd_yaw_rps_ = 0;  // model yaw rate of the command when the odometry was sampled
+  bool have_odo_cmd_ = false;
   std::uint64_t steps_active_ = 0;  // controller steps since the last activation
 };
 

@@ -87,6 +87,7 @@ void InputStage::onFrame(const hal::CanFrame& frame_in, std::uint64_t rx_us, Fau
     stamp_us_[i] = frame.stamp_us;
     fresh_[i] = true;
     ever_[i] = true;
+    if (i < 2) pairGnss(i, c);
   } else {
     rejected_[i] = true;
   }
@@ -101,6 +102,7 @@ void InputStage::clampFutureStamps(std::uint64_t now_us, FaultCounters& c) {
     if (rx_[i].last_valid_us > now_us) rx_[i].last_valid_us = now_us;
     bump(c.stamp_future);
   }
+  if (pair_us_ > now_us) pair_us_ = now_us;  // its stamps were pulled back above
   if (req_ever_ && req_stamp_us_ > now_us) {
     req_stamp_us_ = now_us;
     if (req_rx_.last_valid_us > now_us) req_rx_.last_valid_us = now_us;
@@ -108,22 +110,26 @@ void InputStage::clampFutureStamps(std::uint64_t now_us, FaultCounters& c) {
   }
 }
 
-// Position and heading become one fix once both came since the last fix, received within
-// kGnssPairWindowMs of each other, wherever the steps fall between them. Two that are further
-// apart: the older is dropped (counted) and the newer waits for its partner.
-bool InputStage::pairGnss(FaultCounters& c) {
-  pending_[0] = pending_[0] || fresh_[0];
-  pending_[1] = pending_[1] || fresh_[1];
-  if (!pending_[0] || !pending_[1]) return false;
-  const std::uint64_t tp = stamp_us_[0], th = stamp_us_[1];
-  const std::uint64_t gap_us = tp > th ? tp - th : th - tp;
-  if (gap_us <= std::uint64_t{kGnssPairWindowMs} * 1000u) {
-    pending_[0] = pending_[1] = false;
-    return true;
+// Position and heading become one fix as soon as the second of the two arrives within
+// kGnssPairWindowMs of the first, wherever the steps fall between them (the fix is taken at the
+// next step). A half whose partner does not come in time is dropped and counted: when the other
+// half arrives too late, or when a newer frame of its own kind replaces it.
+void InputStage::pairGnss(int i, FaultCounters& c) {
+  const int o = 1 - i;
+  if (pending_[i]) bump(c.gnss_unpaired);  // the previous one never found its partner
+  pending_[i] = true;
+  if (!pending_[o]) return;
+  const std::uint64_t gap_us = stamp_us_[i] > stamp_us_[o] ? stamp_us_[i] - stamp_us_[o] : stamp_us_[o] - stamp_us_[i];
+  if (gap_us > std::uint64_t{kGnssPairWindowMs} * 1000u) {
+    pending_[o] = false;
+    bump(c.gnss_unpaired);
+    return;
   }
-  pending_[tp < th ? 0 : 1] = false;
-  bump(c.gnss_unpaired);
-  return false;
+  pending_[0] = pending_[1] = false;
+  pair_arrived_ = true;
+  pair_us_ = stamp_us_[i] > stamp_us_[o] ? stamp_us_[i] : stamp_us_[o];
+  pair_pos_ = pos_;
+  pair_heading_ = heading_;
 }
 
 InputSnapshot InputStage::take(std::uint64_t now_us, bool check_timeouts, FaultCounters& c) {
@@ -142,17 +148,18 @@ InputSnapshot InputStage::take(std::uint64_t now_us, bool check_timeouts, FaultC
   s.gnss_rejected = rejected_[0] || rejected_[1];
   s.odometry_rejected = rejected_[2];
 
-  const bool gnss_arrived = pairGnss(c);
-  const bool gnss_fix = positionUsable(pos_) && heading_.quality != protocol::HeadingQuality::None;
-  const std::uint64_t pair_us = stamp_us_[0] > stamp_us_[1] ? stamp_us_[0] : stamp_us_[1];
+  const bool gnss_arrived = pair_arrived_;
+  pair_arrived_ = false;
+  const bool gnss_fix = positionUsable(pair_pos_) && pair_heading_.quality != protocol::HeadingQuality::None;
+  const std::uint64_t pair_us = pair_us_;
   const std::uint64_t pair_age_us = now_us - pair_us;  // stamps are at most now_us (above)
   s.gnss_too_old = gnss_arrived && gnss_fix && pair_age_us > std::uint64_t{kInputTiming[0].max_age_ms} * 1000u;
   if (s.gnss_too_old) bump(c.gnss_too_old);
   s.gnss_fresh = gnss_arrived && gnss_fix && !s.gnss_timeout && !s.gnss_too_old;
   if (gnss_arrived && !gnss_fix) bump(c.gnss_no_fix);
   if (s.gnss_fresh) {
-    s.gnss_pose = State(static_cast<Scalar>(pos_.x_m), static_cast<Scalar>(pos_.y_m),
-                        static_cast<Scalar>(heading_.heading_rad));
+    s.gnss_pose = State(static_cast<Scalar>(pair_pos_.x_m), static_cast<Scalar>(pair_pos_.y_m),
+                        static_cast<Scalar>(pair_heading_.heading_rad));
     s.gnss_age_us = pair_age_us;
     have_fix_ = true;
     fix_pose_ = s.gnss_pose;
@@ -217,6 +224,7 @@ void InputStage::clearValues() {
     fresh_[i] = rejected_[i] = ever_[i] = false;
   }
   pending_[0] = pending_[1] = false;
+  pair_arrived_ = false;
   have_fix_ = false;
   pos_ = protocol::GnssPosition{};
   heading_ = protocol::GnssHeading{};

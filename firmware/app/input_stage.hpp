@@ -121,7 +121,11 @@ class InputStage {
   bool ever_[kInputCount] = {};
   std::uint64_t stamp_us_[kInputCount] = {};  // receive stamp of the last accepted frame
   bool pending_[2] = {};          // a GNSS frame not yet part of a fix (position, heading)
-  bool pairGnss(FaultCounters& c);
+  bool pair_arrived_ = false;     // a fix completed since the last take()
+  std::uint64_t pair_us_ = 0;     // its later stamp
+  protocol::GnssPosition pair_pos_{};
+  protocol::GnssHeading pair_heading_{};
+  void pairGnss(int i, FaultCounters& c);
   void clampFutureStamps(std::uint64_t now_us, FaultCounters& c);
   bool have_fix_ = false;
   State fix_pose_ = State::Zero();

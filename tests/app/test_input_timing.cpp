@@ -95,7 +95,8 @@ PhaseResult runPhase(std::uint64_t gnss_phase_us, std::uint64_t odo_lag_us, std:
       }
       res.engaged = res.engaged || loop.active();
       res.safe_stop = res.safe_stop || loop.safeStopLatched();
-      res.dead_reckoning = res.dead_reckoning || (d.has_status && d.status.verdict == protocol::Verdict::DeadReckoning);
+      const bool dr_now = d.has_status && d.status.verdict == protocol::Verdict::DeadReckoning;
+      res.dead_reckoning = res.dead_reckoning || dr_now;
       if (loop.active() && t >= 1000000) {  // after the first second
         const State truth = antenna();
         const State est = loop.lastResult().estimate;
@@ -116,13 +117,14 @@ PhaseResult runPhase(std::uint64_t gnss_phase_us, std::uint64_t odo_lag_us, std:
 // Estimate against truth at the step. The fix is moved over its age with the odometry's speed
 // and yaw rate, and the steps between fixes are predicted with the latest odometry, which is up
 // to one odometry period (100 ms, n_age control steps) old. The bench's car has no lag, so what
-// is left is the yaw rate that changed since that odometry sample: at most n_age steering moves
-// of s_max each (the largest step-to-step change of the command in the run), i.e.
+// can be missed is the yaw rate that changed since that odometry sample: at most n_age steering
+// moves of s_max each (the largest step-to-step change of the command in the run), i.e.
 // n_age v s_max / L rad/s, over up to n_gap steps of T between two fixes:
 //   heading bound = n_age n_gap T v s_max / L (+ 1 mrad of the propagation's own rounding),
 //   position bound = (a + v n_gap T / 2) heading bound (+ 5 mm), a the antenna's lever arm.
-// At 100 ms (n = 1, s_max ~ 3 mrad) that is ~1 mrad and ~7 mm; at 20 ms (n = 5, s_max ~ 23 mrad,
-// the 20 ms controller moves the wheel much more per step) ~37 mrad and ~8 cm.
+// That holds for a held yaw rate; the 20 ms loop carries the yaw rate on by the commanded change
+// (ControlLoop::odometryAtStep), which on this lag-free car leaves only the CAN rounding, far
+// inside the bound.
 struct Bounds {
   double head_rad, pos_m;
 };
@@ -295,6 +297,30 @@ TEST(InputTiming, ReceiveStampsInTheFutureOrBehindAreCountedAndBounded) {
   s = st.take(470000, true, c);
   EXPECT_EQ(s.odometry_age_us, 20000u);
   EXPECT_NEAR(s.odometry.wheel_speed_mps, 6, 1e-9);  // the frame itself is used
+}
+
+TEST(InputTiming, AStepBetweenPositionAndHeadingEveryPeriodStillGetsEveryFix) {
+  // Given a receiver whose position lands 0.1 ms before every step and its heading 0.1 ms after
+  InputStage st;
+  FaultCounters c;
+  FrameSource src;
+  int fixes = 0;
+  for (int k = 1; k <= 20; ++k) {
+    const std::uint64_t step_us = 100000u * static_cast<std::uint64_t>(k);
+    st.onFrame(src.heading(0, step_us - 100000u + 100u), c);  // the previous pair's heading
+    st.onFrame(src.position(k, 0, step_us - 100u), c);
+    const InputSnapshot s = st.take(step_us, false, c);
+    if (k > 1) {
+      // Then every step from the second on has the fix whose heading came just after the
+      // previous step, 99.9 ms old, and nothing is dropped
+      EXPECT_TRUE(s.gnss_fresh) << k;
+      EXPECT_EQ(s.gnss_age_us, 99900u) << k;
+      EXPECT_NEAR(s.gnss_pose(kX), k - 1, 1e-9) << k;
+    }
+    fixes += s.gnss_fresh ? 1 : 0;
+  }
+  EXPECT_EQ(fixes, 19);
+  EXPECT_EQ(c.gnss_unpaired, 1u);  // the very first heading, before any position
 }
 
 TEST(InputTiming, AHalfFixWithoutItsPartnerIsDroppedAndCounted) {

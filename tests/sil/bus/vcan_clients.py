@@ -358,8 +358,11 @@ def outages(a, dec, path_csv, work):
     if len(st) > 105:
         dr = [k for k in range(len(st)) if int(st[k]["Verdict"]) == 2]
         to = [k for k in range(len(st)) if int(st[k]["FaultFlags"]) & 1]
-        check(set(range(30, 35)) <= set(dr) and all(int(st[k]["DriftReasons"]) & 16 for k in range(30, 35)),
-              f"gnss-0.5s: dead reckoning (Verdict 2, DriftReasons bit 4) in steps 30..34 (DR steps {dr[:8]})")
+        # steps 30, 31: between fixes (the last fix younger than the 300 ms timeout): Trusted
+        check(set(range(32, 35)) <= set(dr) and not {30, 31} & set(dr) and
+              all(int(st[k]["DriftReasons"]) & 16 for k in range(32, 35)),
+              f"gnss-0.5s: steps between fixes in 30, 31, dead reckoning (Verdict 2, DriftReasons bit 4) in "
+              f"steps 32..34 (DR steps {dr[:8]})")
         check(to and to[0] == 32 and max(to) <= 34, f"gnss-0.5s: FaultFlags bit 0 (GNSS timeout) from the 3rd "
                                                     f"silent period on (steps {to})")
         back = first(st, lambda s: int(s["Verdict"]) == 1, 35)
