@@ -127,7 +127,7 @@ void InputStage::pairGnss(int i, FaultCounters& c) {
   }
   pending_[0] = pending_[1] = false;
   pair_arrived_ = true;
-  pair_us_ = stamp_us_[i] > stamp_us_[o] ? stamp_us_[i] : stamp_us_[o];
+  pair_us_ = stamp_us_[i] < stamp_us_[o] ? stamp_us_[i] : stamp_us_[o];  // the first is nearest the epoch
   pair_pos_ = pos_;
   pair_heading_ = heading_;
 }

@@ -46,7 +46,7 @@ struct InputSnapshot {
   // fix and at most max_age_ms old.
   bool gnss_fresh = false;
   State gnss_pose = State::Zero();  // NaN unless gnss_fresh; as received (not moved to now_us)
-  std::uint64_t gnss_age_us = 0;    // of gnss_pose at now_us (the later of its two stamps)
+  std::uint64_t gnss_age_us = 0;    // of gnss_pose at now_us (from the earlier of its two stamps)
   // No new fix is due: none arrived, nothing GNSS was rejected this step, no timeout, and the
   // last fix is younger than the GNSS timeout (a receiver slower than the control rate). The
   // supervisor predicts without counting it as drift (FixInput::NoNewFix).
@@ -60,7 +60,7 @@ struct InputSnapshot {
   bool odometry_timeout = false;
   bool gnss_rejected = false;     // a GNSS frame failed its checks this period
   bool odometry_rejected = false;
-  // The latest complete fix (as gnss_pose when it was fresh) and how old it is (the later stamp
+  // The latest complete fix (as gnss_pose when it was fresh) and how old it is (the earlier stamp
   // of its two frames); UINT64_MAX: none yet. The lifecycle's Ready check uses these.
   State last_fix_pose = State::Zero();
   std::uint64_t fix_age_us = UINT64_MAX;
@@ -122,7 +122,7 @@ class InputStage {
   std::uint64_t stamp_us_[kInputCount] = {};  // receive stamp of the last accepted frame
   bool pending_[2] = {};          // a GNSS frame not yet part of a fix (position, heading)
   bool pair_arrived_ = false;     // a fix completed since the last take()
-  std::uint64_t pair_us_ = 0;     // its later stamp
+  std::uint64_t pair_us_ = 0;     // its earlier stamp: the first frame sent is nearest the fix's epoch
   protocol::GnssPosition pair_pos_{};
   protocol::GnssHeading pair_heading_{};
   void pairGnss(int i, FaultCounters& c);

@@ -205,7 +205,7 @@ TEST(InputTiming, TimeoutsAreMillisecondsAtAnyControlPeriod) {
       EXPECT_FALSE(s.gnss_timeout) << j << " " << k;
       EXPECT_EQ(s.odometry_timeout, j == 0 && k <= 2) << j << " " << k;  // none seen before 47 ms
       if (k == 1) {
-        EXPECT_EQ(s.gnss_age_us, 20000u - 7200u);
+        EXPECT_EQ(s.gnss_age_us, 20000u - 7000u);  // from the earlier stamp, the position's
       }
     }
   }
@@ -312,9 +312,9 @@ TEST(InputTiming, AStepBetweenPositionAndHeadingEveryPeriodStillGetsEveryFix) {
     const InputSnapshot s = st.take(step_us, false, c);
     if (k > 1) {
       // Then every step from the second on has the fix whose heading came just after the
-      // previous step, 99.9 ms old, and nothing is dropped
+      // previous step, 100.1 ms old (from its position's stamp), and nothing is dropped
       EXPECT_TRUE(s.gnss_fresh) << k;
-      EXPECT_EQ(s.gnss_age_us, 99900u) << k;
+      EXPECT_EQ(s.gnss_age_us, 100100u) << k;
       EXPECT_NEAR(s.gnss_pose(kX), k - 1, 1e-9) << k;
     }
     fixes += s.gnss_fresh ? 1 : 0;
@@ -336,7 +336,7 @@ TEST(InputTiming, AHalfFixWithoutItsPartnerIsDroppedAndCounted) {
   const InputSnapshot s = st.take(220000, false, c);
   EXPECT_TRUE(s.gnss_fresh);
   EXPECT_NEAR(s.gnss_pose(kX), 2, 1e-9);
-  EXPECT_EQ(s.gnss_age_us, 25000u);
+  EXPECT_EQ(s.gnss_age_us, 30000u);  // from the heading's stamp, the earlier of the two
 }
 
 }  // namespace

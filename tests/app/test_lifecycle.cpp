@@ -442,14 +442,14 @@ TEST(AppLifecycle, PositionAndHeadingStraddlingThePeriodBoundaryAreOneFix) {
   InputSnapshot b = st.take(200000, false, c);
   EXPECT_TRUE(b.gnss_fresh);
   EXPECT_NEAR(b.gnss_pose(0), 1.0, 1e-9);
-  EXPECT_EQ(b.fix_age_us, 99900u);
+  EXPECT_EQ(b.fix_age_us, 100100u);  // from the earlier stamp, the position's
   EXPECT_FALSE(st.take(300000, false, c).gnss_fresh);
   // A position and a heading a whole period apart are not one fix
   st.onFrame(src.position(2, 0, 350000), c);
   EXPECT_FALSE(st.take(400000, false, c).gnss_fresh);
   st.onFrame(src.heading(0, 450000), c);
   EXPECT_FALSE(st.take(500000, false, c).gnss_fresh);
-  EXPECT_EQ(st.take(500000, false, c).fix_age_us, 399900u);  // still the fix of t = 0.1 s
+  EXPECT_EQ(st.take(500000, false, c).fix_age_us, 400100u);  // still the fix of t = 0.1 s
 }
 
 TEST(AppLifecycle, EngageInAPeriodWithoutAFreshFixEngagesWithTheNextFix) {
