@@ -470,6 +470,9 @@ class ControlLoop {
   // is not lost until the next frame. At the 100 ms period a step without a frame is a loss and
   // the value is held (the commanded change leads a lagging car's yaw rate: the faults suite's
   // reorder case dead-reckons at 50 km/h with it).
+  // A road-wheel angle older than this is not the actuator's state at the step (its lag is
+  // ~0.1 s): the prediction starts from the commanded angle instead (as without a measurement).
+  static constexpr std::uint64_t kMaxSteerAge_us = 50000;
   static constexpr bool kOdometrySlowerThanLoop =
       static_cast<std::uint64_t>(Dims::kPeriodUs) < std::uint64_t{kInputTiming[2].period_ms} * 1000u;
   Odometry odometryAtStep(const InputSnapshot& in) {
@@ -495,7 +498,9 @@ class ControlLoop {
     const Scalar ramp_v = safeStopSpeed(cfg_.limits, u_sent_(kV), kPeriod_s);
     const Scalar v_ref = safe_stop_ ? ramp_v : cruise_mps;
     // The road-wheel angle travels in the odometry frame: stale with it.
-    const Scalar steer_meas = in.odometry_fresh ? in.measured_steer_rad : std::numeric_limits<Scalar>::quiet_NaN();
+    const Scalar steer_meas = in.odometry_fresh && in.odometry_age_us <= kMaxSteerAge_us
+                                  ? in.measured_steer_rad
+                                  : std::numeric_limits<Scalar>::quiet_NaN();
     const Odometry odo = odometryAtStep(in);
     last_ = lmpc_.step(path_, fixAtStep(in, odo), odo, u_sent_, v_ref, steer_meas, fix_in);
     ++steps_active_;

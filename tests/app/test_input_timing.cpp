@@ -48,7 +48,8 @@ struct PhaseResult {
 // arrives at its sampling instant (stamp = that instant). The car (no actuator lag) is moved in
 // 1 ms steps with the command of the last step.
 template <class Dims>
-PhaseResult runPhase(std::uint64_t gnss_phase_us, std::uint64_t odo_lag_us, std::uint64_t input_period_us = 100000) {
+PhaseResult runPhase(std::uint64_t gnss_phase_us, std::uint64_t odo_lag_us, std::uint64_t input_period_us = 100000,
+                     double steer_lag_s = 0) {
   using Loop = ControlLoop<Dims, BenchPath>;
   constexpr std::uint64_t kT_us = Dims::kPeriodUs;
   constexpr std::uint64_t kT0_us = 1000000;  // the clock's start
@@ -70,6 +71,7 @@ PhaseResult runPhase(std::uint64_t gnss_phase_us, std::uint64_t odo_lag_us, std:
   }
   PhaseResult res;
   Input cmd(car.v_mps, car.steer_rad);
+  double steer_rad = car.steer_rad;
   const auto antenna = [&]() {
     return State(static_cast<Scalar>(car.x_m + kAntenna_m * std::cos(car.phi_rad)),
                  static_cast<Scalar>(car.y_m + kAntenna_m * std::sin(car.phi_rad)), static_cast<Scalar>(car.phi_rad));
@@ -108,7 +110,9 @@ PhaseResult runPhase(std::uint64_t gnss_phase_us, std::uint64_t odo_lag_us, std:
         res.max_lat_m = std::fmax(res.max_lat_m, lat);
       }
     }
-    car.step(cmd(kV), cmd(kDelta), 1e-3);
+    // The road wheels follow the command at once, or through a first-order lag of steer_lag_s.
+    steer_rad = steer_lag_s > 0 ? steer_rad + (cmd(kDelta) - steer_rad) * 1e-3 / steer_lag_s : cmd(kDelta);
+    car.step(cmd(kV), steer_rad, 1e-3);
   }
   res.counters = loop.counters();
   return res;
@@ -180,6 +184,20 @@ TEST(InputTiming, TenHertzInputsAtTenPhasesOfA20msPeriod) {
 }
 
 // ---- the input stage alone ------------------------------------------------------------------
+
+TEST(InputTiming, TenPhasesWithASteeringLagAt100ms) {
+  // A steering that follows through a 0.1 s lag: an Odometry SteerAngle that is up to 100 ms old
+  // is not the actuator's state at the step. Taken as it (before kMaxSteerAge_us), the inputs
+  // landing 10-20 ms after the step gave 0.52 / 0.36 m of |e_lat| here.
+  double worst = 0;
+  for (int i = 0; i < 10; ++i) {
+    const PhaseResult r = runPhase<PaperDims>(static_cast<std::uint64_t>(i) * 10000u, 0, 100000, 0.1);
+    EXPECT_FALSE(r.dead_reckoning || r.safe_stop) << i;
+    EXPECT_LE(r.max_lat_m, 0.10) << i;
+    worst = std::fmax(worst, r.max_lat_m);
+  }
+  std::printf("100 ms, 0.1 s steering lag: 10 phases: max |e_lat| %.4f m\n", worst);
+}
 
 TEST(InputTiming, TimeoutsAreMillisecondsAtAnyControlPeriod) {
   InputStage st;
