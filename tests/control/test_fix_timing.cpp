@@ -25,6 +25,8 @@ State integratePoint(State p, Scalar a_m, Scalar v, Scalar r, Scalar t_s, int n)
   return p;
 }
 
+// Single precision: positions near 10 m carry 1e-6 m of rounding per operation, and the
+// reference integration's 200 steps accumulate it (up to ~1e-4 m).
 double tol(double dbl, double flt) { return sizeof(Scalar) == sizeof(double) ? dbl : flt; }
 
 TEST(FixPropagation, MatchesAnIndependentIntegrationOnArcsAndStraights) {
@@ -34,9 +36,9 @@ TEST(FixPropagation, MatchesAnIndependentIntegrationOnArcsAndStraights) {
     for (Scalar age : {Scalar(0.001), Scalar(0.05), Scalar(0.15)}) {
       const State got = propagatePose(p0, a_m, 14, r, age);
       const State want = integratePoint(p0, a_m, 14, r, age, 200);
-      EXPECT_NEAR(got(kX), want(kX), tol(1e-9, 2e-5)) << r << " " << age;
-      EXPECT_NEAR(got(kY), want(kY), tol(1e-9, 2e-5)) << r << " " << age;
-      EXPECT_NEAR(got(kPhi), want(kPhi), tol(1e-12, 1e-6)) << r << " " << age;
+      EXPECT_NEAR(got(kX), want(kX), tol(1e-9, 3e-4)) << r << " " << age;
+      EXPECT_NEAR(got(kY), want(kY), tol(1e-9, 3e-4)) << r << " " << age;
+      EXPECT_NEAR(got(kPhi), want(kPhi), tol(1e-12, 1e-5)) << r << " " << age;
     }
   }
 }
