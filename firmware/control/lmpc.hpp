@@ -78,14 +78,16 @@ class Lmpc {
 
   // meas: GNSS pose of this instant; odo: odometry of the last period; u_prev: the input
   // applied over the last period (what was really sent, after the safety layer);
-  // steer_actual_rad: measured road-wheel angle, the angle sensor's (NaN when unknown: no
+  // steer_in_rad: measured road-wheel angle, the angle sensor's (NaN when unknown: no
   // understeer, steering-offset or steering-lag identification, and the prediction starts from
   // the commanded angle). The identified steering offset o is added to the angle sent where a
   // model predicts with it (supervisor, lever arm: the wheels' angle) and removed from the command
-  // by the MPC (LtvMpc::step).
+  // by the MPC (LtvMpc::step). fix: NoNewFix on a step between two fixes of a GNSS slower than the
+  // control rate (meas_point is then ignored).
   template <class PathT>
   const LmpcStepResult& step(const PathT& path, const State& meas_point, const Odometry& odo_in, const Input& u_prev,
-                             Scalar v_ref_mps, Scalar steer_in_rad = std::numeric_limits<Scalar>::quiet_NaN()) {
+                             Scalar v_ref_mps, Scalar steer_in_rad = std::numeric_limits<Scalar>::quiet_NaN(),
+                             FixInput fix = FixInput::Measured) {
     LmpcStepResult& r = result_;
     // Odometry channels found implausible are not used from here on (docs/supervisor.md,
     // "Odometry plausibility").
@@ -95,7 +97,8 @@ class Lmpc {
     Input u_wheels = u_prev;
     u_wheels(kDelta) += adaptation_.correction().steer_offset_rad;
     // Supervisor, estimator, adaptation and MPC work at the rear axle, the model's point.
-    const State meas = measuredRearAxle(meas_point, odo, u_wheels);
+    const State meas = fix == FixInput::NoNewFix ? State::Constant(std::numeric_limits<Scalar>::quiet_NaN())
+                                                 : measuredRearAxle(meas_point, odo, u_wheels);
     // The estimate dead-reckoned on the lying channel since its fault began: restart from the fix,
     // which the vote found consistent with the command model.
     if ((found & odometry_fault::kMotion) != 0 && have_estimate_ && allFinite(meas.data(), kNx)) {
@@ -117,7 +120,7 @@ class Lmpc {
       return r;
     }
     if (supervised_) {
-      r.verdict = supervisor_.update(meas, estimate_, u_wheels, odo, kPeriod_s);
+      r.verdict = supervisor_.update(meas, estimate_, u_wheels, odo, kPeriod_s, fix);
     } else {
       r.verdict = SupervisorVerdict{};
       const bool finite = allFinite(meas.data(), kNx);
