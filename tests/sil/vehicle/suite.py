@@ -43,7 +43,7 @@ DRIFT_BITS = {0: "pose-behind", 1: "heading-rate", 2: "region", 3: "cusum", 4: "
               6: "dr-budget", 7: "innov-var"}
 GATES = {"speed": 0.15, "phase": 0.10, "offset": 0.05, "ref": 0.10}
 ODO_GATE_M, ODO_REPORT_S = 0.5, 1.0
-REPORT_BITS = ~((1 << 0) | (1 << 2) | (1 << 4))   # FaultFlags but GNSS timeout, GNSS rejected, overrun
+REPORT_BITS = 0xFF & ~((1 << 0) | (1 << 2) | (1 << 4) | (1 << 5))  # but GNSS timeout/rejected, overrun, gate
 OFFSET_IDENT_S = 10.0
 SEND_LATE_P99_MS = 25.0   # the vehicle's own schedule in a loaded VM under TCG (--gate ci, the "!" mark)
 ECU_PERIOD_MAX = 1.5      # the ECU's wake-up interval beyond 1.5 periods: the VM stalled (the "!" mark)
@@ -391,17 +391,21 @@ def timing(res, streams, loop_gaps, cmd_lat, wakes, t_from, t_end, T):
         res["cmd_latency_ms"] = [round(1000 * statistics.median(cl), 2), round(1000 * cl[-1], 2)]
 
 
+def report_bits(v):
+    """What a ControllerStatus reports about the odometry: FaultFlags bits that do not blame the
+    GNSS, the clock or the transmit gate (REPORT_BITS), and OdometryImplausible (as bit 8)."""
+    return (int(v["FaultFlags"]) & REPORT_BITS) | (int(v.get("OdometryImplausible", 0)) << 8)
+
+
 def first_report(st, t_lie):
-    """(t, ControllerStatus) of the first report of a lie at t_lie, or None: a FaultFlags bit that
-    does not blame the GNSS or the clock (REPORT_BITS) and was not set before t_lie in this run.
-    DriftReasons do not count: they are the drift supervisor doubting the GNSS (and come and go in
-    clean runs too); the DBC has no odometry-plausibility bit today, so a new one must widen
-    FaultFlags (bits 6 and up count)."""
-    pre_ff = 0
+    """(t, ControllerStatus) of the first report of a lie at t_lie, or None: a report_bits() bit
+    not set before t_lie in this run. DriftReasons do not count: they are the drift supervisor
+    doubting the GNSS (and come and go in clean runs too)."""
+    pre = 0
     for t, v in st:
         if t < t_lie:
-            pre_ff |= int(v["FaultFlags"])
-    return next(((t, v) for t, v in st if t >= t_lie and int(v["FaultFlags"]) & REPORT_BITS & ~pre_ff), None)
+            pre |= report_bits(v)
+    return next(((t, v) for t, v in st if t >= t_lie and report_bits(v) & ~pre), None)
 
 
 def evaluate(case, res, line, traj, frames, wakes, sends, streams, loop_gaps, cmd_lat, t_active, t_lie,
