@@ -21,7 +21,8 @@ inline constexpr params::Entry<SafetyLimits> kSafetyLimitParams[] = {
     LMPC_PARAM(SafetyLimits, decel_max_mps2, "m/s^2", 0.01, 15, "speed command rate, down"),
     LMPC_PARAM(SafetyLimits, safe_stop_decel_mps2, "m/s^2", 0.01, 15, "the safe stop's ramp"),
     LMPC_PARAM(SafetyLimits, max_consecutive_fallbacks, "-", 1, 100, "QP fallbacks in a row before a safe stop"),
-    LMPC_PARAM(SafetyLimits, step_budget_us, "us", 0, 10e6, "overrun threshold (0: the period)"),
+    LMPC_PARAM(SafetyLimits, step_budget_us, "us", 0, 4294967295.0,
+               "overrun threshold (0: the period; lmpc-ecu --lockstep: 4294967295, none)"),
     LMPC_PARAM(SafetyLimits, max_step_gap_us, "us", 0, 100e6, "longest gap between steps (0: the odometry timeout)"),
 };
 

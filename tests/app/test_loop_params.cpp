@@ -91,3 +91,10 @@ TEST(LoopParams, ARefusedConfigurationKeepsTheLoopInFault) {
   EXPECT_TRUE(good.loop->configValid());
   EXPECT_TRUE(good.loop->configRefusal().ok());
 }
+
+// lmpc-ecu --lockstep runs without a step budget (the harness's ticks are the clock): accepted.
+TEST(LoopParams, LockstepWithoutAStepBudgetIsAccepted) {
+  LoopConfig c;
+  c.limits.step_budget_us = UINT32_MAX;
+  EXPECT_TRUE(validateLoopConfig(c).ok()) << validateLoopConfig(c).name;
+}

@@ -169,6 +169,11 @@ class EcuProcess {
     const std::string tail = log_.size() > 1500 ? log_.substr(log_.size() - 1500) : log_;
     return s + (tail.empty() ? "" : "; its stderr:\n" + tail);
   }
+  // Everything lmpc-ecu wrote to stderr so far (describe() keeps only its tail for messages).
+  const std::string& stderrText() {
+    drain();
+    return log_;
+  }
 
  private:
   void drain() {
@@ -263,7 +268,7 @@ class SocketLink final : public Link {
   // From lmpc-ecu's lines at the stop request ("safe-stop cause: n", "faults before stop: name n
   // ...") and at exit ("can: name n ..."): what LoopbackLink records in-process.
   void recordInto(FaultRun& run) override {
-    const std::string log = ecu_->describe();
+    const std::string& log = ecu_->stderrText();  // the whole text: the record lines are not its tail
     app::FaultCounters c;
     hal::CanCounters h;
     const auto pairs = [&](const char* tag, const auto& on) {
