@@ -88,17 +88,28 @@ class Lmpc {
   const LmpcStepResult& step(const PathT& path, const State& meas_point, const Odometry& odo_in, const Input& u_prev,
                              Scalar v_ref_mps, Scalar steer_in_rad = std::numeric_limits<Scalar>::quiet_NaN(),
                              FixInput fix = FixInput::Measured) {
+    prepare(meas_point, odo_in, u_prev, steer_in_rad, fix);
+    return plan(path, u_prev, v_ref_mps);
+  }
+
+  // step() in its two parts, for tools/timing to time them apart: prepare() runs the odometry
+  // monitor, the supervisor and the identification (the verdict and the estimate are in
+  // lastResult() after it), plan() the MPC from what prepare() left. Always in this order, once each.
+  void prepare(const State& meas_point, const Odometry& odo_in, const Input& u_prev, Scalar steer_in_rad,
+               FixInput fix = FixInput::Measured) {
     LmpcStepResult& r = result_;
+    const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
     // Odometry channels found implausible are not used from here on (docs/supervisor.md,
     // "Odometry plausibility").
     Odometry odo = odo_in;
     Scalar steer_actual_rad = steer_in_rad;
     const std::uint8_t found = checkOdometry(meas_point, odo, steer_actual_rad, u_prev);
+    r.odometry_faults = odometry_monitor_.faults();
+    r.odometry_faults_new = found;
     Input u_wheels = u_prev;
     u_wheels(kDelta) += adaptation_.correction().steer_offset_rad;
     // Supervisor, estimator, adaptation and MPC work at the rear axle, the model's point.
-    const State meas = fix == FixInput::NoNewFix ? State::Constant(std::numeric_limits<Scalar>::quiet_NaN())
-                                                 : measuredRearAxle(meas_point, odo, u_wheels);
+    const State meas = fix == FixInput::NoNewFix ? State::Constant(nan) : measuredRearAxle(meas_point, odo, u_wheels);
     // The estimate dead-reckoned on the lying channel since its fault began: restart from the fix,
     // which the vote found consistent with the command model.
     if ((found & odometry_fault::kMotion) != 0 && have_estimate_ && allFinite(meas.data(), kNx)) {
@@ -109,15 +120,14 @@ class Lmpc {
       estimate_ = meas;
       have_estimate_ = true;
     }
+    pending_ = Pending{};
     if (!have_estimate_) {  // nothing trustworthy yet: no pose to control from
       r.verdict = SupervisorVerdict{};
       r.verdict.drifted = true;
       r.verdict.reasons = drift_reason::kNonFinite;
       r.estimate = pointFromRearAxle(estimate_, referencePoint_m());
-      r.mpc = mpc_.step(path, meas, u_prev, v_ref_mps);  // non-finite input: fallback plan
-      r.odometry_faults = odometry_monitor_.faults();
-      r.odometry_faults_new = found;
-      return r;
+      pending_.pose = meas;
+      return;
     }
     if (supervised_) {
       r.verdict = supervisor_.update(meas, estimate_, u_wheels, odo, kPeriod_s, fix);
@@ -139,16 +149,29 @@ class Lmpc {
                          kPeriod_s);
     }
     adaptation_.updateSteering(steer_actual_rad, u_prev(kDelta), kPeriod_s);
-    const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
     if (odo_ok) adaptation_.updateYawResponse(odo.wheel_speed_mps, odo.yaw_rate_rps, steer_actual_rad, kPeriod_s);
     else adaptation_.updateYawResponse(nan, nan, nan, kPeriod_s);
     adaptation_.updateSpeedResponse(odo_ok ? odo.wheel_speed_mps : nan, u_prev(kV), kPeriod_s);
-    r.mpc = mpc_.step(path, estimate_, u_prev, v_ref_mps, adaptation_.correction(), steer_actual_rad,
-                      odo_ok ? odo.yaw_rate_rps : nan, odo_ok ? odo.wheel_speed_mps : nan);
-    r.odometry_faults = odometry_monitor_.faults();
-    r.odometry_faults_new = found;
+    pending_.controllable = true;
+    pending_.pose = estimate_;
+    pending_.steer_rad = steer_actual_rad;
+    pending_.yaw_rate_rps = odo_ok ? odo.yaw_rate_rps : nan;
+    pending_.speed_mps = odo_ok ? odo.wheel_speed_mps : nan;
+  }
+
+  template <class PathT>
+  const LmpcStepResult& plan(const PathT& path, const Input& u_prev, Scalar v_ref_mps) {
+    LmpcStepResult& r = result_;
+    if (!pending_.controllable) {
+      r.mpc = mpc_.step(path, pending_.pose, u_prev, v_ref_mps);  // non-finite input: fallback plan
+      return r;
+    }
+    r.mpc = mpc_.step(path, pending_.pose, u_prev, v_ref_mps, adaptation_.correction(), pending_.steer_rad,
+                      pending_.yaw_rate_rps, pending_.speed_mps);
     return r;
   }
+
+  const LmpcStepResult& lastResult() const { return result_; }
 
  private:
   Scalar referencePoint_m() const { return mpc_.config().reference_point_m; }  // the antenna's place
@@ -191,6 +214,13 @@ class Lmpc {
   bool have_estimate_ = false;
   bool supervised_ = true;
   LmpcStepResult result_;
+  // What prepare() leaves for plan(): the pose to plan from and the measurements the MPC uses.
+  struct Pending {
+    bool controllable = false;  // an estimate exists (otherwise the MPC's fallback plan)
+    State pose = State::Zero();
+    Scalar steer_rad = 0, yaw_rate_rps = 0, speed_mps = 0;
+  };
+  Pending pending_;
 };
 
 }  // namespace lmpc

@@ -51,7 +51,7 @@ constexpr double toNumber(T v) {
 }
 template <class T>
 constexpr T fromNumber(double v) {
-  if constexpr (std::is_enum_v<T>) return static_cast<T>(static_cast<std::underlying_type_t<T>>(v));
+  if constexpr (std::is_enum_v<T>) return static_cast<T>(fromNumber<std::underlying_type_t<T>>(v));
   else if constexpr (std::is_same_v<T, bool>) return v != 0;
   else if constexpr (std::is_integral_v<T>)  // what the type cannot hold becomes its maximum (never NaN-cast)
     return v >= static_cast<double>(std::numeric_limits<T>::lowest()) && v <= static_cast<double>(std::numeric_limits<T>::max())

@@ -46,24 +46,19 @@ void keep(const T& v) {
   asm volatile("" : : "g"(&v) : "memory");
 }
 
-// The controller as the firmware runs it, in pieces (control/lmpc.hpp's step, spelled out).
+// The controller as the firmware runs it, in its two parts (Lmpc::prepare, Lmpc::plan), timed apart.
 template <class Dims>
 class PhasedController {
  public:
   using Mpc = LtvMpc<Dims>;
 
   PhasedController(const sim::RunSpec& spec, const MpcConfig& cfg, const AdaptationParams& adapt)
-      : supervised_(spec.controller != sim::ControllerKind::Mpc),
-        mpc_(cfg),
-        supervisor_(KinematicBicycle{cfg.wheelbase_m}, supervisorParams(spec)),
-        adaptation_(cfg.wheelbase_m, adapt),
-        qp_copy_(std::make_unique<typename Mpc::Solver>()) {}
+      : lmpc_(cfg, supervisorParams(spec), adapt), qp_copy_(std::make_unique<typename Mpc::Solver>()) {
+    lmpc_.setSupervision(spec.controller != sim::ControllerKind::Mpc);
+  }
 
   void reset(const State& start) {
-    mpc_.reset();
-    supervisor_.reset();
-    adaptation_.reset();
-    estimate_ = rearAxleFromPoint(start, mpc_.config().reference_point_m);  // as Lmpc::reset
+    lmpc_.reset(start);
     first_ = true;
   }
 
@@ -87,48 +82,25 @@ class PhasedController {
     odo.wheel_speed_mps = raw_odo.wheel_speed_mps;
     odo.yaw_rate_rps = raw_odo.yaw_rate_rps;
     odo.valid = odo_msg.status == protocol::Status::Ok;
-    const bool robust = supervised_ && supervisor_.params().mode == SupervisorMode::Robust;
-    const State meas = fixAtRearAxle(meas_point, mpc_.config().reference_point_m, robust ? &estimate_ : nullptr, odo,
-                                     u_prev, supervisor_.estimator().model(), supervisor_.params(),
-                                     Dims::kPeriod_s);  // as Lmpc::step
     decode_ok = pos.status == protocol::Status::Ok && head.status == protocol::Status::Ok && odo.valid &&
                 std::abs(pos.value.x_m - meas_point(kX)) < 0.01 &&
                 std::abs(head.value.heading_rad - meas_point(kPhi)) < 0.01;
-    SupervisorVerdict verdict;
-    if (supervised_) {
-      verdict = supervisor_.update(meas, estimate_, u_prev, odo, Dims::kPeriod_s);
-      estimate_ = verdict.estimate;
-      if (odometryUsable(odo)) {
-        adaptation_.update(meas, !verdict.drifted, odo.wheel_speed_mps, odo.yaw_rate_rps, raw_odo.steer_rad,
-                           Dims::kPeriod_s);
-      }
-    } else {
-      estimate_ = meas;
-      adaptation_.update(meas, true, odo.wheel_speed_mps, odo.yaw_rate_rps, raw_odo.steer_rad, Dims::kPeriod_s);
-    }
-    // As Lmpc::step: the actuator and yaw-response identification, then the MPC from the
-    // measured road-wheel angle and yaw rate.
-    adaptation_.updateSteering(raw_odo.steer_rad, u_prev(kDelta), Dims::kPeriod_s);
-    const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
-    const bool odo_ok = odometryUsable(odo);
-    if (odo_ok) adaptation_.updateYawResponse(odo.wheel_speed_mps, odo.yaw_rate_rps, raw_odo.steer_rad, Dims::kPeriod_s);
-    else adaptation_.updateYawResponse(nan, nan, nan, Dims::kPeriod_s);
-    adaptation_.updateSpeedResponse(odo_ok ? odo.wheel_speed_mps : nan, u_prev(kV), Dims::kPeriod_s);
+    lmpc_.prepare(meas_point, odo, u_prev, raw_odo.steer_rad);
+    const SupervisorVerdict& verdict = lmpc_.lastResult().verdict;
     const Clock::time_point t2 = Clock::now();
     LMPC_COLLECT_TOGGLE();
     if (dumps) LMPC_DUMP_PART("pre");
-    *qp_copy_ = mpc_.solver();  // the warm start the step will see
+    *qp_copy_ = lmpc_.mpc().solver();  // the warm start the step will see
     LMPC_COLLECT_TOGGLE();
     const Clock::time_point t3 = Clock::now();
-    const MpcStepResult& r = mpc_.step(path, estimate_, u_prev, v_ref, adaptation_.correction(), raw_odo.steer_rad,
-                                       odo_ok ? odo.yaw_rate_rps : nan, odo_ok ? odo.wheel_speed_mps : nan);
+    const MpcStepResult& r = lmpc_.plan(path, u_prev, v_ref).mpc;
     const Clock::time_point t4 = Clock::now();
     LMPC_COLLECT_TOGGLE();
     if (dumps) LMPC_DUMP_PART("mpc");
     if (!first_) qp_copy_->shiftWarmStart(kNu);
     LMPC_COLLECT_TOGGLE();
     const Clock::time_point t5 = Clock::now();
-    qp_copy_->solve(mpc_.problem());
+    qp_copy_->solve(lmpc_.mpc().problem());
     const Clock::time_point t6 = Clock::now();
     LMPC_COLLECT_TOGGLE();
     if (dumps) LMPC_DUMP_PART("qp");
@@ -159,7 +131,7 @@ class PhasedController {
     // The factorization alone, on a scratch factor, outside the step.
     LMPC_COLLECT_TOGGLE();
     const Clock::time_point t10 = Clock::now();
-    keep(factor_.factorize(mpc_.problem().H));
+    keep(factor_.factorize(lmpc_.mpc().problem().H));
     const Clock::time_point t11 = Clock::now();
     LMPC_COLLECT_TOGGLE();
     if (dumps) LMPC_DUMP_PART("factorize");
@@ -175,8 +147,11 @@ class PhasedController {
     t.phase_us[kEncode] = us(t8, t9);
     t.step_us = us(t0, t2) + us(t3, t4) + us(t7, t9);
     t.qp_iterations = r.iterations;
-    t.cmd_speed_mps = lim.u(kV);
-    t.cmd_steer_rad = lim.u(kDelta);
+    // The closed loop is tools/sim's (its check: the same commands step by step), which applies
+    // the MPC's command to the car; the safety layer's result is encoded and timed above. The two
+    // differ only where limitCommand clamps (round-off at a bound).
+    t.cmd_speed_mps = r.u(kV);
+    t.cmd_steer_rad = r.u(kDelta);
   }
 
   // The measurement behind this step's frames (see step()).
@@ -191,16 +166,12 @@ class PhasedController {
     return sup;
   }
 
-  bool supervised_;
-  Mpc mpc_;
-  DriftSupervisor supervisor_;
-  ModelAdaptation adaptation_;
+  Lmpc<Dims> lmpc_;
   std::unique_ptr<typename Mpc::Solver> qp_copy_;
   ActiveSetFactor<Mpc::N> factor_;
   app::SafetyLimits limits_ = app::kDefaultSafetyLimits;
   protocol::E2eReceiver rx_[3];
   std::uint8_t tx_counter_ = 0, hb_counter_ = 0;
-  State estimate_ = State::Zero();
   bool first_ = true;
 };
 
