@@ -7,6 +7,7 @@
 #include "m7/irq_mask.hpp"
 #include "m7/replay.hpp"
 #include "m7/semihosting.hpp"
+#include "m7/step_clock.hpp"
 
 extern "C" std::uint32_t __stack_limit, __stack_top;
 
@@ -27,6 +28,51 @@ class PrimaskIrqMask final : public lmpc::m7::IrqMask {
   }
   void driverRestore(unsigned previous) override { asm volatile("msr primask, %0" ::"r"(previous) : "memory"); }
 };
+
+// SysTick (ARMv7-M core timer, on every Cortex-M7 part): 24-bit down counter on the processor
+// clock, no interrupt. On QEMU's mps2-an500 the processor clock is 25 MHz and, under -icount,
+// tied to the instructions executed (tools/timing/m7_icount.py).
+class SysTickStepClock final : public lmpc::m7::StepClock {
+ public:
+  SysTickStepClock() {
+    reg(kRvr) = kMask;
+    reg(kCvr) = 0;           // any write clears the counter, which then reloads kMask
+    reg(kCsr) = 0x5u;        // ENABLE | CLKSOURCE = processor clock, TICKINT off
+  }
+
+ private:
+  static constexpr std::uintptr_t kCsr = 0xE000E010u, kRvr = 0xE000E014u, kCvr = 0xE000E018u;
+  static constexpr std::uint32_t kMask = 0x00FFFFFFu;
+  static volatile std::uint32_t& reg(std::uintptr_t a) { return *reinterpret_cast<volatile std::uint32_t*>(a); }
+
+  bool driverAvailable() const override { return true; }
+  std::uint32_t driverNow() override {
+    asm volatile("" ::: "memory");
+    const std::uint32_t v = reg(kCvr);
+    asm volatile("" ::: "memory");
+    return v;
+  }
+  std::uint32_t driverElapsed(std::uint32_t first, std::uint32_t second) const override {
+    return (first - second) & kMask;  // counts down
+  }
+};
+
+// A loop of exactly 2 * kCalibrationLoops instructions (subs, bne), timed by the step clock:
+// lets the reader of the output turn ticks into instructions without trusting the board's
+// clock rate (tools/timing/m7_icount.py checks it).
+constexpr std::uint32_t kCalibrationLoops = 100000u;
+
+void printClockCalibration(lmpc::m7::Console& out, lmpc::m7::StepClock& clock) {
+  std::uint32_t n = kCalibrationLoops;
+  const std::uint32_t t0 = clock.now();
+  asm volatile("1: subs %0, %0, #1\n\tbne 1b" : "+r"(n)::"cc");
+  const std::uint32_t t1 = clock.now();
+  out.print("# step_clock loop_instructions=");
+  out.printDec(2 * kCalibrationLoops);
+  out.print(" ticks=");
+  out.printDec(clock.elapsed(t0, t1));
+  out.print("\n");
+}
 
 constexpr std::uint32_t kPaint = 0xC5AC5AC5u;
 
@@ -57,12 +103,14 @@ lmpc::m7::ReplayWorkspace workspace;
 int main() {
   SemihostingConsole out;
   PrimaskIrqMask irq;
+  SysTickStepClock clock;
   const std::uint32_t main_depth =
       static_cast<std::uint32_t>(reinterpret_cast<std::uintptr_t>(&__stack_top) - reinterpret_cast<std::uintptr_t>(currentSp()));
   paintStack();
 
   const int can_failures = lmpc::m7::runCanSelfTest(out, irq);
-  const lmpc::m7::ReplaySummary sum = lmpc::m7::runReplay(workspace, out);
+  printClockCalibration(out, clock);
+  const lmpc::m7::ReplaySummary sum = lmpc::m7::runReplay(workspace, out, clock);
 
   const std::uint32_t high_water = stackHighWater_bytes();
   out.print("# stack high_water_bytes=");

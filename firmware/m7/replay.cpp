@@ -29,7 +29,7 @@ void printField(Console& out, const char* name, std::int64_t value) {
 
 }  // namespace
 
-ReplaySummary runReplay(ReplayWorkspace& ws, Console& out) {
+ReplaySummary runReplay(ReplayWorkspace& ws, Console& out, StepClock& clock) {
   namespace sc = scenario;
   ReplaySummary sum;
   out.print("# lmpc-replay");
@@ -57,7 +57,17 @@ ReplaySummary runReplay(ReplayWorkspace& ws, Console& out) {
     odo.yaw_rate_rps = in.odo_yaw_rate_rps;
     odo.valid = in.odo_valid;
     const Input u_prev(in.u_prev[0], in.u_prev[1]);
+    const std::uint32_t t0 = clock.now();
     const LmpcStepResult& r = ws.controller.step(ws.path, meas, odo, u_prev, sc::kSpeedRef_mps);
+    const std::uint32_t t1 = clock.now();
+
+    if (clock.available()) {
+      out.print("# step_ticks ");
+      out.printDec(k);
+      out.print(" ");
+      out.printDec(clock.elapsed(t0, t1));
+      out.print("\n");
+    }
 
     out.printDec(k);
     out.print(" ");

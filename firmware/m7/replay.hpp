@@ -7,6 +7,7 @@
 #include "control/reference_path.hpp"
 #include "m7/console.hpp"
 #include "m7/scenario.hpp"
+#include "m7/step_clock.hpp"
 
 namespace lmpc::m7 {
 
@@ -31,6 +32,8 @@ struct ReplaySummary {
 
 // Prints a header line, one line per step and a summary line; returns the counts.
 // Line: "<k> <u_v hex> <u_delta hex> <QpStatus> <iterations> <fallback> <drifted> <reasons hex>"
-ReplaySummary runReplay(ReplayWorkspace& ws, Console& out);
+// With a clock (clock.available()), each step line is preceded by "# step_ticks <k> <ticks>":
+// the ticks of that step's Lmpc::step call alone (inputs built before, printing after).
+ReplaySummary runReplay(ReplayWorkspace& ws, Console& out, StepClock& clock);
 
 }  // namespace lmpc::m7

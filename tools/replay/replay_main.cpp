@@ -19,8 +19,9 @@ lmpc::m7::ReplayWorkspace workspace;  // static storage, as on the MCU
 int main() {
   StdoutConsole out;
   lmpc::m7::NoIrqMask irq;
+  lmpc::m7::NoStepClock clock;
   const int can_failures = lmpc::m7::runCanSelfTest(out, irq);
-  const lmpc::m7::ReplaySummary sum = lmpc::m7::runReplay(workspace, out);
+  const lmpc::m7::ReplaySummary sum = lmpc::m7::runReplay(workspace, out, clock);
   const bool ok = can_failures == 0 && sum.steps == lmpc::m7::scenario::kSteps;
   return std::fflush(stdout) == 0 && ok ? 0 : 1;
 }
