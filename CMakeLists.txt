@@ -10,6 +10,8 @@ set(LMPC_SCALAR "double" CACHE STRING "Scalar type of the control core (double o
 set_property(CACHE LMPC_SCALAR PROPERTY STRINGS double float)
 option(LMPC_BUILD_TESTS "Build unit and SIL tests" ON)
 option(LMPC_BUILD_TOOLS "Build host-side tools (SIL harness, benchmarks)" ON)
+# Which of tools/ (host-float: the SIL alone, to run its suites in single precision).
+set(LMPC_TOOL_MODULES "sim;bench;qpgen;timing;params" CACHE STRING "tools/ subdirectories built with LMPC_BUILD_TOOLS")
 option(LMPC_BARE_METAL "Target is bare metal (no OS, no SocketCAN)" OFF)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)

@@ -7,6 +7,7 @@
 
 #include "control/model_adaptation.hpp"
 #include "control/mpc_config.hpp"
+#include "control/qp_input_form.hpp"
 #include "control/qp_solver.hpp"
 #include "control/qp_types.hpp"
 #include "control/reference_path.hpp"
@@ -185,10 +186,12 @@ class LtvMpc {
     condense(chi, u_prev, lags);
     setBounds(u_prev);
 
+    if (cfg_.qp_absolute_inputs) input_form_.fromIncrements(qp_);  // qp_input_form.hpp
+
     if (have_plan_) solver_.shiftWarmStart(kNu);
     r.status = solver_.solve(qp_);
     r.iterations = solver_.iterations();
-    const VecN& x = solver_.x();
+    const VecN x = cfg_.qp_absolute_inputs ? input_form_.incrementsOf(solver_.x()) : solver_.x();
     const bool usable = (r.status == QpStatus::Solved || r.status == QpStatus::MaxIterations) &&
                         allFinite(x.data(), N);
     if (usable) {
@@ -573,6 +576,7 @@ class LtvMpc {
 
   MpcConfig cfg_;
   Problem qp_;
+  AbsoluteInputForm<N, M, kNu> input_form_;
   Solver solver_;
   VecN plan_;
   bool have_plan_ = false;

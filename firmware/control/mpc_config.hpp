@@ -71,6 +71,11 @@ struct MpcConfig {
   // (docs/deviations.md, "Reference point"). 0: the measured point is the model's point, as in
   // the paper (its point Q with beta = 0, eq. 2).
   Scalar reference_point_m = 0;
+  // Solve the QP in absolute inputs, scaled (control/qp_input_form.hpp): the same problem as the
+  // increment form of eqs. 36-40, conditioned for single precision (cond 2e7 -> 1e5 on the
+  // closed-loop dumps); in double the solutions agree with the increment form's to rounding.
+  // false: the increment form as condensed (problem() then shows it as eqs. 36-40 state it).
+  bool qp_absolute_inputs = true;
   // Half-width of the nearest-point search around the previous segment.
   int search_window_segments = 200;
 };

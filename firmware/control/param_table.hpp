@@ -85,6 +85,7 @@ inline constexpr Entry<MpcConfig> kMpcParams[] = {
     LMPC_PARAM(MpcConfig, model_steer_lag, "-", 0, 1, "predict through the steering lag"),
     LMPC_PARAM(MpcConfig, model_yaw_lag, "-", 0, 1, "predict through the yaw-rate lag"),
     LMPC_PARAM(MpcConfig, model_speed_lag, "-", 0, 1, "predict through the speed-loop lag"),
+    LMPC_PARAM(MpcConfig, qp_absolute_inputs, "-", 0, 1, "solve the QP in scaled absolute inputs"),
     LMPC_PARAM(MpcConfig, reference_point_m, "m", 0, 10, "GNSS antenna ahead of the rear axle"),
     LMPC_PARAM(MpcConfig, search_window_segments, "-", 1, 100000, "half-width of the nearest-point search"),
 };

@@ -93,6 +93,8 @@ class ActiveSetFactor {
   void project(const VecN& n, VecN& d) const { d.noalias() = j_.transpose() * n; }
   // d = J' (sign e_i) for a bound normal: one row of J.
   void projectUnit(int i, Scalar sign, VecN& d) const { d = sign * j_.row(i).transpose(); }
+  // d += a J(i, :)': one nonzero a at i of a sparse normal.
+  void addRowOfJ(int i, Scalar a, VecN& d) const { d += a * j_.row(i).transpose(); }
 
   // z = J2 d2 (primal step direction) and r = R^-1 d1 (dual step direction, first q entries).
   // Returns n'z = |d2|^2, which is >= 0 and 0 exactly when n is dependent on the active normals.

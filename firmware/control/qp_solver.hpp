@@ -109,10 +109,19 @@ class QpSolver {
     // Squared row norms: finite only if A is (a non-finite sum is a non-finite entry, or a
     // finite one above sqrt(max): told apart by the exact sweep, taken only then).
     VecM sq = VecM::Zero();
+    row_nnz_.fill(0);
     for (int k = 0; k < N; ++k) {
       const Scalar* a = &p.A(0, k);
-      for (int i = 0; i < M; ++i) sq(i) += a[i] * a[i];
+      for (int i = 0; i < M; ++i) {
+        sq(i) += a[i] * a[i];
+        if (a[i] != 0) {  // up to kSparseRow column indices per row; more: the row is dense
+          if (row_nnz_[i] < kSparseRow) row_col_[i][row_nnz_[i]] = static_cast<std::int16_t>(k);
+          if (row_nnz_[i] <= kSparseRow) ++row_nnz_[i];
+        }
+      }
     }
+    all_rows_sparse_ = true;
+    for (int i = 0; i < M; ++i) all_rows_sparse_ &= row_nnz_[i] <= kSparseRow;
     if (!F::template allFiniteFast<M>(sq.data()) && !F::template allFiniteFast<M * N>(p.A.data())) return false;
     row_norm_ = sq.cwiseSqrt();
     return F::template allFiniteFast<N * N>(p.H.data());
@@ -134,15 +143,32 @@ class QpSolver {
   }
   // n'x for the given side.
   Scalar normalDot(const QpProblem<N, M>& p, int id, int side, const VecN& v) const {
-    const Scalar ax = id < N ? v(id) : p.A.row(id - N).dot(v);
+    const Scalar ax = id < N ? v(id) : rowDot(p, id - N, v);
     return side == kLower ? ax : -ax;
+  }
+  // A.row(i) v; a row of at most kSparseRow nonzeros (the MPC's absolute-input form,
+  // qp_input_form.hpp: two) is summed over them only, in column order as the dense product.
+  Scalar rowDot(const QpProblem<N, M>& p, int i, const VecN& v) const {
+    if (row_nnz_[i] > kSparseRow) return p.A.row(i).dot(v);
+    Scalar sum = 0;
+    for (int k = 0; k < row_nnz_[i]; ++k) sum += p.A(i, row_col_[i][k]) * v(row_col_[i][k]);
+    return sum;
   }
   // d = J' n for the given side; bounds need one row of J only.
   void projectNormal(const QpProblem<N, M>& p, int id, int side, VecN& d) {
     if (id < N) {
       factor_.projectUnit(id, static_cast<Scalar>(side), d);
     } else {
-      normal_ = static_cast<Scalar>(side) * p.A.row(id - N).transpose();
+      const int i = id - N;
+      if (row_nnz_[i] <= kSparseRow) {  // J' n from the rows of J the normal's nonzeros select
+        d.setZero();
+        for (int k = 0; k < row_nnz_[i]; ++k) {
+          const int c = row_col_[i][k];
+          factor_.addRowOfJ(c, static_cast<Scalar>(side) * p.A(i, c), d);
+        }
+        return;
+      }
+      normal_ = static_cast<Scalar>(side) * p.A.row(i).transpose();
       factor_.project(normal_, d);
     }
   }
@@ -268,7 +294,11 @@ class QpSolver {
         best = i, side = kUpper, best_viol = above;
       }
     }
-    ax_.noalias() = p.A * x_;
+    if (all_rows_sparse_) {
+      for (int i = 0; i < M; ++i) ax_(i) = rowDot(p, i, x_);
+    } else {
+      ax_.noalias() = p.A * x_;
+    }
     for (int i = 0; i < M; ++i) {
       if (is_active_[N + i] != 0) continue;
       const Scalar ax = ax_(i);
@@ -372,6 +402,11 @@ class QpSolver {
   ActiveSetFactor<N> factor_;
   VecN x_, x_unc_, y_bounds_;
   VecM y_rows_, row_norm_, ax_;
+  // Sparsity of A's rows, found by isValid(): nonzero count (kSparseRow + 1: dense) and columns.
+  static constexpr int kSparseRow = 2;
+  std::array<std::int8_t, M> row_nnz_ = {};
+  std::int16_t row_col_[M][kSparseRow] = {};
+  bool all_rows_sparse_ = false;
   VecN d_, z_, r_, u_, w_, v_, tmp_, normal_;  // scratch of one iteration
   std::int16_t active_id_[N] = {};
   std::int8_t active_side_[N] = {};

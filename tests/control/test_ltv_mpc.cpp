@@ -19,6 +19,14 @@ using Path = ReferencePath<2048>;
 constexpr Scalar kT = PaperDims::kPeriod_s;
 constexpr int kN = PaperDims::kVars;
 
+// The condensing is certified in the paper's increment form (eqs. 36-40), which problem() shows
+// only with the absolute-input form off (control/qp_input_form.hpp, tested on its own in
+// test_qp_input_form.cpp).
+MpcConfig incrementForm(MpcConfig c) {
+  c.qp_absolute_inputs = false;
+  return c;
+}
+
 std::unique_ptr<Path> circlePath(Scalar radius) {
   std::vector<Scalar> x, y;
   for (Scalar th = 0; th < 1.5 * kPi; th += Scalar(0.25) / radius) {
@@ -100,7 +108,7 @@ TEST(LtvMpc, CondensedQpEqualsTheRolledOutCost) {
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> uni(-1, 1);
   for (int trial = 0; trial < 20; ++trial) {
-    Mpc mpc(cfg);
+    Mpc mpc(incrementForm(cfg));
     const Scalar px = static_cast<Scalar>(20 + 150 * (uni(rng) + 1));
     const State chi(px + Scalar(0.3 * uni(rng)), 4 * std::sin(2 * kPi * px / 80) + Scalar(0.5 * uni(rng)),
                     std::atan(4 * 2 * kPi / 80 * std::cos(2 * kPi * px / 80)) + Scalar(0.1 * uni(rng)));
@@ -323,7 +331,7 @@ TEST(LtvMpc, LaggedMidpointQpEqualsTheRolledOutCost) {
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> uni(-1, 1);
   for (int trial = 0; trial < 20; ++trial) {
-    Mpc mpc(cfg);
+    Mpc mpc(incrementForm(cfg));
     const Scalar px = static_cast<Scalar>(20 + 150 * (uni(rng) + 1));
     const State chi(px + Scalar(0.3 * uni(rng)), 4 * std::sin(2 * kPi * px / 80) + Scalar(0.5 * uni(rng)),
                     std::atan(4 * 2 * kPi / 80 * std::cos(2 * kPi * px / 80)) + Scalar(0.1 * uni(rng)));
@@ -359,7 +367,7 @@ TEST(LtvMpc, SpeedLaggedQpEqualsTheRolledOutCost) {
   std::mt19937 rng(12);
   std::uniform_real_distribution<double> uni(-1, 1);
   for (int trial = 0; trial < 20; ++trial) {
-    Mpc mpc(cfg);
+    Mpc mpc(incrementForm(cfg));
     const Scalar px = static_cast<Scalar>(20 + 150 * (uni(rng) + 1));
     const State chi(px + Scalar(0.3 * uni(rng)), 4 * std::sin(2 * kPi * px / 80) + Scalar(0.5 * uni(rng)),
                     std::atan(4 * 2 * kPi / 80 * std::cos(2 * kPi * px / 80)) + Scalar(0.1 * uni(rng)));
@@ -430,7 +438,7 @@ TEST(LtvMpc, VanishingLagsGiveTheLagFreeQp) {
   no_lag.model_steer_lag = no_lag.model_yaw_lag = false;
   ModelCorrection corr;
   corr.steer_lag_s = corr.yaw_lag_s = Scalar(1e-7);  // c = tau / T: 1e-6
-  Mpc lagged(cfg), plain(no_lag);
+  Mpc lagged(incrementForm(cfg)), plain(incrementForm(no_lag));
   const PathSample s = path->sampleAt(70);
   const State chi(s.x_m, s.y_m + Scalar(0.2), s.heading_rad);
   const Input u(11, s.steer_rad);

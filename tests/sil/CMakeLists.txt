@@ -15,6 +15,10 @@ add_test(NAME sil_qp_certificate
          COMMAND ${LMPC_SIL_PYTHON3} ${PROJECT_SOURCE_DIR}/tools/qp_check.py ${qp_dump} --min-count 1000)
 set_tests_properties(sil_qp_dump PROPERTIES LABELS sil FIXTURES_SETUP sil_qps)
 set_tests_properties(sil_qp_certificate PROPERTIES LABELS sil FIXTURES_REQUIRED sil_qps TIMEOUT 900)
+# The form the solver works on: conditioned for single precision (docs/qp.md "Input form").
+add_test(NAME sil_qp_conditioning
+         COMMAND ${LMPC_SIL_PYTHON3} ${PROJECT_SOURCE_DIR}/tools/qp_conditioning.py ${qp_dump} --max-cond 2e6)
+set_tests_properties(sil_qp_conditioning PROPERTIES LABELS sil FIXTURES_REQUIRED sil_qps TIMEOUT 300)
 
 foreach(suite core paper noise drifts odolies)
   add_test(NAME sil_${suite} COMMAND ${LMPC_SIL_PYTHON3} ${check} --sim $<TARGET_FILE:lmpc_sim> --suite ${suite})

@@ -9,6 +9,7 @@
 //                     [--route circuit-a|...|FILE.csv]
 // Exit status: 0 ok, 1 a limit violation or RSS growth above K, 2 bad arguments.
 #include <algorithm>
+#include <limits>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -124,7 +125,11 @@ std::unique_ptr<LongPath> randomPath(std::mt19937_64& rng, double length_m, int&
   }
   auto path = std::make_unique<LongPath>();
   auto cond = std::make_unique<RouteConditioner<LongPath::kCapacity>>();
-  if (loadRoute(*path, *cond, xs.data(), ys.data(), n, MpcConfig{}.wheelbase_m).status != PathStatus::Ok) return nullptr;
+  const PathStatus st = loadRoute(*path, *cond, xs.data(), ys.data(), n, MpcConfig{}.wheelbase_m).status;
+  if (st != PathStatus::Ok) {
+    std::fprintf(stderr, "lmpc_longrun: the random path of %d points was refused: %s\n", n, toString(st));
+    return nullptr;
+  }
   points = n;
   road_x.assign(xs.begin(), xs.end());
   road_y.assign(ys.begin(), ys.end());
@@ -341,8 +346,14 @@ int main(int argc, char** argv) {
         violation(k, "bus speed outside the envelope", speed);
       if (prev_sent) {
         const double dv = c(kV) - prev(kV), dd = c(kDelta) - prev(kDelta);
-        if (dv > l.accel_max_mps2 * kT_s + 1e-9 || dv < -l.decel_max_mps2 * kT_s - 1e-9) violation(k, "speed rate", dv);
-        if (std::abs(dd) > l.steer_rate_max_rps * kT_s + 1e-9) violation(k, "steering rate", dd);
+        // The loop computes in Scalar: a rate bound met exactly there can read a few units of
+        // Scalar's last place beyond the same bound recomputed here in double (float build).
+        const auto ulps = [](double a, double b) {
+          return 1e-9 + 4.0 * std::numeric_limits<Scalar>::epsilon() * std::max({1.0, std::abs(a), std::abs(b)});
+        };
+        const double tv = ulps(c(kV), prev(kV)), td = ulps(c(kDelta), prev(kDelta));
+        if (dv > l.accel_max_mps2 * kT_s + tv || dv < -l.decel_max_mps2 * kT_s - tv) violation(k, "speed rate", dv);
+        if (std::abs(dd) > l.steer_rate_max_rps * kT_s + td) violation(k, "steering rate", dd);
       }
       if (!loop->safeStopLatched()) {  // tracking error of the truth against the road while driving
         const double e = near.dist_m;

@@ -1,7 +1,9 @@
 #include "sim/runner.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 
 #include "control/ltv_mpc.hpp"
 #include "control/reference_path.hpp"
@@ -33,6 +35,13 @@ namespace {
 constexpr double kControllerPathSpacing_m = 0.5;
 constexpr double kMetricPathSpacing_m = 0.05;  // the metric path: chord error < 0.1 mm
 constexpr double kLimitTolerance = 1e-9;
+
+// The controller computes in Scalar (double, or float in the single-precision build): a bound
+// u_prev + rate * T it meets exactly in Scalar can read a few units of the Scalar's last place
+// beyond the same bound recomputed here in double. Tolerance: 4 ulp of the operands' magnitude.
+double limitTolerance(double a, double b) {
+  return kLimitTolerance + 4.0 * std::numeric_limits<Scalar>::epsilon() * std::max({1.0, std::abs(a), std::abs(b)});
+}
 // An open route is done when the car has rested this long; laps end at their count.
 constexpr double kRestAtEnd_s = 3;
 constexpr double kAtRest_mps = 0.05;
@@ -53,11 +62,12 @@ StartPose analyticStart(const std::string& path) {
 int limitViolations(const MpcConfig& c, double period_s, const Input& u, const Input& u_prev) {
   int n = 0;
   if (!std::isfinite(u(kV)) || !std::isfinite(u(kDelta))) return 1;
-  if (std::abs(u(kDelta)) > c.steer_max_rad + kLimitTolerance) ++n;
-  if (u(kV) < c.speed_min_mps - kLimitTolerance || u(kV) > c.speed_max_mps + kLimitTolerance) ++n;
-  if (std::abs(u(kDelta) - u_prev(kDelta)) > c.steer_rate_max_rps * period_s + kLimitTolerance) ++n;
+  const double tol_delta = limitTolerance(u(kDelta), u_prev(kDelta)), tol_v = limitTolerance(u(kV), u_prev(kV));
+  if (std::abs(u(kDelta)) > c.steer_max_rad + tol_delta) ++n;
+  if (u(kV) < c.speed_min_mps - tol_v || u(kV) > c.speed_max_mps + tol_v) ++n;
+  if (std::abs(u(kDelta) - u_prev(kDelta)) > c.steer_rate_max_rps * period_s + tol_delta) ++n;
   const double dv = u(kV) - u_prev(kV);
-  if (dv > c.accel_max_mps2 * period_s + kLimitTolerance || dv < -c.decel_max_mps2 * period_s - kLimitTolerance) ++n;
+  if (dv > c.accel_max_mps2 * period_s + tol_v || dv < -c.decel_max_mps2 * period_s - tol_v) ++n;
   return n;
 }
 
