@@ -171,8 +171,11 @@ class ControlLoop {
   }
 
   // The only way out of a latched safe stop besides a restart: back to Standby, the Lmpc is
-  // re-initialised from the next complete input set. The counters are kept.
+  // re-initialised from the next complete input set. The counters are kept. Called at a
+  // standstill after a stop, the next engagement restarts from the pose carried through it (as
+  // ResetSafeStop does; see pose_carried_).
   void reset() {
+    pose_carried_ = safe_stop_ && active_ && steps_active_ > 0;
     active_ = false;
     safe_stop_ = false;
     route_complete_ = false;
@@ -229,6 +232,10 @@ class ControlLoop {
 
     // Not engaged: the fix against the path decides Ready (engaged: see below).
     const bool was_active = active_;
+    // The pose carried through a stop holds while the car stands (no odometry: unknown, dropped).
+    const bool standing =
+        in.odometry_recent && in.odometry.valid && std::fabs(in.odometry.wheel_speed_mps) <= kStandstill_mps;
+    if (!active_ && !standing) pose_carried_ = false;
     Geometry geo = was_active ? Geometry{} : geometry(in);
     std::uint8_t reasons = was_active ? 0 : notReadyReasons(in, rq, geo);
     const bool ready = config_ok_ && !was_active && reasons == 0;
@@ -307,6 +314,7 @@ class ControlLoop {
   const FaultCounters& counters() const { return counters_; }
   const InputStage& inputs() const { return inputs_; }
   const LmpcStepResult& lastResult() const { return last_; }
+  const Lmpc<Dims, MaxQpIterations>& lmpc() const { return lmpc_; }
   const Input& lastCommand() const { return u_sent_; }
   bool active() const { return active_; }
   bool safeStopLatched() const { return safe_stop_; }
@@ -345,7 +353,12 @@ class ControlLoop {
   // First complete input set: the pose starts the estimator, the measured speed and steering
   // are the input "applied over the last period".
   void activate(const InputSnapshot& in, std::uint64_t now_us) {
-    lmpc_.reset(fixAtStep(in));
+    if (pose_carried_) {
+      if (lmpc_.restart(fixAtStep(in))) bump(counters_.restarts_carried);
+    } else {
+      lmpc_.reset(fixAtStep(in));
+    }
+    pose_carried_ = false;
     Input measured(in.odometry.wheel_speed_mps, in.measured_steer_rad);
     if (!have_u_) {
       const Scalar l = cfg_.limits.steer_max_rad;
@@ -460,6 +473,7 @@ class ControlLoop {
       const bool standstill = in.odometry.valid && std::fabs(in.odometry.wheel_speed_mps) <= kStandstill_mps &&
                               (!active_ || u_sent_(kV) <= 0);
       if (standstill) {
+        pose_carried_ = active_ && steps_active_ > 0;
         disengage();
         safe_stop_ = false;
         cause_ = SafeStopCause::None;
@@ -555,6 +569,7 @@ class ControlLoop {
     const bool finite = allFinite(m.u.data(), kNu);
     if (!finite || fallback_run_ >= cfg_.limits.max_consecutive_fallbacks) latch(SafeStopCause::StepFailed);
     if (last_.verdict.safe_stop_requested) latch(SafeStopCause::DeadReckonBudget);
+    if (last_.verdict.has(drift_reason::kRestartUnconfirmed)) bump(counters_.restart_fixes_refused);
     // The end of an open route, reached at a standstill: hold there (speed 0, steering tracks).
     if (m.route_end) route_complete_ = true;
 
@@ -611,6 +626,10 @@ class ControlLoop {
   bool config_ok_ = false;
   params::Refusal refusal_;
   bool active_ = false;
+  // A safe stop was cleared at a standstill (reset(), ResetSafeStop) and the car has stood since:
+  // the Lmpc's estimate is where the car is, and the next engagement restarts from it
+  // (Lmpc::restart) instead of taking that step's fix as the start.
+  bool pose_carried_ = false;
   bool safe_stop_ = false;
   bool route_complete_ = false;
   SafeStopCause cause_ = SafeStopCause::None;

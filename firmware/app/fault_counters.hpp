@@ -49,6 +49,9 @@ struct FaultCounters {
   std::uint32_t driver_overrides = 0;     // engaged -> DriverOverride = 1
   std::uint32_t reset_refused = 0;        // a ResetSafeStop edge while moving (or without odometry)
   std::uint32_t safe_stop_resets = 0;     // latched safe stops cleared by ResetSafeStop
+  // Restarts after a safe stop (docs/supervisor.md "Restart").
+  std::uint32_t restarts_carried = 0;     // engaged from the pose carried through the stop (fix judged, not taken)
+  std::uint32_t restart_fixes_refused = 0;  // steps after such a restart with the fix not accepted yet
 };
 
 // Every counter by name, in declaration order (logs, the SIL's JSON).
@@ -94,6 +97,8 @@ inline constexpr FaultCounterField kFaultCounterFields[] = {
     {"driver_overrides", &FaultCounters::driver_overrides},
     {"reset_refused", &FaultCounters::reset_refused},
     {"safe_stop_resets", &FaultCounters::safe_stop_resets},
+    {"restarts_carried", &FaultCounters::restarts_carried},
+    {"restart_fixes_refused", &FaultCounters::restart_fixes_refused},
 };
 static_assert(sizeof(FaultCounters) == sizeof(kFaultCounterFields) / sizeof(kFaultCounterFields[0]) * sizeof(std::uint32_t),
               "every counter has its name");

@@ -34,6 +34,15 @@ class DriftSupervisor {
     robust_.reset();
   }
 
+  // A restart after a safe stop from where the car stands: the robust supervisor keeps what it
+  // knows and judges the next fixes against the pose carried through the stop
+  // (RobustSupervisor::restart); the paper's has no rule for it and starts afresh.
+  void restart() {
+    paper_.reset();
+    if (robustMode()) robust_.restart();
+    else robust_.reset();
+  }
+
   // meas: GNSS pose chi_meas(k); prev_estimate: the estimate this supervisor returned last step;
   // applied_u: input applied over the last period; odo: odometry of the last period (the
   // paper's supervisor uses none).

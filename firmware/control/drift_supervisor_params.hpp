@@ -31,6 +31,9 @@ constexpr std::uint16_t kNonFinite = 1u << 4;         // NaN/Inf in the measurem
 constexpr std::uint16_t kReacquirePending = 1u << 5;  // plausible again, not yet consistent
 constexpr std::uint16_t kDeadReckonBudget = 1u << 6;  // dead-reckoned too long or too far
 constexpr std::uint16_t kInnovationVariance = 1u << 7;  // step innovation too noisy (random walk)
+// After a restart from the pose carried through a safe stop (RobustSupervisor::restart): no fix
+// accepted against it yet. Not on CAN (ControllerStatus.DriftReasons carries bits 0..7).
+constexpr std::uint16_t kRestartUnconfirmed = 1u << 8;
 }  // namespace drift_reason
 
 struct SupervisorParams {
@@ -123,6 +126,12 @@ struct SupervisorParams {
   Scalar rollback_max_age_s = 2;
 
   int reacquire_count = 3;  // consecutive plausible, step-consistent fixes to end dead reckoning
+  // Restart after a safe stop (Robust, Lmpc::restart): the pose carried through the stop is kept
+  // only while its dead-reckoned error bound is at most this; a pose less certain than the
+  // drifts a fix can carry (the 1-hour run's steps are 2-10 m) is no better than the fix.
+  // Measured: 1.75 m where a restart met a fix 3.8 m off (seed 2 at 611 s), 20.7 m where the
+  // pose had been dead-reckoned 11 s through a stop from 60 km/h (circuit-a at 2741 s).
+  Scalar restart_carry_max_bound_m = 5;
 
   // Dead-reckoning budget (Robust): beyond it safe_stop_requested latches.
   Scalar dr_budget_time_s = 3;

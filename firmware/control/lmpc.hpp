@@ -66,6 +66,31 @@ class Lmpc {
     have_estimate_ = allFinite(start.data(), kNx);
   }
 
+  // A restart after a safe stop at a standstill, the car where it stopped (app::ControlLoop
+  // decides that; docs/supervisor.md "Restart"): unlike reset() the fix at the restart is not
+  // taken as the start. The estimate carried through the stop is kept and the robust supervisor
+  // judges the next fixes against it (RobustSupervisor::restart), so a drifted fix at that moment
+  // is rejected as any other; the identified model is kept (the same car, moments later). The
+  // MPC's warm start and the odometry monitor's blames (latched per engagement) start afresh.
+  // The carried pose gets one chance: when no fix was accepted since the previous restart (the
+  // fixes disagreed with it through a whole dead-reckoning budget and a stop), it is the pose
+  // that is in doubt, and this restart is reset(start); so it is when the pose's dead-reckoned
+  // error bound exceeds SupervisorParams::restart_carry_max_bound_m. Without a robust
+  // supervisor, or without an estimate, it is reset(start) too. Returns whether the pose was carried.
+  bool restart(const State& start) {
+    const RobustSupervisor& rs = supervisor_.robust();
+    const bool carry = have_estimate_ && supervised_ && supervisor_.robustMode() && allFinite(estimate_.data(), kNx) &&
+                       !rs.restartUnconfirmed() && rs.positionBound_m() <= rs.params().restart_carry_max_bound_m;
+    if (!carry) {
+      reset(start);
+      return false;
+    }
+    mpc_.reset();
+    supervisor_.restart();
+    odometry_monitor_.reset();
+    return true;
+  }
+
   // Off: the paper's plain MPC behind the same interface (the comparison method of Tables 3
   // and 4): every finite measurement is used as it is; a non-finite one keeps the last pose.
   void setSupervision(bool on) { supervised_ = on; }

@@ -178,7 +178,8 @@ class LtvMpc {
       hint_segment_ = r.projection.segment;
       trackProgress(path, u_prev, r);
     }
-    sampleReference(path, r.projection.s_m, finite_in && !r.route_end ? v_cap_mps : Scalar(0), u_prev, corr, lags);
+    const Scalar s_start_m = finite_in ? rearAxleStart_m(path, r.projection.s_m, chi(kPhi)) : r.projection.s_m;
+    sampleReference(path, s_start_m, finite_in && !r.route_end ? v_cap_mps : Scalar(0), u_prev, corr, lags);
     r.ref = ref_[0];
     r.v_ref_mps = vref_[0];
     r.heading_err_rad = wrapAngle(chi(kPhi) - refState(0)(kPhi));
@@ -293,6 +294,29 @@ class LtvMpc {
     r.route_end = at_route_end_ ||
                   (!path.closed() && len - s <= kRouteEndReach_m && std::abs(u_prev(kV)) <= kStandstill_mps);
     at_route_end_ = r.route_end;
+  }
+
+  // Where the horizon's reference starts (docs/routes.md "Start from rest"). The projection puts
+  // the reference point (the antenna, a ahead of the rear axle) at its along-track place, but the
+  // model's state is the rear axle: the reference's lies a behind that place along the route's
+  // course, the car's a behind the antenna along the car's heading, so a car at a heading error
+  // psi has its rear axle a (1 - cos psi) ahead of the reference's (0.46 m at 45 deg, a = 1.585 m).
+  // An MPC told it is ahead waits for the reference; at rest the reference restarts from the
+  // standing car every step (its speed is reached from u_prev = 0), so it waited for ever, 3.4 m
+  // off the road. The reference starts that much further on instead: the along-track error of
+  // the rear axle is zero at step 0, as the projection makes it for the antenna (6e-5 m at the
+  // 0.5 deg of ordinary driving).
+  template <class PathT>
+  Scalar rearAxleStart_m(const PathT& path, Scalar s0_m, Scalar heading_rad) const {
+    const Scalar a = cfg_.reference_point_m;
+    if (a == 0) return s0_m;
+    const PathSample p = path.sampleAt(s0_m);
+    if (!std::isfinite(p.heading_rad) || !std::isfinite(p.curvature_1pm)) return s0_m;
+    const Scalar beta = std::asin(clamp(a * p.curvature_1pm, -kMaxPointTurn, kMaxPointTurn));
+    const Scalar psi = wrapAngle(heading_rad - (p.heading_rad - beta));  // against the rear axle's course
+    // Beyond 90 deg the car faces away from the route: no along-track meaning, keep the projection.
+    if (!(std::fabs(psi) < kPi / 2)) return s0_m;
+    return s0_m + a * (1 - std::cos(psi));
   }
 
   // The reference of each horizon step: the route's speed profile under v_cap, reached from the

@@ -165,6 +165,7 @@ inline constexpr Entry<SupervisorParams> kSupervisorParams[] = {
     LMPC_PARAM(SupervisorParams, rollback_quiet_cusum_ratio, "-", 0, 1, "anchor kept below this CUSUM ratio"),
     LMPC_PARAM(SupervisorParams, rollback_max_age_s, "s", 0, 60, "oldest anchor rolled back to"),
     LMPC_PARAM(SupervisorParams, reacquire_count, "-", 1, 100, "consistent fixes ending dead reckoning"),
+    LMPC_PARAM(SupervisorParams, restart_carry_max_bound_m, "m", 0, 100, "largest pose bound a restart carries"),
     LMPC_PARAM(SupervisorParams, dr_budget_time_s, "s", 0.1, 60, "dead-reckoning time budget"),
     LMPC_PARAM(SupervisorParams, dr_budget_distance_m, "m", 0.1, 1000, "dead-reckoning distance budget"),
     LMPC_PARAM(SupervisorParams, heading_budget_time_s, "s", 0.1, 600, "predicted-heading time budget"),

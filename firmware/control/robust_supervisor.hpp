@@ -12,7 +12,7 @@
 // Beside it the heading channel (Measured / Predicted: a fix whose position agrees keeps it while
 // its heading is replaced). transitions() is the one place that changes either. The safe-stop
 // request is a latch beside both: set when dead reckoning or a predicted heading reaches its
-// budget, cleared by reset().
+// budget, cleared by reset() and restart() (a restart after a safe stop keeps the states).
 // Pure math: time comes in as period_s, state lives in the object, nothing is allocated.
 #pragma once
 
@@ -60,6 +60,26 @@ class RobustSupervisor {
 
   // Forgets all history, including a latched safe-stop request.
   void reset() { *this = RobustSupervisor(estimator_.model(), params_); }
+
+  // A restart after a safe stop, from where the car stands (Lmpc::restart; docs/supervisor.md
+  // "Restart"): the safe-stop latch and the budgets are cleared, everything known about the pose
+  // is kept (states, tracks and their uncertainties, test sums, anchor, identified slacks). The
+  // fixes after it are judged against the pose carried through the stop like any other: a
+  // drifted first fix is rejected as it would have been before the stop, not taken as the start.
+  // Until a fix is accepted every verdict carries drift_reason::kRestartUnconfirmed. The hold
+  // on fixes after a slow-drift alarm is released: it keeps a ramp still running out while the
+  // car drives, and the car has stood since; the ordinary re-acquisition count applies.
+  void restart() {
+    slow_drift_hold_ = false;
+    safe_stop_latched_ = false;
+    dr_time_s_ = dr_dist_m_ = 0;
+    heading_time_s_ = 0;
+    coast_time_s_ = coast_dist_m_ = 0;
+    restart_unconfirmed_ = true;
+  }
+  bool restartUnconfirmed() const { return restart_unconfirmed_; }
+  // Bound on the estimate's position error: 0 while Trusting, the dead-reckoned track's while not.
+  Scalar positionBound_m() const { return state_ == TrustState::Trusting ? Scalar(0) : unc_.pos_m; }
 
   // meas: GNSS pose chi_meas(k); prev: the estimate this supervisor returned last step;
   // u_in: input applied over the last period; odo: odometry of the last period; ref: the
@@ -187,6 +207,7 @@ class RobustSupervisor {
   Scalar coast_dist_m_ = 0;
   TrackUnc coast_unc_;       // bounds on the predicted pose's error over them
   bool safe_stop_latched_ = false;
+  bool restart_unconfirmed_ = false;  // restart() and no fix accepted since
   bool started_ = false;         // false until the first call after reset()
   bool last_odo_valid_ = false;  // odometry sample of the previous call, for linear v, r
   Odometry last_odo_{};
@@ -618,17 +639,24 @@ inline void RobustSupervisor::transitions(const StepContext& c, Decision& d, Sup
     d.reasons |= drift_reason::kDeadReckonBudget;
     safe_stop_latched_ = true;
   }
+  if (d.accept) restart_unconfirmed_ = false;
+  if (restart_unconfirmed_) d.reasons |= drift_reason::kRestartUnconfirmed;
   v.drifted = !d.accept || heading_state_ == HeadingState::Predicted;
   v.heading_predicted = heading_state_ == HeadingState::Predicted;
   v.heading_predicted_time_s = heading_time_s_;
   v.reasons = d.reasons;
 }
 
-// The anchor: a quiet accepted fix restarts it, otherwise it is carried on.
+// The anchor: a quiet accepted fix restarts it, otherwise it is carried on. A fix whose position
+// was accepted with its heading replaced (Predicted) anchors with the estimate's heading: the
+// anchor track is carried on from it, and a roll-back must not bring the rejected heading back
+// (the 1-hour run, seed 2 at 3185 s: a 10 deg heading drift ended with a jump back, the position
+// CUSUM fired, and the roll-back put the estimate on a track 10 deg off, 2.3 m from the road).
 inline void RobustSupervisor::carryAnchor(const StepContext& c, const Decision& d, const SupervisorVerdict& v) {
   const bool quiet = v.cusum_ratio <= params_.rollback_quiet_cusum_ratio;
   if (d.accept && (quiet || !anchor_valid_ || anchor_age_s_ + c.t_s > params_.rollback_max_age_s)) {
     anchor_ = c.meas;
+    if (heading_state_ == HeadingState::Predicted) anchor_(kPhi) = v.estimate(kPhi);
     anchor_valid_ = true;
     anchor_age_s_ = 0;
     anchor_unc_ = TrackUnc{};
@@ -678,6 +706,7 @@ inline SupervisorVerdict RobustSupervisor::betweenFixes(StepContext& c, const St
   }
   last_odo_valid_ = c.use_odo;
   if (c.use_odo) last_odo_ = c.odo;
+  if (restart_unconfirmed_) v.reasons |= drift_reason::kRestartUnconfirmed;
   v.drifted = heading_state_ == HeadingState::Predicted;
   v.heading_predicted = v.drifted;
   v.heading_predicted_time_s = heading_time_s_;

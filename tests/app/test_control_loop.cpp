@@ -610,3 +610,78 @@ TEST(AppControlLoop, TransmitGateRefusalWhileNotEngagedIsCountedWithoutASafeStop
 
 }  // namespace
 }  // namespace lmpc::app::test
+
+namespace lmpc::app::test {
+namespace {
+
+// Drives the bench into a dead-reckoning budget stop on a GNSS offset that does not end, until
+// the car stands (latched, command 0, speed 0) for 2 s: the state lmpc_longrun restarts from.
+void stopOnAnEndlessDrift(Bench& b, double offset_m) {
+  for (int k = 0; k < 20; ++k) b.tick();
+  b.gnss_offset_m = offset_m;
+  for (int k = 0; k < 200 && !(b.loop->safeStopLatched() && b.car.v_mps == 0); ++k) b.tick();
+  ASSERT_TRUE(b.loop->safeStopLatched());
+  ASSERT_EQ(b.loop->safeStopCause(), SafeStopCause::DeadReckonBudget);
+  for (int k = 0; k < 20; ++k) b.tick();
+  ASSERT_EQ(b.car.v_mps, 0);
+}
+
+double estimateOff_m(const Bench& b) {
+  const State& e = b.loop->lastResult().estimate;
+  return std::hypot(static_cast<double>(e(kX)) - b.car.x_m, static_cast<double>(e(kY)) - b.car.y_m);
+}
+
+}  // namespace
+
+// docs/supervisor.md "Restart": a safe stop reset at a standstill engages again from the pose
+// carried through the stop, so the fix at that moment (still 4 m off here) is judged, refused
+// with the reason and counted, not taken as the start.
+TEST(AppControlLoop, ARestartAfterAStopJudgesTheFixAgainstThePoseCarriedThroughIt) {
+  // Given a car stopped by the budget on a 4 m GNSS offset that is still on
+  Bench b;
+  stopOnAnEndlessDrift(b, 4.0);
+  // When the driver restarts it
+  b.loop->reset();
+  b.tick();
+  // Then it engages from the carried pose: the estimate is where the car stands, the fix refused
+  ASSERT_TRUE(b.loop->active());
+  EXPECT_EQ(b.loop->counters().restarts_carried, 1u);
+  // (the carried pose was dead-reckoned for 7 s through the stop: within 1 m, the fix 4 m off)
+  EXPECT_LT(estimateOff_m(b), 1.0);
+  EXPECT_TRUE(b.loop->lastResult().verdict.has(drift_reason::kRestartUnconfirmed));
+  EXPECT_EQ(b.last.status.verdict, protocol::Verdict::DeadReckoning);
+  for (int k = 0; k < 9; ++k) b.tick();
+  EXPECT_LT(estimateOff_m(b), 1.0);
+  EXPECT_EQ(b.loop->counters().restart_fixes_refused, 10u);
+  // And when the offset ends, the true fixes are re-acquired (reacquire_count of them, inside
+  // the dead-reckoned pose's widened gate) and the reason goes
+  b.gnss_offset_m = 0;
+  int ticks = 0;
+  while (ticks < 10 && (ticks == 0 || b.loop->lastResult().verdict.drifted)) b.tick(), ++ticks;
+  EXPECT_LE(ticks, SupervisorParams{}.reacquire_count);
+  EXPECT_FALSE(b.loop->lastResult().verdict.has(drift_reason::kRestartUnconfirmed));
+  EXPECT_LT(estimateOff_m(b), 0.15);  // the fix's (the car is moving off: a step's motion apart)
+  EXPECT_EQ(b.loop->counters().restart_fixes_refused, 10u + static_cast<unsigned>(ticks - 1));
+  EXPECT_FALSE(b.loop->safeStopLatched());
+}
+
+// A car that moved between the reset and the engagement (the odometry saw it) has no carried
+// pose: the engagement starts from the fix, as a first engagement does.
+TEST(AppControlLoop, ARestartAfterTheCarMovedStartsFromTheFix) {
+  Bench b;
+  stopOnAnEndlessDrift(b, 4.0);
+  b.loop->reset();
+  b.send_gnss = false;  // not engaged (auto-engage waits for a fresh fix) while the car rolls
+  b.odometry_speed_mps = 1.0;
+  b.tick();
+  ASSERT_FALSE(b.loop->active());
+  b.send_gnss = true;
+  b.odometry_speed_mps = std::nan("");
+  b.tick();
+  ASSERT_TRUE(b.loop->active());
+  EXPECT_EQ(b.loop->counters().restarts_carried, 0u);
+  EXPECT_NEAR(estimateOff_m(b), 4.0, 0.3);  // the fix, offset and all: nothing else to go by
+  EXPECT_FALSE(b.loop->lastResult().verdict.has(drift_reason::kRestartUnconfirmed));
+}
+
+}  // namespace lmpc::app::test

@@ -612,13 +612,15 @@ TEST(DriftSupervisorChecks, SampleAgeBoundFollowsTheYawRateChangeSinceTheBaseFix
 // only once the fixes are 0.2+ m off; the estimate then continues the odometry track from the
 // last fix accepted while the sums were quiet (roll-back), not from the last drifted fix.
 struct RampFlag {
-  Scalar meas_err_m = -1, est_err_m = -1;
+  Scalar meas_err_m = -1, est_err_m = -1, est_heading_err_rad = -1;
   bool rolled_back = false;
   std::uint16_t reasons = 0;
   int accepted_after_flag = 0;
 };
 
-RampFlag runRampToFirstFlag(const SupervisorParams& p) {
+// heading_offset_rad: from 2 s on the fixes' headings are that far off as well (the heading
+// channel Predicted while the positions are kept).
+RampFlag runRampToFirstFlag(const SupervisorParams& p, Scalar heading_offset_rad = 0) {
   const Scalar v = kmh(50);
   DriftSupervisor sup(kCar, p);
   State truth(0, 0, 0), est = truth;
@@ -628,19 +630,32 @@ RampFlag runRampToFirstFlag(const SupervisorParams& p) {
     truth(kX) += v * kT;
     const Scalar t = k * kT;
     State meas = truth;
+    if (t > 2) meas(kPhi) += heading_offset_rad;
     if (t > 5) meas(kY) += static_cast<Scalar>(0.5) * (t - 5);
     const SupervisorVerdict vd = sup.update(meas, est, Input(v, 0), odoOf(v, 0), kT);
     est = vd.estimate;
     if (flagged && !vd.drifted) ++f.accepted_after_flag;
-    if (vd.drifted && !flagged) {
+    if (vd.dead_reckon_time_s > 0 && !flagged) {  // the position rejected (not only the heading)
       flagged = true;
       f.meas_err_m = std::fabs(meas(kY) - truth(kY));
       f.est_err_m = std::hypot(est(kX) - truth(kX), est(kY) - truth(kY));
+      f.est_heading_err_rad = std::fabs(wrapAngle(est(kPhi) - truth(kPhi)));
       f.rolled_back = vd.rolled_back;
       f.reasons = vd.reasons;
     }
   }
   return f;
+}
+
+// The anchor of a fix whose heading was replaced carries the estimate's heading: a roll-back
+// during a heading drift starts from the true heading, not the rejected one (10 deg here: the
+// anchor track up to 2 s old would lie metres off).
+TEST(DriftSupervisorScenarios, RollBackDuringAHeadingDriftKeepsThePredictedHeading) {
+  const RampFlag f = runRampToFirstFlag(SupervisorParams{}, degToRad(10));
+  ASSERT_GE(f.meas_err_m, 0);
+  EXPECT_TRUE(f.rolled_back);
+  EXPECT_LT(f.est_heading_err_rad, degToRad(1));
+  EXPECT_LT(f.est_err_m, 0.15);
 }
 
 TEST(DriftSupervisorScenarios, CusumAlarmRollsBackToTheLastQuietFix) {
@@ -788,6 +803,88 @@ TEST(RobustSupervisorStates, EveryTransition) {
   EXPECT_EQ(r.sup.state(), TrustState::Trusting);
   r.sup.reset();
   EXPECT_FALSE(r.sup.update(State(1, 0, 0), State(0, 0, 0), Input(10, 0), odoOf(10, 0), kT, nullptr).safe_stop_requested);
+}
+
+// A restart after a safe stop, at a standstill (docs/supervisor.md "Restart"): restart() clears
+// the latch and the budgets and keeps the states; the fixes after it are judged against the pose
+// carried through the stop. reset() instead takes the next fix as it is.
+TEST(RobustSupervisorStates, RestartJudgesTheFixesAgainstTheCarriedPose) {
+  const Input rest(0, 0);
+  const Odometry still = odoOf(0, 0);
+  const State truth(5, 2, Scalar(0.3));
+  RobustSupervisor sup{kCar};
+  State est = truth;
+  SupervisorVerdict v;
+  for (int i = 0; i < 20; ++i) v = sup.update(truth, est, rest, still, kT, nullptr), est = v.estimate;
+  EXPECT_EQ(sup.state(), TrustState::Trusting);
+  // A fix 4 m off that does not end: rejected, dead reckoning at rest, the budget latches (3 s).
+  const State drifted = truth + State(0, 4, 0);
+  for (int i = 0; i < 30; ++i) v = sup.update(drifted, est, rest, still, kT, nullptr), est = v.estimate;
+  EXPECT_TRUE(v.safe_stop_requested);
+  EXPECT_EQ(sup.state(), TrustState::DeadReckoning);
+  EXPECT_FALSE(v.has(dr::kRestartUnconfirmed));
+  EXPECT_FALSE(sup.restartUnconfirmed());
+
+  RobustSupervisor fresh = sup;  // the same history, reset instead
+  sup.restart();
+  EXPECT_TRUE(sup.restartUnconfirmed());
+  EXPECT_EQ(sup.state(), TrustState::DeadReckoning);  // the state is kept
+  // The drifted fixes stay rejected, the reason says why, the estimate stays where the car is,
+  // and a new budget runs from the restart.
+  for (int i = 0; i < 29; ++i) {
+    v = sup.update(drifted, est, rest, still, kT, nullptr);
+    est = v.estimate;
+    EXPECT_TRUE(v.drifted) << i;
+    EXPECT_TRUE(v.has(dr::kRestartUnconfirmed)) << i;
+    EXPECT_FALSE(v.safe_stop_requested) << i;
+    EXPECT_NEAR(v.dead_reckon_time_s, (i + 1) * kT, 1e-4) << i;
+  }
+  EXPECT_LT((est.head<2>() - truth.head<2>()).norm(), 0.05);
+  // The drift ends: the true fix agrees with the carried pose and is accepted at once.
+  v = sup.update(truth, est, rest, still, kT, nullptr);
+  EXPECT_FALSE(v.drifted);
+  EXPECT_FALSE(v.has(dr::kRestartUnconfirmed));
+  EXPECT_FALSE(sup.restartUnconfirmed());
+  EXPECT_EQ(sup.state(), TrustState::Trusting);
+  EXPECT_FALSE(v.safe_stop_requested);
+
+  // The same stop ended with reset(): no reason, no latch, the budget from zero (Lmpc::reset then
+  // starts the estimate from the fix: tests/control/test_lmpc_restart.cpp).
+  fresh.reset();
+  EXPECT_FALSE(fresh.restartUnconfirmed());
+  EXPECT_EQ(fresh.state(), TrustState::Trusting);
+}
+
+// The restart's budget is a full one: a drift that outlasts it latches again after 3 s; the
+// paper's supervisor has no restart rule (DriftSupervisor::restart is its reset(): no reason bit).
+TEST(RobustSupervisorStates, RestartGivesOneNewBudgetAndThePaperModeStartsAfresh) {
+  const Input rest(0, 0);
+  const Odometry still = odoOf(0, 0);
+  const State truth(0, 0, 0), drifted(0, 4, 0);
+  DriftSupervisor sup(kCar);
+  State est = truth;
+  SupervisorVerdict v;
+  for (int i = 0; i < 10; ++i) v = sup.update(truth, est, rest, still, kT), est = v.estimate;
+  for (int i = 0; i < 30; ++i) v = sup.update(drifted, est, rest, still, kT), est = v.estimate;
+  ASSERT_TRUE(v.safe_stop_requested);
+  sup.restart();
+  int latched_at = -1;
+  for (int i = 0; i < 40 && latched_at < 0; ++i) {
+    v = sup.update(drifted, est, rest, still, kT);
+    est = v.estimate;
+    if (v.safe_stop_requested) latched_at = i;
+  }
+  EXPECT_EQ(latched_at, 29);
+  EXPECT_TRUE(v.has(dr::kDeadReckonBudget));
+  EXPECT_TRUE(v.has(dr::kRestartUnconfirmed));
+
+  DriftSupervisor paper(kCar, paperParams());
+  State ep = truth;
+  for (int i = 0; i < 10; ++i) ep = paper.update(truth, ep, rest, still, kT).estimate;
+  paper.restart();
+  const SupervisorVerdict vp = paper.update(drifted, ep, rest, still, kT);
+  EXPECT_FALSE(vp.has(dr::kRestartUnconfirmed));
+  EXPECT_FALSE(vp.safe_stop_requested);
 }
 
 TEST(RobustSupervisorStates, FacadeSelectsTheSupervisorByMode) {

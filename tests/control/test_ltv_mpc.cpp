@@ -752,3 +752,81 @@ TEST(LtvMpc, SteeringOffsetIsRemovedFromTheCommandAndTheLimitsHold) {
     }
   }
 }
+
+// ---- Start from rest off the path (docs/routes.md "Start from rest") ---------------------------
+namespace {
+
+struct RestStart {
+  Scalar moved_after_3s_m = 0;    // distance the rear axle drove in the first 3 s
+  Scalar worst_late_lat_m = 0;    // the antenna's distance from the road over the last 5 s of 30 s
+  Scalar end_speed_mps = 0;
+};
+
+// The product MPC with the antenna 1.585 m ahead of the rear axle, on a car that lags its speed
+// command by 0.4 s and its steering by 0.08 s (the lags given as identified), starting at rest
+// with its antenna lateral_m beside the road and its heading heading_deg away from it. The road's
+// distance is the harness's: road_dist(x, y) of the antenna, nothing of the controller.
+template <class RoadDist>
+RestStart startFromRest(const Path& path, const RoadDist& road_dist, Scalar s0_m, Scalar lateral_m,
+                        Scalar heading_deg) {
+  MpcConfig cfg = productMpcConfig();
+  cfg.reference_point_m = Scalar(1.585);
+  Mpc mpc(cfg);
+  ModelCorrection corr;
+  corr.speed_lag_s = Scalar(0.4);
+  corr.steer_lag_s = Scalar(0.08);
+  const KinematicBicycle car{cfg.wheelbase_m};
+  const PathSample p = path.sampleAt(s0_m);
+  const Scalar side = lateral_m >= 0 ? 1 : -1;  // left of the road: heading away is to the left
+  const Scalar phi = p.heading_rad + side * degToRad(heading_deg);
+  const Scalar a = cfg.reference_point_m;
+  // The antenna lateral_m off the road along its normal, the rear axle a behind it.
+  const Scalar ax = p.x_m - lateral_m * std::sin(p.heading_rad), ay = p.y_m + lateral_m * std::cos(p.heading_rad);
+  State x(ax - a * std::cos(phi), ay - a * std::sin(phi), phi);
+  const State x0 = x;
+  Scalar v = 0, delta = 0;
+  Input u(0, 0);
+  RestStart out;
+  for (int k = 0; k < 300; ++k) {
+    const Scalar r = v * std::tan(delta) / cfg.wheelbase_m;
+    u = mpc.step(path, x, u, Scalar(30 / 3.6), corr, delta, r, v).u;
+    for (int j = 0; j < 10; ++j) {
+      const Scalar h = kT / 10;
+      v = relax(v, u(kV), corr.speed_lag_s, h);
+      delta = relax(delta, u(kDelta), corr.steer_lag_s, h);
+      x = car.rk4Step(x, Input(v, delta), h);
+    }
+    if (k == 29) out.moved_after_3s_m = std::hypot(x(kX) - x0(kX), x(kY) - x0(kY));
+    if (k >= 250) {
+      const Scalar lat = road_dist(x(kX) + a * std::cos(x(kPhi)), x(kY) + a * std::sin(x(kPhi)));
+      out.worst_late_lat_m = std::max(out.worst_late_lat_m, lat);
+    }
+  }
+  out.end_speed_mps = v;
+  return out;
+}
+
+}  // namespace
+
+// A car restarted at rest beside the road, pointing away from it: it drives off and converges.
+// Before the reference started at the rear axle's along-track place, a heading error of 30 deg
+// or more left it standing for ever (the MPC, told its rear axle was a (1 - cos psi) ahead of the
+// reference, waited one step, and the reference restarted from the standing car every step).
+TEST(LtvMpc, StartsFromRestBesideTheRoadWhateverItsHeading) {
+  auto straight = straightPathWithStop(400, Scalar(30 / 3.6), 2);
+  const auto straight_dist = [](Scalar, Scalar y) { return std::abs(y); };
+  const Scalar radius = 60;
+  auto arc = circlePath(radius);  // centre (0, R), counter-clockwise
+  const auto arc_dist = [radius](Scalar x, Scalar y) { return std::abs(std::hypot(x, y - radius) - radius); };
+  for (const Scalar lateral : {Scalar(2), Scalar(-3)}) {
+    for (const Scalar heading : {Scalar(5), Scalar(10), Scalar(20), Scalar(30), Scalar(45)}) {
+      const RestStart s = startFromRest(*straight, straight_dist, 20, lateral, heading);
+      EXPECT_GT(s.moved_after_3s_m, 0.5) << "straight, " << lateral << " m, " << heading << " deg";
+      EXPECT_LT(s.worst_late_lat_m, 0.05) << "straight, " << lateral << " m, " << heading << " deg";
+      EXPECT_GT(s.end_speed_mps, 8) << "straight, " << lateral << " m, " << heading << " deg";
+      const RestStart c = startFromRest(*arc, arc_dist, 20, lateral, heading);
+      EXPECT_GT(c.moved_after_3s_m, 0.5) << "arc, " << lateral << " m, " << heading << " deg";
+      EXPECT_LT(c.worst_late_lat_m, 0.05) << "arc, " << lateral << " m, " << heading << " deg";
+    }
+  }
+}

@@ -6,7 +6,10 @@
 // at start and end) and the step-time growth between the first and the last window.
 // docs/faults.md has the 1-hour figures.
 // Usage: lmpc_longrun [--duration S] [--seed N] [--window S] [--max-rss-growth-kb K]
-//                     [--route circuit-a|...|FILE.csv]
+//                     [--route circuit-a|...|FILE.csv] [--trace FROM:TO]
+// --trace prints one line per step of [FROM, TO] s to stderr: the truth and its road error, the
+// fix, the estimate, the command, the supervisor's state and reasons (for finding a moment the
+// summary points at).
 // Exit status: 0 ok, 1 a limit violation or RSS growth above K, 2 bad arguments.
 #include <algorithm>
 #include <chrono>
@@ -54,12 +57,13 @@ struct Options {
   double max_lateral_m = 10;
   double rollback_max_age_s = -1;  // < 0: SupervisorParams' default (docs/supervisor.md)
   std::string route;  // a generated route's name or a route file: laps of it (empty: random path)
+  double trace_from_s = -1, trace_to_s = -1;  // --trace FROM:TO: one line per step to stderr
 };
 
 [[noreturn]] void usage(const char* msg) {
   std::fprintf(stderr, "lmpc_longrun: %s\nusage: lmpc_longrun [--duration S] [--seed N] [--window S] "
                        "[--max-rss-growth-kb K] [--max-lateral-m M] [--rollback-max-age-s S]\n"
-                       "                    [--route NAME|FILE.csv]   (tools/make-route --list)\n", msg);
+                       "                    [--route NAME|FILE.csv]   (tools/make-route --list) [--trace FROM_S:TO_S]\n", msg);
   std::exit(2);
 }
 
@@ -70,6 +74,16 @@ Options parse(int argc, char** argv) {
     if (i + 1 >= argc) usage(("missing value for " + a).c_str());
     if (a == "--route") {
       o.route = argv[++i];
+      continue;
+    }
+    if (a == "--trace") {
+      const std::string v = argv[++i];
+      char* end = nullptr;
+      o.trace_from_s = std::strtod(v.c_str(), &end);
+      if (*end != ':') usage("--trace wants FROM:TO in seconds");
+      const char* rest = end + 1;
+      o.trace_to_s = std::strtod(rest, &end);
+      if (*end != '\0' || !(o.trace_to_s >= o.trace_from_s) || !(o.trace_from_s >= 0)) usage("bad value for --trace");
       continue;
     }
     char* end = nullptr;
@@ -377,6 +391,21 @@ int main(int argc, char** argv) {
       ++restarts;
       last_restart_k = k;
     }
+    if (t >= opt.trace_from_s && t <= opt.trace_to_s) {
+      const LmpcStepResult& lr = loop->lastResult();
+      const State& e = lr.estimate;
+      std::fprintf(stderr,
+                   "t %.1f truth %.3f %.3f %.2fdeg v %.3f road %.3f | fix %.3f %.3f %.2fdeg | est %.3f %.3f %.2fdeg | "
+                   "cmd v %.3f d %.4f sent %d latched %d | drifted %d reasons 0x%x state %d dr %.1f s reacq %d | "
+                   "vref %.3f hdg_err %.2fdeg qp %d bound %.2f\n",
+                   t, truth.x_m, truth.y_m, truth.yaw_rad * 57.29578, truth.speed_mps, near.dist_m, m.gnss.x_m,
+                   m.gnss.y_m, m.gnss.heading_rad * 57.29578, e(kX), e(kY), e(kPhi) * 57.29578, out.command(kV),
+                   out.command(kDelta), out.send_commands, loop->safeStopLatched(), lr.verdict.drifted,
+                   lr.verdict.reasons, static_cast<int>(loop->lmpc().supervisor().robust().state()),
+                   lr.verdict.dead_reckon_time_s, lr.verdict.reacquire_progress, lr.mpc.v_ref_mps,
+                   lr.mpc.heading_err_rad * 57.29578, static_cast<int>(lr.mpc.status),
+                   loop->lmpc().supervisor().robust().positionBound_m());
+    }
     dist_m += truth.speed_mps * kT_s;
     plant->step(sim::Command{speed, steer}, kT_s);
   }
@@ -395,6 +424,8 @@ int main(int argc, char** argv) {
               "%u bad crc, %u counter repeated, %u counter jumps, %u qp fallbacks, %u limit clamps, %u non-finite\n",
               commanded, fc.safe_stops, restarts, fc.gnss_timeouts, fc.odometry_timeouts, fc.bad_crc,
               fc.counter_repeated, fc.counter_jump, fc.qp_fallbacks, fc.limit_clamps, fc.non_finite_commands);
+  std::printf("restarts from the pose carried through the stop %u, steps with the fix refused after them before the "
+              "first accepted one %u\n", fc.restarts_carried, fc.restart_fixes_refused);
   char cause_line[512];
   causes.format(cause_line, sizeof cause_line);
   std::printf("safe stops by cause: %s\n", cause_line);
