@@ -1,6 +1,6 @@
 // Linear time-varying MPC in the paper's incremental form (eqs. 24-43), condensed without
-// storing Theta: the sensitivity of the augmented state is propagated step by step and
-// H = sum Theta_i' Q Theta_i + R, f = sum Theta_i' Q e_i are accumulated (eq. 35).
+// storing Theta (eq. 35): H = sum Theta_i' Q Theta_i + R and f = sum Theta_i' Q e_i from one
+// backward pass of the cost-to-go P_i, lambda_i and one forward pass of the sensitivities.
 #pragma once
 
 #include <limits>
@@ -88,10 +88,6 @@ class LtvMpc {
     Scalar yaw = 0;    // yaw rate minus the reference's (yaw lag)
     Scalar speed = 0;  // the car's speed minus the speed the reference drives (speed lag)
   };
-  // d(entry) / d(du column), one row per error-state entry (zeta's is the cumulative sum itself).
-  struct Sensitivities {
-    Scalar x[N] = {}, y[N] = {}, phi[N] = {}, angle[N] = {}, yaw[N] = {}, speed[N] = {};
-  };
   // One horizon step's model and how the lag states enter it (stepCoefficients()).
   struct StepCoefficients {
     MatA a;
@@ -106,6 +102,31 @@ class LtvMpc {
     Scalar heading_per_yaw_state = 0;    // T c_r
     Scalar speed_x = 0, speed_y = 0, speed_phi = 0;  // x, y, phi per mean-speed error (B's speed column)
     Scalar half_x = 0, half_y = 0;       // midpoint: A_k's (x, phi), (y, phi) / 2
+    Scalar heading_per_angle = 0;        // g: the kinematic model's (phi, delta) entry of B_k
+  };
+  // The augmented error xi = [chi_err, angle, yaw, speed, zeta_v, zeta_delta] of the condensing.
+  static constexpr int kAug = kNx + 3 + kNu;
+  enum AugIndex : int { kAugX = 0, kAugY, kAugPhi, kAugAngle, kAugYaw, kAugSpeed, kAugZv, kAugZd };
+  using Mat8 = Eigen::Matrix<Scalar, kAug, kAug>;
+  using Row8 = Eigen::Matrix<Scalar, 1, kAug>;
+  // F_i's nonzero entries: xi(i+1) = F_i xi(i) (all du zero, without the reference's terms).
+  // The heading increment is dphi = g_angle angle + g_yaw yaw + g_speed speed + g_v zeta_v +
+  // g_d zeta_d; x' = x + a_xp phi + x_speed speed + x_v zeta_v + hx dphi (y alike), phi' = phi +
+  // dphi; the lag states relax; zeta' = zeta.
+  struct StepMap {
+    Scalar a_xp = 0, a_yp = 0, hx = 0, hy = 0;  // hx, hy: midpoint
+    Scalar g_angle = 0, g_yaw = 0, g_speed = 0, g_v = 0, g_d = 0;
+    Scalar x_speed = 0, y_speed = 0, x_v = 0, y_v = 0;
+    Scalar angle_keep = 0, angle_d = 0;              // angle' = angle_keep angle + angle_d zeta_d
+    Scalar yaw_keep = 0, yaw_angle = 0, yaw_d = 0;   // yaw' = yaw_keep yaw + yaw_angle angle + yaw_d zeta_d
+    Scalar speed_keep = 0, speed_v = 0;              // speed' = speed_keep speed + speed_v zeta_v
+  };
+  // What of F_i varies along the horizon (mapAt() makes F_i from it, the lags' constants and the
+  // speed linearized at), and the free response after the step.
+  struct HorizonStep {
+    Scalar x_per_v = 0, y_per_v = 0, phi_per_v = 0;  // B's speed column: T cos, T sin of the course, T tan(delta) / l
+    Scalar phi_per_delta = 0;                        // g = T v / (l cos(delta)^2)
+    Scalar chi_err[kNx] = {};                        // chi_err(i + 1) with all du zero
   };
 
  public:
@@ -126,6 +147,26 @@ class LtvMpc {
     at_route_end_ = false;
     speed_pred_mps_ = std::numeric_limits<Scalar>::quiet_NaN();
   }
+  // What the last step's condensing started from and linearized at (checked against an
+  // independent rollout in tests/control/test_ltv_mpc.cpp): the pose and lag states after the
+  // delay compensation (plannedStart()), and per horizon step i in [0, Np] the reference (the rear axle's pose
+  // with the heading of its body, its course = body heading + slip, curvature, steering, the
+  // speed command and the speed the car drives over period i), with the model's wheelbase.
+  struct HorizonPoint {
+    State pose;
+    Scalar course_rad, curvature_1pm, steer_rad, v_cmd_mps, v_drive_mps;
+  };
+  struct PlannedStart {
+    State pose = State::Zero();
+    Scalar steer_rad = 0, yaw_rate_rps = 0, speed_mps = 0;  // the lag states (LagStates')
+  };
+  const PlannedStart& plannedStart() const { return planned_; }
+  HorizonPoint horizonPoint(int i) const {
+    return HorizonPoint{refState(i), ref_[i].heading_rad, ref_[i].curvature_1pm, ref_[i].steer_rad, vref_[i],
+                        vdrive_[i]};
+  }
+  Scalar modelWheelbase_m() const { return wheelbase_eff_m_; }
+
   // The next step searches the whole path (heading-aware) instead of around the last point.
   void forgetRouteProgress() {
     hint_segment_ = -1;
@@ -182,6 +223,7 @@ class LtvMpc {
     r.ref = ref_[0];
     r.v_ref_mps = vref_[0];
     r.heading_err_rad = wrapAngle(chi(kPhi) - refState(0)(kPhi));
+    planned_ = PlannedStart{chi, lags.steer_rad, lags.yaw_rate_rps, lags.speed_mps};
     condense(chi, u_prev, lags);
     setBounds(u_prev);
 
@@ -353,9 +395,17 @@ class LtvMpc {
   // With the affine terms of a time-varying reference:
   //   chi_err(i+1) = A_i chi_err(i) + B_i (zeta_i + du_i) + d_i
   //   zeta(i+1)    = zeta_i + du_i + u_r(i) - u_r(i+1),   zeta_i = u(i-1) - u_r(i)
-  // plus the lag states' errors. The free response (all du = 0) is ErrorState; the sensitivity of
-  // each of its entries to every du is Sensitivities; H and f are summed as both are propagated,
-  // step by step, so Theta is never stored.
+  // plus the lag states' errors: the augmented error xi = [chi_err, angle, yaw, speed, zeta] moves
+  // as xi(i+1) = F_i xi(i) + G_i du_i + (reference terms), G_i = F_i's zeta columns (du_i enters as
+  // zeta does). With Qb = Q on chi_err, Phi(i, m) = F_{i-1} ... F_m and e the free response:
+  //   H_jk = sum_{i>j} (Phi(i, j+1) G_j)' Qb Phi(i, k+1) G_k = W_j' Phi(j+1, k+1) G_k  (k <= j),
+  //   W_j = P_{j+1} G_j,  f_j = G_j' lambda_{j+1},
+  //   P_i = Qb + F_i' P_{i+1} F_i,  lambda_i = Qb e_i + F_i' lambda_{i+1}  (P_Np = Qb, lambda_Np = Qb e_Np).
+  // A forward pass stores each step's slopes and free response (HorizonStep); one backward pass of
+  // products with the sparse F_i (timesMap) then yields f and each column pair of H once, written
+  // down its contiguous column, instead of a rank-3 update of H's triangle at each of the Np
+  // steps. Theta is never stored. tests/control/test_ltv_mpc.cpp checks H and f entry by entry
+  // against an independent rollout (CondensedQpOfEveryConfigEqualsTheRolledOutQp).
   void condense(const State& chi, const Input& u_prev, const LagStates& lags) {
     ErrorState e;
     e.chi = chi - refState(0);
@@ -364,23 +414,75 @@ class LtvMpc {
     e.angle = lags.steer.on ? lags.steer_rad - ref_[0].steer_rad : Scalar(0);
     e.yaw = lags.yaw.on ? lags.yaw_rate_rps - vdrive_[0] * ref_[0].curvature_1pm : Scalar(0);
     e.speed = 0;  // the reference starts from the car's speed
-    Sensitivities sens;
-    qp_.H.setZero();
-    qp_.f.setZero();
+    // Forward: each step's slopes and the free response (all du zero) after it. On the stack (1.7
+    // kB in double), not in the object: the bare-metal image's RAM is the tighter budget.
+    HorizonStep steps[Np];
     for (int i = 0; i < Np; ++i) {
       const StepCoefficients k = stepCoefficients(i, lags);
       advanceFreeResponse(i, k, lags, e);
-      // At step i only the first kNu * min(i + 1, Nc) columns can be nonzero.
-      const int cols = kNu * (i + 1 < Nc ? i + 1 : Nc);
-      advanceSensitivities(k, lags, cols, sens);
-      accumulateCost(e, sens, cols);
+      HorizonStep& h = steps[i];
+      h.x_per_v = k.speed_x;
+      h.y_per_v = k.speed_y;
+      h.phi_per_v = k.speed_phi;
+      h.phi_per_delta = k.heading_per_angle;
+      for (int r = 0; r < kNx; ++r) h.chi_err[r] = e.chi(r);
+    }
+    condenseBackward(steps, lags);
+    for (int c = 0; c < N; ++c) {  // the lower triangle (the one the solver reads) is the mirror
+      Scalar* h = &qp_.H(0, c);
+      for (int r = c + 1; r < N; ++r) h[r] = qp_.H(c, r);
     }
     for (int i = 0; i < Nc; ++i) {
       qp_.H(kNu * i + kV, kNu * i + kV) += cfg_.r_dv;
       qp_.H(kNu * i + kDelta, kNu * i + kDelta) += cfg_.r_ddelta;
     }
-    for (int c1 = 0; c1 < N; ++c1)
-      for (int c2 = c1 + 1; c2 < N; ++c2) qp_.H(c1, c2) = qp_.H(c2, c1);
+  }
+
+  // P and lambda from the horizon's end back to step 1; on the way, at each step j of the control
+  // horizon, f_j = G_j' lambda_{j+1} (the zeta entries of lambda_{j+1}' F_j) and H's column pair j
+  // from W_j' = the zeta columns of P_{j+1} F_j, transposed (hessianColumns()).
+  void condenseBackward(const HorizonStep (&steps)[Np], const LagStates& lags) {
+    const Scalar q[kNx] = {cfg_.q_x, cfg_.q_y, cfg_.q_phi};
+    StepMap maps[Nc];  // the control horizon's, read again by every column pair of H
+    for (int i = 0; i < Nc; ++i) maps[i] = mapAt(steps, i, lags);
+    Mat8 p = Mat8::Zero();
+    Row8 lambda = Row8::Zero();
+    for (int r = 0; r < kNx; ++r) {
+      p(r, r) = q[r];
+      lambda(r) = q[r] * steps[Np - 1].chi_err[r];
+    }
+    for (int i = Np - 1; i >= 0; --i) {
+      const StepMap m = i < Nc ? maps[i] : mapAt(steps, i, lags);
+      const Mat8 t = timesMap(p, m);        // P_{i+1} F_i
+      const Row8 lf = timesMap(lambda, m);  // lambda_{i+1}' F_i
+      if (i < Nc) {
+        qp_.f(kNu * i + kV) = lf(kAugZv);
+        qp_.f(kNu * i + kDelta) = lf(kAugZd);
+        hessianColumns(i, t.template rightCols<kNu>().transpose(), maps);
+      }
+      if (i == 0) break;
+      p = timesMap(Mat8(t.transpose()), m);  // F_i' P_{i+1} F_i
+      lambda = lf;
+      for (int r = 0; r < kNx; ++r) {
+        p(r, r) += q[r];
+        lambda(r) += q[r] * steps[i - 1].chi_err[r];
+      }
+    }
+  }
+
+  // H's column pair j, rows 0 .. 2j + 1 (contiguous; the upper triangle and the diagonal block):
+  // H(2k + b, 2j + a) = (Z_{k+1}' G_k)(a, b) for k <= j, with Z_{j+1} = W_j, Z_k = F_k' Z_{k+1}.
+  // y = Z_{k+1}' walks back to step 0: y F_k is Z_k' and, in its zeta columns, H's 2x2 block.
+  void hessianColumns(int j, Eigen::Matrix<Scalar, kNu, kAug> y, const StepMap (&maps)[Nc]) {
+    Scalar* h_v = &qp_.H(0, kNu * j + kV);
+    Scalar* h_d = &qp_.H(0, kNu * j + kDelta);
+    for (int k = j; k >= 0; --k) {
+      y = timesMap(y, maps[k]);
+      h_v[kNu * k + kV] = y(kV, kAugZv);
+      h_v[kNu * k + kDelta] = y(kV, kAugZd);
+      h_d[kNu * k + kV] = y(kDelta, kAugZv);
+      h_d[kNu * k + kDelta] = y(kDelta, kAugZd);
+    }
   }
 
   // The model of horizon step i (eqs. 6-9 at the reference, midpoint or Euler) and how the lag
@@ -408,6 +510,7 @@ class LtvMpc {
     const FirstOrderLag &st = lags.steer, &yw = lags.yaw;
     k.steer_or_yaw = st.on || yw.on;
     const Scalar heading_per_angle = k.b(kPhi, kDelta);  // g: the kinematic model's
+    k.heading_per_angle = heading_per_angle;
     const Scalar heading_per_mean_angle = k.steer_or_yaw ? heading_per_angle * (1 - yw.mean) : heading_per_angle;
     k.yaw_per_mean_angle = (1 - yw.keep) * heading_per_angle / kPeriod_s;
     k.mean_angle_per_cmd = 1 - st.mean;
@@ -449,64 +552,59 @@ class LtvMpc {
     e.chi(kY) += k.half_y * (e.chi(kPhi) - e_phi_old);
   }
 
-  // The same recursion for each column of the sensitivities (d zeta / d du is the cumulative
-  // sum itself: 1 in every speed / steering column of the steps so far, so it is not stored).
-  // The kinematic model's A_k is I plus (x, phi) and (y, phi); B_k has (x, v), (y, v), (phi, v),
-  // (phi, delta).
-  static void advanceSensitivities(const StepCoefficients& k, const LagStates& lags, int cols, Sensitivities& s) {
+  // F_i's nonzero entries from the step's slopes (steps[i]), the speed the model is linearized at
+  // and the lags, as stepCoefficients() combines them.
+  StepMap mapAt(const HorizonStep (&steps)[Np], int i, const LagStates& lags) const {
     const FirstOrderLag &st = lags.steer, &yw = lags.yaw, &sp = lags.speed;
-    const Scalar a_xp = k.a(kX, kPhi), a_yp = k.a(kY, kPhi);
-    const Scalar b_xv = k.b(kX, kV), b_yv = k.b(kY, kV), b_pv = k.b(kPhi, kV), b_pd = k.b(kPhi, kDelta);
-    const Scalar hx = k.half_x, hy = k.half_y, k_pd = k.heading_per_angle_state, k_pr = k.heading_per_yaw_state;
-    const Scalar yaw_keep = yw.keep, angle_keep = st.keep;
-    const Scalar yaw_per_cmd = yw.on ? k.yaw_per_mean_angle * k.mean_angle_per_cmd : Scalar(0);
-    const Scalar yaw_per_angle = yw.on ? k.yaw_per_mean_angle * st.mean : Scalar(0);
-    const Scalar angle_per_cmd = st.on ? 1 - st.keep : Scalar(0);
-    const Scalar speed_keep = sp.keep, speed_per_cmd = sp.on ? 1 - sp.keep : Scalar(0);
-    for (int c = 0; c < cols; c += kNu) {
-      // speed column: d zeta_v = 1, d zeta_delta = 0
-      const Scalar p0 = s.phi[c];
-      const Scalar ms = sp.mean * s.speed[c];  // the speed state's share of the period's mean speed
-      const Scalar p1 = p0 + b_pv + k.speed_phi * ms + k_pd * s.angle[c] + k_pr * s.yaw[c];
-      s.x[c] += a_xp * p0 + b_xv + k.speed_x * ms + hx * (p1 - p0);
-      s.y[c] += a_yp * p0 + b_yv + k.speed_y * ms + hy * (p1 - p0);
-      s.phi[c] = p1;
-      s.yaw[c] = yaw_keep * s.yaw[c] + yaw_per_angle * s.angle[c];
-      s.angle[c] = angle_keep * s.angle[c];
-      s.speed[c] = speed_keep * s.speed[c] + speed_per_cmd;
-      // steering column: d zeta_v = 0, d zeta_delta = 1
-      const int c1 = c + 1;
-      const Scalar q0 = s.phi[c1];
-      const Scalar q1 = q0 + b_pd + k_pd * s.angle[c1] + k_pr * s.yaw[c1];
-      s.x[c1] += a_xp * q0 + hx * (q1 - q0);
-      s.y[c1] += a_yp * q0 + hy * (q1 - q0);
-      s.phi[c1] = q1;
-      s.yaw[c1] = yaw_keep * s.yaw[c1] + yaw_per_cmd + yaw_per_angle * s.angle[c1];
-      s.angle[c1] = angle_keep * s.angle[c1] + angle_per_cmd;
-    }
+    const HorizonStep& h = steps[i];
+    const Scalar v = vdrive_[cfg_.linearization == Linearization::SinglePoint ? 0 : i];
+    const bool midpoint = cfg_.discretization == Discretization::Midpoint;
+    const bool steer_or_yaw = st.on || yw.on;
+    StepMap m;
+    m.a_xp = -v * h.y_per_v;
+    m.a_yp = v * h.x_per_v;
+    m.hx = midpoint ? m.a_xp / 2 : Scalar(0);
+    m.hy = midpoint ? m.a_yp / 2 : Scalar(0);
+    const Scalar per_mean_angle = steer_or_yaw ? h.phi_per_delta * (1 - yw.mean) : h.phi_per_delta;
+    m.g_angle = per_mean_angle * st.mean;
+    m.g_yaw = kPeriod_s * yw.mean;
+    m.g_speed = h.phi_per_v * sp.mean;
+    const Scalar cmd_share = 1 - sp.mean;  // the command's share of the period's mean speed
+    m.g_v = h.phi_per_v * cmd_share;
+    m.g_d = steer_or_yaw ? per_mean_angle * (1 - st.mean) : h.phi_per_delta;
+    m.x_speed = h.x_per_v * sp.mean;
+    m.y_speed = h.y_per_v * sp.mean;
+    m.x_v = h.x_per_v * cmd_share;
+    m.y_v = h.y_per_v * cmd_share;
+    m.angle_keep = st.keep;
+    m.angle_d = st.on ? 1 - st.keep : Scalar(0);
+    const Scalar yaw_per_mean_angle = (1 - yw.keep) * h.phi_per_delta / kPeriod_s;
+    m.yaw_keep = yw.keep;
+    m.yaw_angle = yw.on ? yaw_per_mean_angle * st.mean : Scalar(0);
+    m.yaw_d = yw.on ? yaw_per_mean_angle * (1 - st.mean) : Scalar(0);
+    m.speed_keep = sp.keep;
+    m.speed_v = sp.on ? 1 - sp.keep : Scalar(0);
+    return m;
   }
 
-  // Output eta(i+1) = chi_err(i+1) into H's lower triangle and f (eq. 35, diagonal Q); only the
-  // first `cols` columns of Theta_i are nonzero. The inner loop runs down two columns of H at once
-  // (contiguous in memory, the sensitivities loaded once for both); each entry is the same
-  // expression as one at a time.
-  void accumulateCost(const ErrorState& e, const Sensitivities& s, int cols) {
-    const Scalar q[kNx] = {cfg_.q_x, cfg_.q_y, cfg_.q_phi};
-    for (int c2 = 0; c2 < cols; c2 += 2) {
-      const Scalar w0 = q[0] * s.x[c2], w1 = q[1] * s.y[c2], w2 = q[2] * s.phi[c2];
-      qp_.f(c2) += w0 * e.chi(0) + w1 * e.chi(1) + w2 * e.chi(2);
-      Scalar* h_col = &qp_.H(0, c2);
-      h_col[c2] += w0 * s.x[c2] + w1 * s.y[c2] + w2 * s.phi[c2];
-      const int c3 = c2 + 1;  // cols is even: kNu columns per input step
-      const Scalar v0 = q[0] * s.x[c3], v1 = q[1] * s.y[c3], v2 = q[2] * s.phi[c3];
-      qp_.f(c3) += v0 * e.chi(0) + v1 * e.chi(1) + v2 * e.chi(2);
-      Scalar* h_next = &qp_.H(0, c3);
-      for (int c1 = c3; c1 < cols; ++c1) {
-        const Scalar sx = s.x[c1], sy = s.y[c1], sp = s.phi[c1];
-        h_col[c1] += w0 * sx + w1 * sy + w2 * sp;
-        h_next[c1] += v0 * sx + v1 * sy + v2 * sp;
-      }
-    }
+  // M F_i for any number of rows (F_i' M' for M' = P, lambda' F_i for a row): each column of the
+  // result is a combination of M's columns (contiguous), the heading increment's combination
+  // shared.
+  template <int Rows>
+  static Eigen::Matrix<Scalar, Rows, kAug> timesMap(const Eigen::Matrix<Scalar, Rows, kAug>& p, const StepMap& m) {
+    Eigen::Matrix<Scalar, Rows, kAug> t;
+    const auto px = p.col(kAugX), py = p.col(kAugY), pp = p.col(kAugPhi);
+    const auto pa = p.col(kAugAngle), pr = p.col(kAugYaw), ps = p.col(kAugSpeed);
+    const Eigen::Matrix<Scalar, Rows, 1> ph = pp + m.hx * px + m.hy * py;  // per heading increment
+    t.col(kAugX) = px;
+    t.col(kAugY) = py;
+    t.col(kAugPhi) = pp + m.a_xp * px + m.a_yp * py;
+    t.col(kAugAngle) = m.g_angle * ph + m.angle_keep * pa + m.yaw_angle * pr;
+    t.col(kAugYaw) = m.g_yaw * ph + m.yaw_keep * pr;
+    t.col(kAugSpeed) = m.g_speed * ph + m.x_speed * px + m.y_speed * py + m.speed_keep * ps;
+    t.col(kAugZv) = p.col(kAugZv) + m.g_v * ph + m.x_v * px + m.y_v * py + m.speed_v * ps;
+    t.col(kAugZd) = p.col(kAugZd) + m.g_d * ph + m.angle_d * pa + m.yaw_d * pr;
+    return t;
   }
 
   // eq. 39: A = kron(lower-triangular ones(Nc), I_m).
@@ -589,6 +687,7 @@ class LtvMpc {
   Scalar speed_pred_mps_ = std::numeric_limits<Scalar>::quiet_NaN();  // predictNextSpeed()
   Scalar steer_offset_rad_ = 0;  // o of this step: wheels' angle = sensor's + o
   MpcStepResult result_;
+  PlannedStart planned_;
 };
 
 }  // namespace lmpc

@@ -3,6 +3,9 @@
 // model, and the bounds of the applied input under every status.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstdio>
+#include <limits>
 #include <memory>
 #include <random>
 #include <vector>
@@ -751,4 +754,195 @@ TEST(LtvMpc, SteeringOffsetIsRemovedFromTheCommandAndTheLimitsHold) {
       EXPECT_TRUE(at_lock) << o << " " << side;  // the limit was really reached
     }
   }
+}
+
+namespace {
+
+// The error model of any MpcConfig written out step by step with absolute inputs, from the
+// reference and the start the MPC's last step linearized at (horizonPoint, plannedStart) and independently of the condensing's recursion: chi_err(1..Np) under the
+// increments du. Euler or midpoint positions, the model along the horizon or at its first point
+// (SinglePoint: the slopes of step 0's reference, Euler's heading, each step's own residual),
+// each lag state on or off, the adapted wheelbase and slip, the steering offset.
+std::vector<State> rolloutOfConfig(const Mpc& mpc, const ModelCorrection& corr, const Input& u_sent,
+                                   const Eigen::Matrix<Scalar, kN, 1>& du) {
+  const MpcConfig& cfg = mpc.config();
+  const Mpc::PlannedStart& start = mpc.plannedStart();
+  const Scalar l = mpc.modelWheelbase_m();
+  const bool mid = cfg.discretization == Discretization::Midpoint;
+  const bool single = cfg.linearization == Linearization::SinglePoint;
+  auto lag = [](bool modelled, Scalar tau, Scalar& keep, Scalar& mean) {
+    const bool on = modelled && tau > 0;
+    keep = on ? std::exp(-kT / tau) : Scalar(0);
+    mean = on ? tau * (1 - keep) / kT : Scalar(0);
+    return on;
+  };
+  Scalar a, c, b, cr, av, cv;
+  const bool st = lag(cfg.model_steer_lag, corr.steer_lag_s, a, c);
+  const bool yw = lag(cfg.model_yaw_lag, corr.yaw_lag_s, b, cr);
+  const bool sp = lag(cfg.model_speed_lag, corr.speed_lag_s, av, cv);
+  std::vector<Mpc::HorizonPoint> h;
+  for (int i = 0; i <= PaperDims::Np; ++i) h.push_back(mpc.horizonPoint(i));
+  State e = start.pose - h[0].pose;
+  e(kPhi) = wrapAngle(e(kPhi));
+  Scalar e_d = st ? start.steer_rad - h[0].steer_rad : Scalar(0);
+  Scalar e_r = yw ? start.yaw_rate_rps - h[0].v_drive_mps * h[0].curvature_1pm : Scalar(0);
+  Scalar e_s = 0;  // the reference drives from the car's speed
+  Input u = u_sent;
+  u(kDelta) += corr.steer_offset_rad;  // the wheels' angle
+  std::vector<State> out;
+  for (int i = 0; i < PaperDims::Np; ++i) {
+    if (i < PaperDims::Nc) u += du.segment<kNu>(kNu * i);
+    const Mpc::HorizonPoint &ri = h[i], &rn = h[i + 1];
+    const Scalar yaw_i = ri.v_drive_mps * std::tan(ri.steer_rad) / l;
+    const Scalar th_i = ri.course_rad + (mid ? kT * yaw_i / 2 : Scalar(0));  // the course the reference moves along
+    const int p = single ? 0 : i;  // the linearization point
+    const Mpc::HorizonPoint& rp = h[p];
+    const Scalar th_p = p == i ? th_i : rp.course_rad;
+    const Scalar v_p = rp.v_drive_mps, cd = std::cos(rp.steer_rad);
+    const Scalar g = kT * v_p / (l * cd * cd), heading_per_speed = kT * std::tan(rp.steer_rad) / l;
+    const Scalar ev_cmd = u(kV) - ri.v_cmd_mps, eu = u(kDelta) - ri.steer_rad;
+    const Scalar ev = sp ? (1 - cv) * ev_cmd + cv * e_s : ev_cmd;  // the period's mean speed error
+    const Scalar mean_angle = (1 - c) * eu + c * e_d;             // c = 0 without the steering lag
+    const Scalar d_phi = wrapAngle(ri.pose(kPhi) + kT * yaw_i - rn.pose(kPhi));
+    const Scalar e_phi = e(kPhi) + heading_per_speed * ev + (1 - cr) * g * mean_angle + kT * cr * e_r + d_phi;
+    const Scalar turn = mid ? (e(kPhi) + e_phi) / 2 : e(kPhi);  // the heading error the positions move along
+    e(kX) += -kT * v_p * std::sin(th_p) * turn + kT * std::cos(th_p) * ev + ri.pose(kX) +
+             kT * ri.v_drive_mps * std::cos(th_i) - rn.pose(kX);
+    e(kY) += kT * v_p * std::cos(th_p) * turn + kT * std::sin(th_p) * ev + ri.pose(kY) +
+             kT * ri.v_drive_mps * std::sin(th_i) - rn.pose(kY);
+    e(kPhi) = e_phi;
+    if (yw) {
+      e_r = b * e_r + (1 - b) * g / kT * mean_angle + ri.v_drive_mps * ri.curvature_1pm -
+            rn.v_drive_mps * rn.curvature_1pm;
+    }
+    if (st) e_d = a * e_d + (1 - a) * eu + ri.steer_rad - rn.steer_rad;
+    if (sp) e_s = av * e_s + (1 - av) * ev_cmd;
+    out.push_back(e);
+  }
+  return out;
+}
+
+// H and f of the last step against the ones built from that rollout: Theta column by column
+// (the rollout is affine in du: Theta e_c = err(e_c) - err(0)), H = Theta' Q Theta + R,
+// f = Theta' Q err(0). Entry by entry, relative to the Cauchy-Schwarz scales sqrt(H_jj H_kk)
+// and sqrt(H_jj err(0)' Q err(0)). Returns the largest relative difference seen.
+Scalar condensedAgainstRollout(const Mpc& mpc, const ModelCorrection& corr, const Input& u_sent) {
+  const MpcConfig& cfg = mpc.config();
+  constexpr int Np = PaperDims::Np;
+  const Scalar q[kNx] = {cfg.q_x, cfg.q_y, cfg.q_phi};
+  Eigen::Matrix<Scalar, kN, 1> du = Eigen::Matrix<Scalar, kN, 1>::Zero();
+  const std::vector<State> e0 = rolloutOfConfig(mpc, corr, u_sent, du);
+  std::vector<std::vector<State>> theta(kN);
+  for (int col = 0; col < kN; ++col) {
+    du.setZero();
+    du(col) = 1;
+    const std::vector<State> e1 = rolloutOfConfig(mpc, corr, u_sent, du);
+    for (int i = 0; i < Np; ++i) theta[col].push_back(e1[i] - e0[i]);
+  }
+  Eigen::Matrix<Scalar, kN, kN> h_ref = Eigen::Matrix<Scalar, kN, kN>::Zero();
+  Eigen::Matrix<Scalar, kN, 1> f_ref = Eigen::Matrix<Scalar, kN, 1>::Zero();
+  Scalar e0_q = 0;
+  for (int i = 0; i < Np; ++i)
+    for (int r = 0; r < kNx; ++r) {
+      e0_q += q[r] * e0[i](r) * e0[i](r);
+      for (int j = 0; j < kN; ++j) {
+        f_ref(j) += q[r] * theta[j][i](r) * e0[i](r);
+        for (int k = 0; k < kN; ++k) h_ref(j, k) += q[r] * theta[j][i](r) * theta[k][i](r);
+      }
+    }
+  for (int j = 0; j < PaperDims::Nc; ++j) {
+    h_ref(kNu * j + kV, kNu * j + kV) += cfg.r_dv;
+    h_ref(kNu * j + kDelta, kNu * j + kDelta) += cfg.r_ddelta;
+  }
+  const auto& qp = mpc.problem();
+  Scalar worst = 0;
+  for (int j = 0; j < kN; ++j) {
+    for (int k = 0; k < kN; ++k) {
+      const Scalar scale = std::sqrt(h_ref(j, j) * h_ref(k, k));
+      worst = std::max(worst, std::abs(qp.H(j, k) - h_ref(j, k)) / scale);
+    }
+    const Scalar scale = std::sqrt(h_ref(j, j) * e0_q) + std::numeric_limits<Scalar>::min();
+    worst = std::max(worst, std::abs(qp.f(j) - f_ref(j)) / scale);
+  }
+  return worst;
+}
+
+}  // namespace
+
+// The condensed QP of every configuration the product and its modes use, and of each option
+// alone, equals the one built from the independent rollout to 1e-10 (double), entry by entry:
+// the paper's MPC (Euler, no lags), its single-point linearization, the product (midpoint, the
+// three lag states, the delay compensation), the product without the speed lag, without the
+// delay compensation, at a single point, each lag alone, Euler with the lags; each with random
+// poses, inputs, speed caps, lags, slip, understeer, steering offsets, reference points and
+// measured lag states (some missing), over two steps (the second from the first's hint and
+// predicted speed).
+TEST(LtvMpc, CondensedQpOfEveryConfigEqualsTheRolledOutQp) {
+  auto path = sinePath();
+  struct Variant {
+    const char* name;
+    MpcConfig cfg;
+  };
+  std::vector<Variant> variants;
+  MpcConfig c = MpcConfig{};
+  variants.push_back({"paper", c});
+  c.linearization = Linearization::SinglePoint;
+  variants.push_back({"paper single point", c});
+  c = productMpcConfig();
+  variants.push_back({"product", c});
+  c.model_speed_lag = false;
+  variants.push_back({"product without speed lag", c});
+  c = productMpcConfig();
+  c.delay_compensation_s = 0;
+  variants.push_back({"product without delay compensation", c});
+  c = productMpcConfig();
+  c.linearization = Linearization::SinglePoint;
+  variants.push_back({"product single point", c});
+  c = productMpcConfig();
+  c.discretization = Discretization::Euler;
+  variants.push_back({"product with Euler positions", c});
+  for (int only = 0; only < 4; ++only) {
+    c = productMpcConfig();
+    c.model_steer_lag = only == 1;
+    c.model_yaw_lag = only == 2;
+    c.model_speed_lag = only == 3;
+    variants.push_back({only == 0 ? "midpoint, no lags" : only == 1 ? "steering lag alone"
+                        : only == 2 ? "yaw lag alone" : "speed lag alone", c});
+  }
+  std::mt19937 rng(16);
+  std::uniform_real_distribution<double> uni(-1, 1);
+  auto in = [&](double lo, double hi) { return static_cast<Scalar>(lo + (hi - lo) * (uni(rng) + 1) / 2); };
+  const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
+  const Scalar tol = sizeof(Scalar) == 8 ? Scalar(1e-10) : Scalar(1e-3);
+  int checked = 0;
+  for (const Variant& v : variants) {
+    Scalar worst = 0;
+    for (int trial = 0; trial < 8; ++trial) {
+      MpcConfig cfg = v.cfg;
+      cfg.reference_point_m = trial % 2 ? in(0.2, 2) : Scalar(0);
+      Mpc mpc(cfg);
+      ModelCorrection corr;
+      corr.steer_lag_s = trial == 3 ? Scalar(0) : in(0.03, 0.2);  // 0: the lag state off
+      corr.yaw_lag_s = in(0.03, 0.2);
+      corr.speed_lag_s = in(0.2, 0.8);
+      corr.slip_gain_s2pm = in(-2e-3, 2e-3);
+      corr.understeer_s2pm = in(-1e-3, 3e-3);
+      corr.steer_offset_rad = trial % 3 == 0 ? in(-0.02, 0.02) : Scalar(0);
+      for (int k = 0; k < 2; ++k) {
+        const Scalar px = in(20, 320);
+        const State chi(px + in(-0.3, 0.3), 4 * std::sin(2 * kPi * px / 80) + in(-0.5, 0.5),
+                        std::atan(4 * 2 * kPi / 80 * std::cos(2 * kPi * px / 80)) + in(-0.1, 0.1));
+        const Input u_sent(in(3, 18), in(-0.1, 0.1));
+        const Scalar steer = trial == 5 ? nan : u_sent(kDelta) + in(-0.05, 0.05);
+        const Scalar yaw = trial == 6 ? nan : in(-0.3, 0.3);
+        const Scalar speed = trial == 7 && k == 1 ? nan : u_sent(kV) + in(-2, 2);
+        mpc.step(*path, chi, u_sent, in(5, 20), corr, steer, yaw, speed);
+        worst = std::max(worst, condensedAgainstRollout(mpc, corr, u_sent));
+        ++checked;
+      }
+    }
+    EXPECT_LT(worst, tol) << v.name;
+    std::printf("%-36s largest relative difference %.2e\n", v.name, static_cast<double>(worst));
+  }
+  EXPECT_EQ(checked, 11 * 8 * 2);
 }
