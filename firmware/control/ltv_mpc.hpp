@@ -1,6 +1,6 @@
 // Linear time-varying MPC in the paper's incremental form (eqs. 24-43), condensed without
-// storing Theta (eq. 35): H = sum Theta_i' Q Theta_i + R and f = sum Theta_i' Q e_i from one
-// backward pass of the cost-to-go P_i, lambda_i and one forward pass of the sensitivities.
+// storing Theta (eq. 35): H = sum Theta_i' Q Theta_i + R and f = sum Theta_i' Q e_i from a
+// forward pass of the free response and one backward pass of the cost-to-go P_i, lambda_i.
 #pragma once
 
 #include <limits>
@@ -149,9 +149,10 @@ class LtvMpc {
   }
   // What the last step's condensing started from and linearized at (checked against an
   // independent rollout in tests/control/test_ltv_mpc.cpp): the pose and lag states after the
-  // delay compensation (plannedStart()), and per horizon step i in [0, Np] the reference (the rear axle's pose
-  // with the heading of its body, its course = body heading + slip, curvature, steering, the
-  // speed command and the speed the car drives over period i), with the model's wheelbase.
+  // delay compensation (plannedStart()), and per horizon step i in [0, Np] the reference (the
+  // rear axle's pose with the heading of its body, its course = body heading + slip, curvature,
+  // steering, the speed command and the speed the car drives over period i), with the model's
+  // wheelbase.
   struct HorizonPoint {
     State pose;
     Scalar course_rad, curvature_1pm, steer_rad, v_cmd_mps, v_drive_mps;

@@ -759,10 +759,11 @@ TEST(LtvMpc, SteeringOffsetIsRemovedFromTheCommandAndTheLimitsHold) {
 namespace {
 
 // The error model of any MpcConfig written out step by step with absolute inputs, from the
-// reference and the start the MPC's last step linearized at (horizonPoint, plannedStart) and independently of the condensing's recursion: chi_err(1..Np) under the
-// increments du. Euler or midpoint positions, the model along the horizon or at its first point
-// (SinglePoint: the slopes of step 0's reference, Euler's heading, each step's own residual),
-// each lag state on or off, the adapted wheelbase and slip, the steering offset.
+// reference and the start the MPC's last step linearized at (horizonPoint, plannedStart) and
+// independently of the condensing's recursion: chi_err(1..Np) under the increments du. Euler or
+// midpoint positions, the model along the horizon or at its first point (SinglePoint: the
+// slopes of step 0's reference, Euler's heading, each step's own residual), each lag state on or
+// off, the adapted wheelbase and slip, the steering offset.
 std::vector<State> rolloutOfConfig(const Mpc& mpc, const ModelCorrection& corr, const Input& u_sent,
                                    const Eigen::Matrix<Scalar, kN, 1>& du) {
   const MpcConfig& cfg = mpc.config();
