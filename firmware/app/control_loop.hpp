@@ -138,7 +138,7 @@ class ControlLoop {
   // the loop in EcuState::Fault, where it never sends a command.
   ControlLoop(const LoopConfig& cfg, const PathT& path, const hal::MonotonicClock& clock)
       : cfg_(cfg),
-        path_(path),
+        path_(&path),
         clock_(clock),
         lmpc_(cfg.mpc, cfg.supervisor, cfg.adaptation),
         gate_(gateTableFor(cfg.limits, static_cast<double>(Dims::kPeriodUs) / 1e6)) {
@@ -305,6 +305,34 @@ class ControlLoop {
   const TransmitGate& transmitGate() const { return gate_; }
 
   const FaultCounters& counters() const { return counters_; }
+  // The route receiver (route_receiver.hpp) counts its refusals into the loop's counters.
+  FaultCounters& faultCounters() { return counters_; }
+
+  // A route received at run time, between two steps (never inside one): the next step follows
+  // it. path must stay valid and unchanged while in force (RouteReceiver's buffers do). The MPC's
+  // warm start, plan and route progress are re-seeded: the next step projects the car onto the
+  // new path by a search over all of it along the car's heading (a window of a long route:
+  // where the car is on it; a re-anchored frame: the new coordinates). An unloaded path is
+  // refused (false) and the route in force is kept.
+  bool adoptRoute(const PathT& path, std::uint8_t route_id, Scalar window_start_m, bool more_follows) {
+    if (!path.loaded()) return false;
+    path_ = &path;
+    cfg_.route_id = route_id;
+    window_start_m_ = window_start_m;
+    more_follows_ = more_follows;
+    route_complete_ = false;
+    lmpc_.newRoute();
+    ++routes_adopted_;
+    return true;
+  }
+  const PathT& path() const { return *path_; }
+  std::uint32_t routesAdopted() const { return routes_adopted_; }
+  // The car along the whole route (the window's start plus its arc length in the window) and the
+  // route left ahead of it in the window (a lap: its length), from the last step's projection.
+  Scalar routeProgress_m() const { return window_start_m_ + lastArcLength_m(); }
+  Scalar windowAhead_m() const {
+    return path_->closed() ? path_->length_m() : path_->length_m() - lastArcLength_m();
+  }
   const InputStage& inputs() const { return inputs_; }
   const LmpcStepResult& lastResult() const { return last_; }
   const Input& lastCommand() const { return u_sent_; }
@@ -376,7 +404,7 @@ class ControlLoop {
   // car facing backwards on the path is reported as a heading error, not as off the path.
   Geometry geometry(const InputSnapshot& in) const {
     Geometry g;
-    if (!path_.loaded()) return g;
+    if (!path_->loaded()) return g;
     const bool engaged_pose = active_ && steps_active_ > 0 && allFinite(last_.estimate.data(), kNx);
     // (steps_active_ > 0: the estimate is this engagement's)
     const State pose = engaged_pose ? last_.estimate : in.last_fix_pose;
@@ -384,15 +412,15 @@ class ControlLoop {
     if (!allFinite(pose.data(), kNx)) return g;
     PathProjection p;
     if (engaged_pose) {
-      p = path_.project(pose(0), pose(1), last_.mpc.projection.segment, cfg_.mpc.search_window_segments);
+      p = path_->project(pose(0), pose(1), last_.mpc.projection.segment, cfg_.mpc.search_window_segments);
     } else {
-      p = path_.project(pose(0), pose(1), 0, path_.size(), std::cos(pose(2)), std::sin(pose(2)));
-      if (p.segment < 0 || !(std::fabs(p.lateral_m) <= cfg_.ready_distance_m)) p = path_.projectGlobal(pose(0), pose(1));
+      p = path_->project(pose(0), pose(1), 0, path_->size(), std::cos(pose(2)), std::sin(pose(2)));
+      if (p.segment < 0 || !(std::fabs(p.lateral_m) <= cfg_.ready_distance_m)) p = path_->projectGlobal(pose(0), pose(1));
     }
     if (p.segment < 0) return g;
     g.known = true;
     g.lateral_m = p.lateral_m;
-    g.heading_err_rad = wrapAngle(pose(2) - path_.sampleAt(p.s_m).heading_rad);
+    g.heading_err_rad = wrapAngle(pose(2) - path_->sampleAt(p.s_m).heading_rad);
     return g;
   }
 
@@ -545,7 +573,7 @@ class ControlLoop {
                                   : std::numeric_limits<Scalar>::quiet_NaN();
     Odometry odo = odometryAtStep(in);
     odo.fresh = in.odometry_fresh;  // a held sample is not compared with the fixes (OdometryMonitor)
-    last_ = lmpc_.step(path_, fixAtStep(in, odo), odo, u_sent_, v_ref, steer_meas, fix_in);
+    last_ = lmpc_.step(*path_, fixAtStep(in, odo), odo, u_sent_, v_ref, steer_meas, fix_in);
     ++steps_active_;
     const MpcStepResult& m = last_.mpc;
     if (m.status != QpStatus::Solved) bump(counters_.qp_not_solved);
@@ -556,7 +584,9 @@ class ControlLoop {
     if (!finite || fallback_run_ >= cfg_.limits.max_consecutive_fallbacks) latch(SafeStopCause::StepFailed);
     if (last_.verdict.safe_stop_requested) latch(SafeStopCause::DeadReckonBudget);
     // The end of an open route, reached at a standstill: hold there (speed 0, steering tracks).
-    if (m.route_end) route_complete_ = true;
+    // A window of a longer route (more_follows_) is not its end: at a standstill there the MPC
+    // holds the car (speed reference 0 at the end) until the next window is adopted.
+    if (m.route_end && !more_follows_) route_complete_ = true;
 
     Input want = m.u;
     if (route_complete_) want(kV) = 0;
@@ -595,8 +625,16 @@ class ControlLoop {
     return f;
   }
 
+  Scalar lastArcLength_m() const {
+    const Scalar s = last_.mpc.projection.s_m;
+    return active_ && steps_active_ > 0 && std::isfinite(s) ? s : Scalar(0);
+  }
+
   LoopConfig cfg_;
-  const PathT& path_;
+  Scalar window_start_m_ = 0;
+  bool more_follows_ = false;
+  std::uint32_t routes_adopted_ = 0;
+  const PathT* path_;  // the route in force: the start-up one, then each adopted one
   const hal::MonotonicClock& clock_;
   Lmpc<Dims, MaxQpIterations> lmpc_;
   InputStage inputs_;

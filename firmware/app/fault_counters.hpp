@@ -49,6 +49,18 @@ struct FaultCounters {
   std::uint32_t driver_overrides = 0;     // engaged -> DriverOverride = 1
   std::uint32_t reset_refused = 0;        // a ResetSafeStop edge while moving (or without odometry)
   std::uint32_t safe_stop_resets = 0;     // latched safe stops cleared by ResetSafeStop
+  // Route transfer (route_receiver.hpp)
+  std::uint32_t routes_accepted = 0;  // route transfers accepted (conditioned and handed to the loop)
+  std::uint32_t route_refused_e2e = 0;  // route transfers refused: a frame failed its CRC, length or range checks
+  std::uint32_t route_refused_order = 0;  // route transfers refused: a frame out of sequence
+  std::uint32_t route_refused_count = 0;  // route transfers refused: segments received differ from SegmentCount
+  std::uint32_t route_refused_checksum = 0;  // route transfers refused: CRC-32 over the route mismatched
+  std::uint32_t route_refused_conditioning = 0;  // route transfers refused by the route conditioner
+  std::uint32_t route_refused_too_long = 0;  // route transfers refused: more segments than the buffer, or a lap as windows
+  std::uint32_t route_refused_timeout = 0;  // route transfers refused: no frame for kRouteFrameGapMs mid-transfer
+  std::uint32_t route_refused_continuation = 0;  // route transfers refused: a window of a route not in force
+  std::uint32_t route_duplicates = 0;  // a RouteSegment repeated with the same index and content: ignored
+  std::uint32_t route_frames_ignored = 0;  // route frames outside a transfer (or after its refusal): ignored
 };
 
 // Every counter by name, in declaration order (logs, the SIL's JSON).
@@ -94,6 +106,17 @@ inline constexpr FaultCounterField kFaultCounterFields[] = {
     {"driver_overrides", &FaultCounters::driver_overrides},
     {"reset_refused", &FaultCounters::reset_refused},
     {"safe_stop_resets", &FaultCounters::safe_stop_resets},
+    {"routes_accepted", &FaultCounters::routes_accepted},
+    {"route_refused_e2e", &FaultCounters::route_refused_e2e},
+    {"route_refused_order", &FaultCounters::route_refused_order},
+    {"route_refused_count", &FaultCounters::route_refused_count},
+    {"route_refused_checksum", &FaultCounters::route_refused_checksum},
+    {"route_refused_conditioning", &FaultCounters::route_refused_conditioning},
+    {"route_refused_too_long", &FaultCounters::route_refused_too_long},
+    {"route_refused_timeout", &FaultCounters::route_refused_timeout},
+    {"route_refused_continuation", &FaultCounters::route_refused_continuation},
+    {"route_duplicates", &FaultCounters::route_duplicates},
+    {"route_frames_ignored", &FaultCounters::route_frames_ignored},
 };
 static_assert(sizeof(FaultCounters) == sizeof(kFaultCounterFields) / sizeof(kFaultCounterFields[0]) * sizeof(std::uint32_t),
               "every counter has its name");

@@ -66,6 +66,14 @@ class Lmpc {
     have_estimate_ = allFinite(start.data(), kNx);
   }
 
+  // A new path (a route received at run time, or the next window of a long one): the MPC forgets
+  // its warm start, plan and progress along the old path; the estimator and the identified
+  // model are kept (the car did not move).
+  void newRoute() {
+    mpc_.reset();
+    mpc_.forgetRouteProgress();
+  }
+
   // Off: the paper's plain MPC behind the same interface (the comparison method of Tables 3
   // and 4): every finite measurement is used as it is; a non-finite one keeps the last pose.
   void setSupervision(bool on) { supervised_ = on; }

@@ -130,6 +130,7 @@ class LtvMpc {
   void forgetRouteProgress() {
     hint_segment_ = -1;
     at_route_end_ = false;
+    have_s_ = false;  // laps count on the new path
   }
 
   const MpcConfig& config() const { return cfg_; }

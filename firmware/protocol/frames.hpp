@@ -156,6 +156,51 @@ inline constexpr SignalSpec kControllerDiagSignals[] = {
     {"SpeedLimited", 55, 1, false, 1, 0, 0, 1, "", LMPC_ENUM(kNoYesNames)},
     {"RouteId", 56, 8, false, 1, 0, 0, 255, ""},
 };
+// Route transfer from the planner (docs/can.md, "Route transfer"): RouteHeader, RouteStart,
+// SegmentCount RouteSegment frames (one point each, SegmentIndex 0, 1, ...), RouteEnd with a
+// CRC-32 over the whole route. Points are the previous point plus (DeltaX, DeltaY) in mm, the
+// first one relative to RouteStart; coordinates are those of the GNSS frames' local frame.
+inline constexpr ValueName kRouteRxStateNames[] = {{0, "Idle"}, {1, "Receiving"}, {2, "Accepted"}, {3, "Refused"}};
+inline constexpr ValueName kRouteRefusalNames[] = {
+    {0, "None"},       {1, "BadE2e"},       {2, "OutOfOrder"}, {3, "WrongCount"}, {4, "Checksum"},
+    {5, "Conditioning"}, {6, "TooLong"},    {7, "Timeout"},    {8, "NotContinuation"}};
+inline constexpr SignalSpec kRouteHeaderSignals[] = {
+    LMPC_E2E_SIGNALS,
+    {"RouteId", 12, 8, false, 1, 0, 0, 255, ""},
+    {"Closed", 20, 1, false, 1, 0, 0, 1, "", LMPC_ENUM(kNoYesNames)},
+    {"MoreFollows", 21, 1, false, 1, 0, 0, 1, "", LMPC_ENUM(kNoYesNames)},
+    {"Continuation", 22, 1, false, 1, 0, 0, 1, "", LMPC_ENUM(kNoYesNames)},
+    {"SegmentCount", 24, 12, false, 1, 0, 1, 4095, ""},
+    {"WindowStart", 36, 24, false, 0.1, 0, 0, 1677721.5, "m"},
+};
+inline constexpr SignalSpec kRouteStartSignals[] = {
+    LMPC_E2E_SIGNALS,
+    {"StartX", 16, 24, true, 0.001, 0, -8388.608, 8388.607, "m"},
+    {"StartY", 40, 24, true, 0.001, 0, -8388.608, 8388.607, "m"},
+};
+inline constexpr SignalSpec kRouteSegmentSignals[] = {
+    LMPC_E2E_SIGNALS,
+    {"SegmentIndex", 12, 12, false, 1, 0, 0, 4095, ""},
+    {"DeltaX", 24, 16, true, 0.001, 0, -32.768, 32.767, "m"},
+    {"DeltaY", 40, 16, true, 0.001, 0, -32.768, 32.767, "m"},
+    {"Speed", 56, 8, false, 0.125, 0, 0, 31.875, "m/s"},
+};
+inline constexpr SignalSpec kRouteEndSignals[] = {
+    LMPC_E2E_SIGNALS,
+    {"RouteId", 12, 8, false, 1, 0, 0, 255, ""},
+    {"SegmentCount", 20, 12, false, 1, 0, 0, 4095, ""},
+    {"Checksum", 32, 32, false, 1, 0, 0, 4294967295.0, ""},
+};
+// Per step: the route in force, the receiver's state and its last refusal, the car's progress.
+inline constexpr SignalSpec kRouteStatusSignals[] = {
+    LMPC_E2E_SIGNALS,
+    {"RouteId", 12, 8, false, 1, 0, 0, 255, ""},
+    {"RouteRxState", 20, 2, false, 1, 0, 0, 3, "", LMPC_ENUM(kRouteRxStateNames)},
+    {"LastRefusal", 22, 4, false, 1, 0, 0, 8, "", LMPC_ENUM(kRouteRefusalNames)},
+    {"RefusedRouteId", 26, 6, false, 1, 0, 0, 63, ""},
+    {"Progress", 32, 24, false, 0.1, 0, 0, 1677721.5, "m"},
+    {"WindowAhead", 56, 8, false, 1, 0, 0, 255, "m"},
+};
 // SIL only: the harness's clock in lockstep runs (lmpc-ecu --lockstep steps on it).
 inline constexpr SignalSpec kSilTickSignals[] = {
     LMPC_E2E_SIGNALS,
@@ -192,6 +237,19 @@ inline constexpr FrameSpec kControllerDiag{
     "ControllerDiag", 0x302, 8, kControlPeriodMs, timeoutForPeriodMs(kControlPeriodMs), 0x4C32, "LMPC", LMPC_SIGNALS(kControllerDiagSignals)};
 inline constexpr FrameSpec kSilTick{
     "SilTick", 0x1F0, 8, kControlPeriodMs, timeoutForPeriodMs(kControlPeriodMs), 0x4C1F, "SIL", LMPC_SIGNALS(kSilTickSignals)};
+// The route frames come in bursts, not periodically: period_ms is the longest gap allowed inside
+// a transfer before it is refused (Timeout), timeout_ms the same plus a period.
+inline constexpr std::uint16_t kRouteFrameGapMs = 500;
+inline constexpr FrameSpec kRouteHeader{
+    "RouteHeader", 0x110, 8, kRouteFrameGapMs, kRouteFrameGapMs + kControlPeriodMs, 0x4C40, "PLANNER", LMPC_SIGNALS(kRouteHeaderSignals)};
+inline constexpr FrameSpec kRouteStart{
+    "RouteStart", 0x111, 8, kRouteFrameGapMs, kRouteFrameGapMs + kControlPeriodMs, 0x4C41, "PLANNER", LMPC_SIGNALS(kRouteStartSignals)};
+inline constexpr FrameSpec kRouteSegment{
+    "RouteSegment", 0x112, 8, kRouteFrameGapMs, kRouteFrameGapMs + kControlPeriodMs, 0x4C42, "PLANNER", LMPC_SIGNALS(kRouteSegmentSignals)};
+inline constexpr FrameSpec kRouteEnd{
+    "RouteEnd", 0x113, 8, kRouteFrameGapMs, kRouteFrameGapMs + kControlPeriodMs, 0x4C43, "PLANNER", LMPC_SIGNALS(kRouteEndSignals)};
+inline constexpr FrameSpec kRouteStatus{
+    "RouteStatus", 0x303, 8, kControlPeriodMs, timeoutForPeriodMs(kControlPeriodMs), 0x4C33, "LMPC", LMPC_SIGNALS(kRouteStatusSignals)};
 inline constexpr FrameSpec kHeartbeat{
     "Heartbeat", 0x301, 8, kHeartbeatPeriodMs, timeoutForPeriodMs(kHeartbeatPeriodMs), 0x4C31, "LMPC",
     LMPC_SIGNALS(kHeartbeatSignals)};
@@ -201,7 +259,8 @@ inline constexpr FrameSpec kHeartbeat{
 inline constexpr const FrameSpec* kFrames[] = {&kGnssPosition,    &kGnssHeading,  &kOdometry,
                                                &kSteeringCommand, &kSpeedCommand, &kControllerStatus,
                                                &kHeartbeat,      &kSilTick,      &kVehicleRequest,
-                                               &kControllerDiag};
+                                               &kControllerDiag,  &kRouteHeader,  &kRouteStart,
+                                               &kRouteSegment,    &kRouteEnd,     &kRouteStatus};
 
 constexpr bool framesDistinct() {
   for (std::size_t i = 0; i < std::size(kFrames); ++i)
@@ -219,6 +278,11 @@ static_assert(isValidFrame(kHeartbeat));
 static_assert(isValidFrame(kSilTick));
 static_assert(isValidFrame(kVehicleRequest));
 static_assert(isValidFrame(kControllerDiag));
+static_assert(isValidFrame(kRouteHeader));
+static_assert(isValidFrame(kRouteStart));
+static_assert(isValidFrame(kRouteSegment));
+static_assert(isValidFrame(kRouteEnd));
+static_assert(isValidFrame(kRouteStatus));
 static_assert(framesDistinct(), "CAN ids and E2E data IDs must be unique");
 
 }  // namespace lmpc::protocol

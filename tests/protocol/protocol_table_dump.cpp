@@ -56,6 +56,24 @@ void sample(const Msg& msg, std::uint8_t counter, std::initializer_list<Expect> 
   std::printf("}}");
 }
 
+void generic(const FrameSpec& spec, std::uint8_t counter, std::initializer_list<Expect> expect) {
+  SignalValues v;
+  for (const Expect& e : expect) v.v[signalIndex(spec, e.signal)] = e.phys;
+  lmpc::hal::CanFrame f;
+  const Status st = encodeFrame(spec, v, counter, f);
+  if (st != Status::Ok) {
+    std::fprintf(stderr, "sample of %s failed to encode: %s\n", spec.name, toString(st));
+    return;
+  }
+  std::printf("%s  {\"frame\": \"%s\", \"id\": %u, \"hex\": \"", first_sample ? "" : ",\n", spec.name,
+              static_cast<unsigned>(f.id));
+  first_sample = false;
+  for (std::uint8_t i = 0; i < f.len; ++i) std::printf("%02X", f.data[i]);
+  std::printf("\", \"values\": {\"Counter\": %u", counter);
+  for (const Expect& e : expect) std::printf(", \"%s\": %.17g", e.signal, e.phys);
+  std::printf("}}");
+}
+
 void printSamples() {
   std::printf("\"samples\": [\n");
   sample(GnssPosition{1234.567, -4321.001, FixQuality::RtkFixed}, 0,
@@ -116,6 +134,15 @@ void printSamples() {
   sample(dtop, 0,
          {{"EcuState", 7}, {"NotReadyReasons", 255}, {"LateralError", 32.767}, {"HeadingError", -3.142},
           {"RequestTimeout", 1}, {"RequestRejected", 0}, {"SpeedLimited", 1}, {"RouteId", 255}});
+  // The route frames have no message struct: encoded through the table-driven codec by name.
+  generic(kRouteHeader, 3, {{"RouteId", 200}, {"Closed", 0}, {"MoreFollows", 1}, {"Continuation", 1},
+                            {"SegmentCount", 4095}, {"WindowStart", 7890.3}});
+  generic(kRouteStart, 4, {{"StartX", -8388.608}, {"StartY", 1234.567}});
+  generic(kRouteSegment, 5, {{"SegmentIndex", 17}, {"DeltaX", -32.768}, {"DeltaY", 1.001}, {"Speed", 8.375}});
+  generic(kRouteSegment, 14, {{"SegmentIndex", 4095}, {"DeltaX", 32.767}, {"DeltaY", -0.5}, {"Speed", 31.875}});
+  generic(kRouteEnd, 6, {{"RouteId", 7}, {"SegmentCount", 120}, {"Checksum", 4023233417.0}});
+  generic(kRouteStatus, 9, {{"RouteId", 42}, {"RouteRxState", 3}, {"LastRefusal", 4}, {"RefusedRouteId", 43},
+                            {"Progress", 8000.4}, {"WindowAhead", 255}});
   std::printf("\n]\n");
 }
 
