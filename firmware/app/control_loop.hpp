@@ -326,6 +326,8 @@ class ControlLoop {
     return true;
   }
   const PathT& path() const { return *path_; }
+  Scalar windowStart_m() const { return window_start_m_; }
+  bool moreFollows() const { return more_follows_; }
   std::uint32_t routesAdopted() const { return routes_adopted_; }
   // The car along the whole route (the window's start plus its arc length in the window) and the
   // route left ahead of it in the window (a lap: its length), from the last step's projection.

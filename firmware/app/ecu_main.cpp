@@ -18,6 +18,7 @@
 #include "app/bus_io.hpp"
 #include "app/control_loop.hpp"
 #include "app/route_file.hpp"
+#include "app/route_io.hpp"
 #include "app/route_summary.hpp"
 #include "control/route_conditioning.hpp"
 #include "hal/linux/linux_clock.hpp"
@@ -29,6 +30,11 @@ using namespace lmpc;
 
 using EcuPath = ReferencePath<app::kRouteCapacity>;
 using EcuConditioner = RouteConditioner<app::kRouteCapacity>;
+// Routes from the planner over CAN (docs/can.md, "Route transfer"): up to 4095 points a
+// transfer, conditioned into one of two more EcuPath buffers.
+using EcuRouteReceiver = app::RouteReceiver<EcuPath, 4095>;
+// Frames read per period: a route transfer arrives in bursts beside the inputs.
+constexpr std::size_t kMaxFramesPerPeriod = 256;
 
 // Exit codes (docs/integration.md). kExitOk: stopped by a signal at a standstill (or never
 // engaged), Released sent. kExitNoStandstill: stopped by a signal with the speed command at 0, but
@@ -302,8 +308,33 @@ void printVehicle(std::FILE* f, const char* prefix, const app::LoopConfig& c) {
 template <class Loop>
 class Runner {
  public:
-  Runner(Loop& loop, hal::CanBus& bus, hal::MonotonicClock& clock, const sigset_t& sigs)
-      : loop_(loop), bus_(bus), clock_(clock), sigs_(sigs) {}
+  Runner(Loop& loop, EcuRouteReceiver& routes, hal::CanBus& bus, hal::MonotonicClock& clock, const sigset_t& sigs)
+      : loop_(loop), routes_(routes), bus_(bus), clock_(clock), sigs_(sigs) {}
+
+  // Between two steps: a route accepted since the last step is adopted (logged), a refusal logged.
+  void takeRoute(std::uint64_t now_us) {
+    if (app::adoptPendingRoute(loop_, routes_, now_us)) {
+      const EcuPath& p = loop_.path();
+      std::fprintf(stderr, "lmpc-ecu: route %u in force: %d samples, %.1f m%s, from %.1f m along the route%s\n",
+                   static_cast<unsigned>(loop_.config().route_id), p.size(), static_cast<double>(p.length_m()),
+                   p.closed() ? " (lap)" : "", static_cast<double>(loop_.windowStart_m()),
+                   loop_.moreFollows() ? ", more follows" : "");
+    }
+    const std::uint32_t refused = routeRefusals(loop_.counters());
+    if (refused != reported_refusals_) {
+      reported_refusals_ = refused;
+      const auto why = static_cast<std::size_t>(routes_.lastRefusal());
+      std::fprintf(stderr, "lmpc-ecu: route transfer %u refused: %s; route %u kept\n",
+                   static_cast<unsigned>(routes_.refusedRouteId()),
+                   why < std::size(protocol::kRouteRefusalNames) ? protocol::kRouteRefusalNames[why].name : "?",
+                   static_cast<unsigned>(loop_.config().route_id));
+    }
+  }
+  static std::uint32_t routeRefusals(const app::FaultCounters& c) {
+    return c.route_refused_e2e + c.route_refused_order + c.route_refused_count + c.route_refused_checksum +
+           c.route_refused_conditioning + c.route_refused_too_long + c.route_refused_timeout +
+           c.route_refused_continuation;
+  }
 
   void stepAndSend(std::uint64_t now_us) {
     const std::uint32_t bus_off = loop_.counters().bus_off;
@@ -312,8 +343,10 @@ class Runner {
                    loop_.inBusOff() ? "; controller not yet restarted" : "");
       reported_bus_off_ = bus_off;
     }
+    takeRoute(now_us);
     const app::StepOutput& out = loop_.step(now_us);
     app::sendOutputs(bus_, out, loop_);
+    app::sendRouteStatus(bus_, loop_, routes_);
     if (out.state != last_state_) {
       if (out.state == protocol::EcuState::Standby) {  // why not Ready (docs/integration.md)
         std::fprintf(stderr, "lmpc-ecu: state %s -> Standby: NotReadyReasons 0x%02X\n", stateName(last_state_),
@@ -347,7 +380,7 @@ class Runner {
         next += missed * period_us;
       }
       next += period_us;
-      app::drainBus(bus_, loop_);
+      app::drainBus(bus_, loop_, routes_, now, kMaxFramesPerPeriod);
       if (stopRequested(sigs_)) {
         if (!stopping) {
           stopping = true;
@@ -410,6 +443,10 @@ class Runner {
       }
       hal::CanFrame f;
       while (bus_.receive(f) == hal::kOk) {
+        if (EcuRouteReceiver::isRouteFrame(f.id)) {  // a transfer is not a period's input: no stamp
+          routes_.onFrame(f, last_tick_us_);
+          continue;
+        }
         if (f.id != protocol::kSilTick.id) {
           if (pending_count_ < kMaxPending) pending_[pending_count_++] = f;
           else ++pending_dropped_;  // more than a period's worth: the harness misbehaves
@@ -445,6 +482,8 @@ class Runner {
   }
 
   Loop& loop_;
+  EcuRouteReceiver& routes_;
+  std::uint32_t reported_refusals_ = 0;
   hal::CanBus& bus_;
   hal::MonotonicClock& clock_;
   const sigset_t& sigs_;
@@ -473,7 +512,8 @@ void printRefusal(const params::Refusal& r) {
 }
 
 template <class Dims>
-int run(const Options& o, const EcuPath& path, hal::SocketCanBus& bus, const sigset_t& sigs) {
+int run(const Options& o, const EcuPath& path, const RouteOptions& route_options, hal::SocketCanBus& bus,
+        const sigset_t& sigs) {
   hal::LinuxClock clock;
   app::LoopConfig cfg = loopConfigOf(o);
   // Lockstep: the harness's ticks are the clock and a step may take as long as the machine
@@ -497,7 +537,8 @@ int run(const Options& o, const EcuPath& path, hal::SocketCanBus& bus, const sig
                o.speed_kmh, path.size(), static_cast<double>(path.length_m()),
                static_cast<double>(cfg.mpc.reference_point_m));
   printVehicle(stderr, "lmpc-ecu: ", cfg);
-  Runner<app::ControlLoop<Dims, EcuPath>> runner(*loop, bus, clock, sigs);
+  auto routes = std::make_unique<EcuRouteReceiver>(loop->faultCounters(), route_options, cfg.route_id);  // start-up heap
+  Runner<app::ControlLoop<Dims, EcuPath>> runner(*loop, *routes, bus, clock, sigs);
   const int rc = o.lockstep ? runner.runLockstep(Dims::kPeriodUs) : runner.runPeriodic(Dims::kPeriodUs);
   printCounters("faults", loop->counters());
   printBusCounters(bus.counters());
@@ -530,12 +571,13 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "lmpc-ecu: error: --speed-profile file: %s has no speed column (docs/routes.md)\n", o.path);
     return o.check ? kExitUsage : kExitPath;
   }
-  {
-    const app::LoopConfig lc = loopConfigOf(o);
-    const RouteOptions ro = makeRouteOptions(
+  const app::LoopConfig lc = loopConfigOf(o);
+  // The route file's conditioning, also that of routes received over CAN.
+  const RouteOptions ro = makeRouteOptions(
         o.closed, o.profile, static_cast<Scalar>(o.speed_kmh / 3.6), static_cast<Scalar>(o.lat_accel_max_mps2),
         static_cast<Scalar>(o.accel_max_mps2), static_cast<Scalar>(o.decel_max_mps2), lc.mpc.wheelbase_m,
         lc.mpc.steer_max_rad);
+  {
     RouteInput in;
     in.x_m = xs.data();
     in.y_m = ys.data();
@@ -575,7 +617,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "lmpc-ecu: error: CAN filters on %s (%s)\n", o.ifname, std::strerror(-fs));
     return kExitCan;
   }
-  const int rc = o.period_ms == 20 ? run<FastDims>(o, *path, bus, sigs) : run<PaperDims>(o, *path, bus, sigs);
+  const int rc = o.period_ms == 20 ? run<FastDims>(o, *path, ro, bus, sigs) : run<PaperDims>(o, *path, ro, bus, sigs);
   std::fprintf(stderr, "lmpc-ecu: exit %d\n", rc);
   return rc;
 }

@@ -4,7 +4,7 @@
 // loaded file into the standby one of two static ReferencePath buffers, and handed to the loop
 // between two steps (takePending(); ControlLoop::adoptRoute()). A refused transfer leaves the
 // route in force untouched; every refusal is counted in FaultCounters and reported in
-// RouteStatus (LastRefusal, RefusedRouteId).
+// RouteStatus (LastRefusal; Transfers counts the transfers ended).
 //
 // A route longer than the buffers arrives as windows: each a transfer of its own (MoreFollows
 // 1: no stop at its end; Continuation 1: the next window of the route in force, same RouteId;
@@ -74,6 +74,7 @@ class RouteReceiver {
 
  public:
   static constexpr int kRawCapacity = RawCapacity;
+  using Handover = RouteHandover<PathT>;
 
   // options: the conditioning of the loaded file (wheelbase, steering limit, spacing, limits);
   // the receiver sets closed, the profile (File) and stop_at_end per transfer.
@@ -128,6 +129,7 @@ class RouteReceiver {
   RouteRxState state() const { return state_; }
   RouteRefusal lastRefusal() const { return last_refusal_; }
   std::uint8_t refusedRouteId() const { return refused_id_; }
+  std::uint32_t transfersEnded() const { return transfers_; }
   std::uint8_t routeIdInForce() const { return active_id_; }
   const RouteReport& lastReport() const { return report_; }  // of the last conditioning
   bool pending() const { return pending_; }
@@ -139,7 +141,7 @@ class RouteReceiver {
     v.v[protocol::signalIndex(s, "RouteId")] = active_id_;
     v.v[protocol::signalIndex(s, "RouteRxState")] = static_cast<double>(state_);
     v.v[protocol::signalIndex(s, "LastRefusal")] = static_cast<double>(last_refusal_);
-    v.v[protocol::signalIndex(s, "RefusedRouteId")] = refused_id_ & 0x3Fu;
+    v.v[protocol::signalIndex(s, "Transfers")] = transfers_ & 0x3Fu;
     v.v[protocol::signalIndex(s, "Progress")] = saturate(progress_m, 1677721.5);
     v.v[protocol::signalIndex(s, "WindowAhead")] = std::floor(saturate(ahead_m, 255));
     hal::CanFrame f;
@@ -279,12 +281,14 @@ class RouteReceiver {
     pending_ = true;
     state_ = RouteRxState::Accepted;
     last_refusal_ = RouteRefusal::None;
+    ++transfers_;
     bump(c_.routes_accepted);
   }
 
   void refuse(RouteRefusal r) {
     state_ = RouteRxState::Refused;
     last_refusal_ = r;
+    ++transfers_;
     refused_id_ = id_;
     switch (r) {
       case RouteRefusal::BadE2e: bump(c_.route_refused_e2e); break;
@@ -307,6 +311,7 @@ class RouteReceiver {
   std::uint8_t refused_id_ = 0;
   std::uint8_t active_id_ = 0;
   std::uint8_t tx_counter_ = 0;
+  std::uint32_t transfers_ = 0;  // transfers ended, accepted or refused
   // The transfer in progress.
   std::uint8_t id_ = 0;
   bool closed_ = false, more_ = false, cont_ = false, have_start_ = false;

@@ -197,7 +197,7 @@ inline constexpr SignalSpec kRouteStatusSignals[] = {
     {"RouteId", 12, 8, false, 1, 0, 0, 255, ""},
     {"RouteRxState", 20, 2, false, 1, 0, 0, 3, "", LMPC_ENUM(kRouteRxStateNames)},
     {"LastRefusal", 22, 4, false, 1, 0, 0, 8, "", LMPC_ENUM(kRouteRefusalNames)},
-    {"RefusedRouteId", 26, 6, false, 1, 0, 0, 63, ""},
+    {"Transfers", 26, 6, false, 1, 0, 0, 63, ""},
     {"Progress", 32, 24, false, 0.1, 0, 0, 1677721.5, "m"},
     {"WindowAhead", 56, 8, false, 1, 0, 0, 255, "m"},
 };

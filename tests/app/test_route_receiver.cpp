@@ -267,7 +267,7 @@ TEST(RouteReceiver, StatusFrameCarriesTheStateTheRefusalAndTheProgress) {
   EXPECT_EQ(v.v[protocol::signalIndex(s, "RouteId")], 0.0);
   EXPECT_EQ(v.v[protocol::signalIndex(s, "RouteRxState")], 3.0);
   EXPECT_EQ(v.v[protocol::signalIndex(s, "LastRefusal")], 4.0);
-  EXPECT_EQ(v.v[protocol::signalIndex(s, "RefusedRouteId")], 9.0);
+  EXPECT_EQ(v.v[protocol::signalIndex(s, "Transfers")], 1.0);
   EXPECT_NEAR(v.v[protocol::signalIndex(s, "Progress")], 1234.6, 1e-6);
   EXPECT_EQ(v.v[protocol::signalIndex(s, "WindowAhead")], 255.0) << "saturated";
 }

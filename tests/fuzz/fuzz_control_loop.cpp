@@ -5,13 +5,17 @@
 // Properties, every step: every frame sent decodes; commands only when the loop is active;
 // every command finite, inside the absolute limits and, between consecutive commanded steps,
 // inside the rate limits (the safe-stop ramp included); a latched safe stop stays latched (until
-// reset() or an accepted ResetSafeStop).
+// reset() or an accepted ResetSafeStop). Route transfers (well-formed with fuzzed points, counts
+// and corruptions, and raw route frames) go to a RouteReceiver; between steps an accepted route is
+// adopted: the loop's path is then the receiver's, its RouteId the accepted one, and a refused
+// transfer never changes the path in force; RouteStatus always decodes.
 #include <cstddef>
 #include <cstdint>
 #include <iterator>
 #include <memory>
 
 #include "app/control_loop.hpp"
+#include "app/route_io.hpp"
 #include "fuzz_input.hpp"
 #include "fuzz_path.hpp"
 #include "hal/manual_clock.hpp"
@@ -22,6 +26,7 @@ namespace {
 
 using namespace lmpc::app;
 using Loop = ControlLoop<PaperDims, FuzzPath>;
+using Routes = RouteReceiver<FuzzPath, 64>;
 constexpr std::uint64_t kT_us = PaperDims::kPeriodUs;
 constexpr double kT_s = static_cast<double>(PaperDims::kPeriod_s);
 constexpr double kTol = 1e-9;
@@ -38,6 +43,8 @@ struct Harness {
   hal::ManualClock clock{0};
   LoopConfig cfg = fuzzConfig();
   Loop loop{cfg, fuzzPath(), clock};
+  Routes routes{loop.faultCounters(), RouteOptions{}, 0};
+  std::uint8_t route_counter[4] = {};
   std::uint64_t now_us = 0;
   std::uint8_t counter[4] = {};
   std::uint32_t prev_resets = 0;
@@ -109,14 +116,62 @@ struct Harness {
   void rawFrame(FuzzInput& in) {
     hal::CanFrame f;
     const std::uint8_t sel = in.u8();
-    f.id = sel < 192 ? protocol::kGnssPosition.id + sel % 4 : in.u32();
+    f.id = sel < 160 ? protocol::kGnssPosition.id + sel % 4 : (sel < 192 ? protocol::kRouteHeader.id + sel % 4 : in.u32());
     const std::uint8_t len = in.u8();
     f.len = len < 192 ? 8 : len;
     in.bytes(f.data, 8);
     const protocol::FrameSpec* spec = protocol::findFrame(f.id);
     if (spec != nullptr && f.len == spec->dlc && (in.u8() & 1)) f.data[0] = protocol::e2eCrc(spec->data_id, f.data, 8);
     f.stamp_us = stamp(in);
-    loop.onFrame(f);
+    if (!routes.onFrame(f, now_us)) loop.onFrame(f);
+  }
+  // A route transfer near the path (or anywhere), 0..70 points, sometimes cut, reordered or with a
+  // wrong checksum; encoded as tools/send-route does.
+  void routeFrame(const protocol::FrameSpec& spec, protocol::SignalValues& v, FuzzInput& in) {
+    hal::CanFrame f;
+    std::uint8_t& c = route_counter[spec.id & 3u];
+    if (protocol::encodeFrame(spec, v, c, f) != protocol::Status::Ok) return;
+    c = protocol::nextCounter(c);
+    if (in.u8() < 4) f.data[1 + in.u8() % 7] ^= static_cast<std::uint8_t>(1u << (in.u8() % 8));  // CRC fails
+    routes.onFrame(f, now_us);
+  }
+  void route(FuzzInput& in) {
+    using protocol::signalIndex;
+    const int n = in.u8() % 71;
+    const std::uint8_t flags = in.u8();
+    protocol::SignalValues h;
+    h.v[signalIndex(protocol::kRouteHeader, "RouteId")] = in.u8();
+    h.v[signalIndex(protocol::kRouteHeader, "Closed")] = (flags & 1) != 0;
+    h.v[signalIndex(protocol::kRouteHeader, "MoreFollows")] = (flags & 2) != 0;
+    h.v[signalIndex(protocol::kRouteHeader, "Continuation")] = (flags & 4) != 0;
+    h.v[signalIndex(protocol::kRouteHeader, "SegmentCount")] = n > 0 ? n : 1;
+    h.v[signalIndex(protocol::kRouteHeader, "WindowStart")] = in.u16() * 0.1;
+    routeFrame(protocol::kRouteHeader, h, in);
+    protocol::SignalValues st;
+    const double x0 = in.u16() * 0.01;
+    st.v[signalIndex(protocol::kRouteStart, "StartX")] = std::round(x0 * 1000) / 1000;
+    st.v[signalIndex(protocol::kRouteStart, "StartY")] = std::round(fuzzPathY(x0) * 1000) / 1000;
+    routeFrame(protocol::kRouteStart, st, in);
+    double x = x0, y = fuzzPathY(x0);
+    for (int i = 0; i < n; ++i) {
+      protocol::SignalValues sg;
+      const double step = in.u8() * 0.05;  // 0..12.75 m along x
+      const double nx = x + step, ny = in.u8() < 16 ? y + static_cast<std::int8_t>(in.u8()) * 0.1 : fuzzPathY(nx);
+      const double dx = std::round((nx - x) * 1000) / 1000, dy = std::round((ny - y) * 1000) / 1000;
+      x += dx;
+      y += dy;
+      sg.v[signalIndex(protocol::kRouteSegment, "SegmentIndex")] = (in.u8() < 4) ? in.u8() % 72 : i;
+      sg.v[signalIndex(protocol::kRouteSegment, "DeltaX")] = dx;
+      sg.v[signalIndex(protocol::kRouteSegment, "DeltaY")] = dy;
+      sg.v[signalIndex(protocol::kRouteSegment, "Speed")] = (in.u8() % 80) * 0.125;
+      routeFrame(protocol::kRouteSegment, sg, in);
+    }
+    if (in.u8() < 16) return;  // cut: the gap refuses it later
+    protocol::SignalValues e;
+    e.v[signalIndex(protocol::kRouteEnd, "RouteId")] = h.v[signalIndex(protocol::kRouteHeader, "RouteId")];
+    e.v[signalIndex(protocol::kRouteEnd, "SegmentCount")] = n;
+    e.v[signalIndex(protocol::kRouteEnd, "Checksum")] = in.u32();  // almost always wrong
+    routeFrame(protocol::kRouteEnd, e, in);
   }
   void advance(FuzzInput& in) {
     const std::uint8_t sel = in.u8();
@@ -133,8 +188,19 @@ struct Harness {
   }
 
   void step() {
+    const FuzzPath* before = &loop.path();
+    const std::uint32_t accepted = loop.counters().routes_accepted;
+    const bool pending = routes.pending();
+    const bool adopted = adoptPendingRoute(loop, routes, now_us);
+    FUZZ_CHECK(adopted == pending);  // an accepted route is always loaded
+    if (adopted) FUZZ_CHECK(&loop.path() != before && loop.config().route_id == routes.routeIdInForce());
+    if (!adopted) FUZZ_CHECK(&loop.path() == before);
+    FUZZ_CHECK(loop.counters().routes_accepted == accepted);
     const StepOutput& out = loop.step(now_us);
     check(out);
+    protocol::SignalValues v;
+    FUZZ_CHECK(protocol::decodeFrame(protocol::kRouteStatus, routes.statusFrame(loop.routeProgress_m(), loop.windowAhead_m()), v) ==
+               protocol::Status::Ok);
   }
 
   void check(const StepOutput& out) {
@@ -209,7 +275,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   while (!in.empty() && steps < 24) {
     const std::uint8_t op = in.u8();
     switch (op % 8) {
-      case 0: h->rawFrame(in); break;
+      case 0:
+        if (op < 128) h->rawFrame(in);
+        else h->route(in);
+        break;
       case 1: h->gnss(in); break;
       case 2: h->odometry(in); break;
       case 3:

@@ -141,7 +141,7 @@ void printSamples() {
   generic(kRouteSegment, 5, {{"SegmentIndex", 17}, {"DeltaX", -32.768}, {"DeltaY", 1.001}, {"Speed", 8.375}});
   generic(kRouteSegment, 14, {{"SegmentIndex", 4095}, {"DeltaX", 32.767}, {"DeltaY", -0.5}, {"Speed", 31.875}});
   generic(kRouteEnd, 6, {{"RouteId", 7}, {"SegmentCount", 120}, {"Checksum", 4023233417.0}});
-  generic(kRouteStatus, 9, {{"RouteId", 42}, {"RouteRxState", 3}, {"LastRefusal", 4}, {"RefusedRouteId", 43},
+  generic(kRouteStatus, 9, {{"RouteId", 42}, {"RouteRxState", 3}, {"LastRefusal", 4}, {"Transfers", 43},
                             {"Progress", 8000.4}, {"WindowAhead", 255}});
   std::printf("\n]\n");
 }

@@ -221,9 +221,18 @@ static_assert(isValidFrame(frameOf(kOverlap, 3)));
 
 TEST(ProtocolTables, GivenAllFrames_ThenTimeoutIsThreePeriodsAndIdsInTheirBlocks) {
   for (const FrameSpec* f : kFrames) {
-    EXPECT_EQ(f->timeout_ms, 3 * f->period_ms) << f->name;
+    const bool burst = f->id >= kRouteHeader.id && f->id <= kRouteEnd.id;  // the route transfer
+    if (burst) {  // not periodic: the longest gap inside a transfer, its timeout one period more
+      EXPECT_EQ(f->period_ms, kRouteFrameGapMs) << f->name;
+      EXPECT_EQ(f->timeout_ms, kRouteFrameGapMs + kControlPeriodMs) << f->name;
+    } else {
+      EXPECT_EQ(f->timeout_ms, 3 * f->period_ms) << f->name;
+    }
     EXPECT_TRUE(isValidFrame(*f)) << f->name;
   }
+  EXPECT_EQ(kRouteHeader.id & 0xF00, 0x100u);
+  EXPECT_EQ(kRouteEnd.id & 0xF00, 0x100u);
+  EXPECT_EQ(kRouteStatus.id & 0xF00, 0x300u);
   EXPECT_EQ(kGnssPosition.id & 0xF00, 0x100u);
   EXPECT_EQ(kOdometry.id & 0xF00, 0x100u);
   EXPECT_EQ(kSteeringCommand.id & 0xF00, 0x200u);

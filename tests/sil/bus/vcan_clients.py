@@ -20,6 +20,10 @@ lifecycle: periodic lmpc-ecu --rt against tools/vehicle-example (python-can, the
            DriverOverride, SpeedLimit caps the speed command, a lost request latches a stop
            that ResetSafeStop clears at a standstill only, SIGTERM while driving: ramp,
            standstill, Released, exit 0; wheels that never stop: the 3 s hold, Released, exit 6.
+routes   : periodic lmpc-ecu --rt, the car of tools/vehicle-example, routes sent with tools/send-route
+           while driving: followed from the next step (ControllerDiag RouteId, LateralError), a
+           corrupted transfer (checksum, a segment's CRC) refused and the old route kept, 250 m
+           streamed in 60-point windows to a standstill at the end; the route counters.
 replay   : a SIL run's candump log, inputs replayed with canplayer into a fresh lmpc-ecu, gives
            the recorded commands and status again (StepTime, the overrun flag and the CRC over
            them excepted: wall time).
@@ -659,12 +663,83 @@ def lifecycle(a, dec, path_csv, work):
           f"{t_exit:.2f} s after the signal (the ramp and the 3 s hold)")
 
 
+# --- routes: tools/send-route against periodic lmpc-ecu --rt, the vehicle of tools/vehicle-example --
+def send_route(a, csv, *args):
+    """tools/send-route as a process; (exit code, its output)."""
+    tool = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "..", "tools", "send-route")
+    r = subprocess.run([sys.executable, tool, csv, "--dbc", a.dbc, "--channel", IFACE, *args],
+                       capture_output=True, text=True, timeout=120)
+    return r.returncode, (r.stdout + r.stderr).strip()
+
+
+def routes(a, dec, path_csv, work):
+    """A route sent with tools/send-route while driving is followed from the next step; a corrupted
+    transfer (checksum, a segment's CRC) is refused, reported and the old route kept; a route
+    longer than the window streams in windows to its end, where the car stops."""
+    vx = load_vehicle_example()
+    ecu = Ecu(a.ecu, path_csv, ["--rt", "--speed-kmh", "30", "--route-id", "9"], work, "routes")
+    veh = vx.Vehicle(a.dbc, IFACE, vx.Car(0.0, 0.0, 0.0))
+    veh.start()
+    veh.wait_diag(lambda d: int(d["EcuState"]) == 6, 10)
+    veh.request["Engage"] = 1
+    eng = veh.wait_diag(lambda d: int(d["EcuState"]) == 2, 3)
+    time.sleep(3)
+    x0 = veh.car.antenna()[0]
+    side = os.path.join(work, "side.csv")
+    with open(side, "w") as f:  # 1.5 m to the left of the path, from 20 m behind the car
+        f.write("x_m,y_m\n")
+        f.writelines(f"{x0 - 20 + i:.1f},1.5\n" for i in range(600))
+    rc, out = send_route(a, side, "--route-id", "12")
+    t_ok = time.time()
+    first = veh.wait_diag(lambda d: d["RouteId"] == 12, 2)
+    check(eng is not None and rc == 0 and "accepted" in out and first is not None and
+          abs(first["LateralError"] + 1.5) < 0.2,
+          f"routes: send-route while driving at {veh.car.v:.1f} m/s: {out!r}; the first ControllerDiag with "
+          f"RouteId 12 measures to the new route (LateralError {first and round(first['LateralError'], 3)} m)")
+    time.sleep(6)
+    y_side = veh.car.antenna()[1]
+    check(abs(y_side - 1.5) < 0.1, f"routes: 6 s later the car is on the new route (y {y_side:.3f} m, route 1.5 m)")
+    bad = os.path.join(work, "bad.csv")
+    x1 = veh.car.antenna()[0]
+    with open(bad, "w") as f:
+        f.writelines(f"{x1 - 20 + i:.1f},5.0\n" for i in range(300))
+    rc_c, out_c = send_route(a, bad, "--route-id", "13", "--corrupt", "checksum")
+    rc_s, out_s = send_route(a, bad, "--route-id", "14", "--corrupt", "segment")
+    time.sleep(2)
+    d = veh.diag
+    y_kept = veh.car.antenna()[1]
+    check(rc_c == 1 and "refused: Checksum" in out_c and rc_s == 1 and "refused: BadE2e" in out_s and
+          d is not None and d["RouteId"] == 12 and abs(y_kept - 1.5) < 0.1,
+          f"routes: corrupted transfers refused ({out_c!r}, {out_s!r}); route 12 kept (RouteId {d and d['RouteId']}, "
+          f"y {y_kept:.3f} m)")
+    # Streaming: 250 m in windows of 60 points (1 m apart) to the route's end, stopped there.
+    x2 = veh.car.antenna()[0]
+    long_csv = os.path.join(work, "long.csv")
+    with open(long_csv, "w") as f:
+        f.writelines(f"{x2 - 10 + i:.1f},{1.5 + 2.0 * math.sin(i / 40.0):.3f}\n" for i in range(250))
+    rc_w, out_w = send_route(a, long_csv, "--route-id", "15", "--window-points", "60", "--lookahead-m", "30",
+                             "--behind-m", "10")
+    end = veh.wait_diag(lambda d: int(d["EcuState"]) == 5, 30)
+    ex, ey = veh.car.antenna()
+    gap = math.hypot(ex - (x2 + 239), ey - (1.5 + 2.0 * math.sin(249 / 40.0)))
+    windows = out_w.count("accepted")
+    check(rc_w == 0 and windows >= 4 and end is not None and end["RouteId"] == 15 and gap < 1.5,
+          f"routes: 250 m streamed in {windows} windows of 60 points, RouteComplete at the end "
+          f"({gap:.2f} m from its last point)")
+    rc, counters, text = ecu.stop()
+    veh.stop()
+    print("     counters: " + " ".join(f"{k} {v}" for k, v in counters.items() if k.startswith("route")), flush=True)
+    check(counters.get("route_refused_checksum") == 1 and counters.get("route_refused_e2e") == 1 and
+          counters.get("routes_accepted", 0) == 1 + windows and "route transfer 13 refused: Checksum" in text,
+          "routes: counted (route_refused_checksum 1, route_refused_e2e 1, routes_accepted 1 + windows), logged")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--ecu", required=True)
     ap.add_argument("--sim", required=True)
     ap.add_argument("--dbc", required=True)
-    ap.add_argument("--only", default="equality,periodic,outages,replay,faults,lifecycle")
+    ap.add_argument("--only", default="equality,periodic,outages,replay,faults,lifecycle,routes")
     ap.add_argument("--log-dir", help="keep the paper suite's candump log here")
     a = ap.parse_args()
     dec = Decoder(a.dbc)
@@ -677,7 +752,7 @@ def main():
         for part in a.only.split(","):
             t0 = time.monotonic()
             {"equality": equality, "periodic": periodic, "outages": outages, "replay": replay,
-             "faults": faults, "lifecycle": lifecycle}[part](a, dec, path_csv, work)
+             "faults": faults, "lifecycle": lifecycle, "routes": routes}[part](a, dec, path_csv, work)
             print(f"     {part}: {time.monotonic() - t0:.1f} s", flush=True)
     print(f"{results.count(True)} passed, {results.count(False)} failed")
     return 0 if results and all(results) else 1
