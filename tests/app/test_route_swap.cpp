@@ -229,8 +229,10 @@ TEST(AppRouteSwap, AnEightKmRouteStreamsThroughAWindowSmallerThanTheM7BufferAndE
     sum_err += err;
     // The planner reads RouteStatus: under 50 m left in the window, the next one from 20 m back.
     protocol::SignalValues st;
-    ASSERT_EQ(protocol::decodeFrame(protocol::kRouteStatus, rx->statusFrame(loop->routeProgress_m(), loop->windowAhead_m()), st),
-              protocol::Status::Ok);
+    const hal::CanFrame status = rx->statusFrame(loop->routeProgress_m(), loop->windowAhead_m());
+    ASSERT_TRUE(loop->admitForSend(status)) << "the transmit gate lets RouteStatus through, step " << steps;
+    loop->onSent(status);
+    ASSERT_EQ(protocol::decodeFrame(protocol::kRouteStatus, status, st), protocol::Status::Ok);
     const double progress = st.v[protocol::signalIndex(protocol::kRouteStatus, "Progress")];
     const double ahead = st.v[protocol::signalIndex(protocol::kRouteStatus, "WindowAhead")];
     const int next_from = std::max(0, static_cast<int>(progress) - 20);
