@@ -246,8 +246,8 @@ class ControlLoop {
     rep.request_timeout = cfg_.auto_engage ? request_lost : !rq.present;  // the product: from the start
     rep.request_rejected = rq.rejected;
     rep.route_id = cfg_.route_id;
-    const Scalar cap = cruiseCap(rq);
-    rep.speed_limited = cap < cfg_.v_ref_mps;
+    const Scalar cap = windowCap(cruiseCap(rq));
+    rep.speed_limited = cruiseCap(rq) < cfg_.v_ref_mps;
     if (!config_ok_) {
       rep.state = protocol::EcuState::Fault;
     } else if (!active_) {
@@ -510,6 +510,18 @@ class ControlLoop {
     have_u_ = false;
     steps_active_ = 0;
   }
+
+  // A window of a longer route (more_follows_): the speed that still stops at the window's end at
+  // the safe-stop deceleration. The planner keeps the next window ahead (RouteStatus.WindowAhead)
+  // and this never binds; a planner that falls behind gets a car that stops at the end of what it
+  // was given and goes on once the next window is adopted.
+  Scalar windowCap(Scalar v) const {
+    if (!more_follows_ || path_->closed()) return v;
+    const Scalar ahead = windowAhead_m() - kWindowEndMargin_m;
+    const Scalar stop = ahead > 0 ? std::sqrt(2 * cfg_.limits.safe_stop_decel_mps2 * ahead) : Scalar(0);
+    return stop < v ? stop : v;
+  }
+  static constexpr Scalar kWindowEndMargin_m = 2;
 
   // The cruise speed, capped by a present VehicleRequest.SpeedLimit.
   Scalar cruiseCap(const RequestSnapshot& rq) const {

@@ -119,6 +119,41 @@ TEST(AppRouteSwap, ACorruptedTransferIsRefusedReportedAndTheOldRouteKept) {
   EXPECT_FALSE(b.loop->safeStopLatched());
 }
 
+TEST(AppRouteSwap, AWindowWhoseSuccessorIsLateStopsTheCarAtItsEndAndTheNextOneGoesOn) {
+  Bench b;
+  FaultCounters& c = b.loop->faultCounters();
+  auto rx = std::make_unique<BenchReceiver>(c, RouteOptions{}, 0);
+  Planner<BenchLoop, BenchReceiver, BenchPath> pl;
+  for (int k = 0; k < 20; ++k) b.tick();
+  const double x0 = b.car.x_m;
+  RouteTransfer w = line(30, x0 - 10, 0.0, 80, 30.0 / 3.6);  // 79 m, more follows, none is sent
+  w.more_follows = true;
+  pl.send(w);
+  double max_x = 0;
+  for (int k = 0; k < 300; ++k) {
+    pl.beforeStep(*rx, *b.loop, b.now_us);
+    b.tick();
+    max_x = std::max(max_x, b.car.x_m);
+  }
+  EXPECT_EQ(b.loop->routesAdopted(), 1u);
+  EXPECT_NEAR(b.car.v_mps, 0.0, 1e-9) << "stopped";
+  EXPECT_LE(max_x, x0 - 10 + 79) << "never past the window's end";
+  EXPECT_GT(max_x, x0 - 10 + 79 - 5) << "near it";
+  EXPECT_FALSE(b.loop->safeStopLatched());
+  EXPECT_FALSE(b.loop->routeComplete()) << "a window's end is not the route's";
+  RouteTransfer next = line(30, x0 + 50, 0.0, 200, 30.0 / 3.6);
+  next.continuation = true;
+  next.window_start_m = 60;
+  pl.send(next);
+  for (int k = 0; k < 100; ++k) {
+    pl.beforeStep(*rx, *b.loop, b.now_us);
+    b.tick();
+  }
+  EXPECT_EQ(b.loop->routesAdopted(), 2u);
+  EXPECT_GT(b.car.v_mps, 3.0) << "goes on";
+  EXPECT_GT(b.car.x_m, max_x + 10);
+}
+
 // --- 8 km through a window of 160 samples ---------------------------------------------------
 
 constexpr int kWindowSamples = 160;  // < 201, the Cortex-M7 replay path's capacity

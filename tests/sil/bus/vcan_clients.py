@@ -742,10 +742,23 @@ def routes(a, dec, path_csv, work):
     pts = [(x2 - 10 + i, y2 + 2.0 * math.sin(i / 40.0)) for i in range(250)]
     with open(long_csv, "w") as f:
         f.writelines(f"{x:.3f},{y:.3f}\n" for x, y in pts)
-    p = send_route(a, long_csv, "--route-id", "15", "--window-points", "60", "--lookahead-m", "30",
-                   "--behind-m", "10")
+    # tools/send-route's stream() in this process: a niced process on the slow guest answers
+    # RouteStatus too late to keep a window ahead of the car.
+    import argparse as ap_
+    import contextlib
+    import io
+    ns = ap_.Namespace(window_points=60, lookahead_m=30, behind_m=10, route_id=15, corrupt=None, frame_gap_ms=1.0,
+                       timeout_s=10)
+    res, buf = [], io.StringIO()
+
+    def streamer():
+        with contextlib.redirect_stdout(buf):
+            res.append(sr.stream(tx, [(x, y, 30 / 3.6) for x, y in pts], ns))
+    th = threading.Thread(target=streamer, daemon=True)
+    th.start()
     end = veh.wait_diag(lambda d: int(d["EcuState"]) == 5, 90)
-    rc_w, out_w = finish(p, 30)
+    th.join(30)
+    rc_w, out_w = (res[0] if res else None), buf.getvalue()
     ex, ey = veh.car.antenna()
     gap = math.hypot(ex - pts[-1][0], ey - pts[-1][1])
     windows = out_w.count("accepted")
