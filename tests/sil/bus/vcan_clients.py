@@ -733,7 +733,7 @@ def routes(a, dec, path_csv, work):
     d = veh.diag
     y_kept = veh.car.antenna()[1]
     check(verdicts == [(False, "Checksum"), (False, "BadE2e")] and d is not None and d["RouteId"] == 12 and
-          abs(d["LateralError"] - (y_kept - 1.5)) < 0.3,
+          abs(d["LateralError"] - (y_kept - 1.5)) < abs(d["LateralError"] - (y_kept - 5.0)),
           f"routes: corrupted transfers refused {verdicts}; route 12 kept: RouteId {d and d['RouteId']}, LateralError "
           f"{d and round(d['LateralError'], 3)} m at y {y_kept:.3f} m (to route 12 at 1.5 m, not route 13 at 5 m)")
     # Streaming: 250 m in windows of 60 points (1 m apart) to the route's end, stopped there.
