@@ -20,6 +20,10 @@ lifecycle: periodic lmpc-ecu --rt against tools/vehicle-example (python-can, the
            DriverOverride, SpeedLimit caps the speed command, a lost request latches a stop
            that ResetSafeStop clears at a standstill only, SIGTERM while driving: ramp,
            standstill, Released, exit 0; wheels that never stop: the 3 s hold, Released, exit 6.
+routes   : periodic lmpc-ecu --rt, the car of tools/vehicle-example, routes sent with tools/send-route
+           while driving: followed from the next step (ControllerDiag RouteId, LateralError), a
+           corrupted transfer (checksum, a segment's CRC) refused and the old route kept, 250 m
+           streamed in 60-point windows to a standstill at the end; the route counters.
 replay   : a SIL run's candump log, inputs replayed with canplayer into a fresh lmpc-ecu, gives
            the recorded commands and status again (StepTime, the overrun flag and the CRC over
            them excepted: wall time).
@@ -659,12 +663,132 @@ def lifecycle(a, dec, path_csv, work):
           f"{t_exit:.2f} s after the signal (the ramp and the 3 s hold)")
 
 
+# --- routes: tools/send-route against periodic lmpc-ecu --rt, the vehicle of tools/vehicle-example --
+SEND_ROUTE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "..", "tools", "send-route")
+
+
+def send_route(a, csv, *args):
+    """tools/send-route as a process, niced (on a one-CPU guest its imports, seconds of CPU, would
+    starve this process's vehicle thread of its 10 Hz inputs); the Popen and a list for its output."""
+    p = subprocess.Popen(["nice", "-n", "19", sys.executable, SEND_ROUTE, csv, "--dbc", a.dbc, "--channel", IFACE,
+                          *args], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    return p
+
+
+def finish(p, timeout_s):
+    try:
+        out, _ = p.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        out, _ = p.communicate()
+    return p.returncode, "\n".join(ln for ln in out.splitlines() if "is not supported" not in ln).strip()
+
+
+def routes(a, dec, path_csv, work):
+    """A route sent with tools/send-route while driving is followed from the next step; corrupted
+    transfers (checksum, a segment's CRC) are refused, reported and the old route kept; a route
+    longer than the window streams in windows to its end, where the car stops."""
+    vx = load_vehicle_example()
+    ecu = Ecu(a.ecu, path_csv, ["--rt", "--speed-kmh", "30", "--route-id", "9"], work, "routes")
+    veh = vx.Vehicle(a.dbc, IFACE, vx.Car(0.0, 0.0, 0.0))
+    veh.start()
+    veh.wait_diag(lambda d: int(d["EcuState"]) == 6, 10)
+    time.sleep(0.5)
+    veh.request["Engage"] = 1
+    eng = veh.wait_diag(lambda d: int(d["EcuState"]) == 2, 3)
+    time.sleep(3)
+    x0 = veh.car.antenna()[0]
+    side = os.path.join(work, "side.csv")
+    with open(side, "w") as f:  # 1.5 m to the left of the path, from 20 m behind the car
+        f.write("x_m,y_m\n")
+        f.writelines(f"{x0 - 20 + i:.1f},1.5\n" for i in range(600))
+    rc, out = finish(send_route(a, side, "--route-id", "12"), 120)
+    with veh.lock:
+        diags = [e for e in veh.log if e[1] == "ControllerDiag" and e[2]]
+    k12 = next((k for k, e in enumerate(diags) if e[2]["RouteId"] == 12), None)
+    first, before = (diags[k12][2], diags[k12 - 1][2]) if k12 else (None, None)
+    check(eng is not None and rc == 0 and "accepted" in out and first is not None and
+          abs(first["LateralError"] - (before["LateralError"] - 1.5)) < 0.1,
+          f"routes: send-route while driving at {veh.car.v:.1f} m/s: {out!r}; the first ControllerDiag with "
+          f"RouteId 12 measures to the new route: LateralError {first and round(first['LateralError'], 3)} m, "
+          f"the step before {before and round(before['LateralError'], 3)} m to route 9")
+    time.sleep(6)
+    ys = []
+    for _ in range(10):
+        time.sleep(0.1)
+        ys.append(veh.car.antenna()[1])
+    print(f"     on route 12 (y 1.5 m) 6 s after the swap: y {min(ys):.3f}..{max(ys):.3f} m", flush=True)
+    # Corrupted transfers, tools/send-route's own code in this process (no second import).
+    sr = importlib_load("send_route", SEND_ROUTE)
+    tx = sr.RouteSender(a.dbc, IFACE)
+    x1 = veh.car.antenna()[0]
+    bad = [(x1 - 20 + i, 5.0, 8.0) for i in range(300)]
+    verdicts = []
+    for rid, how in ((13, "checksum"), (14, "segment")):
+        n0 = tx.transfers()
+        tx.transfer(bad, rid, corrupt=how)
+        ok, st = tx.wait_verdict(n0, 5)
+        verdicts.append((ok, st and sr.REFUSALS.get(int(st["LastRefusal"]))))
+    time.sleep(1)
+    d = veh.diag
+    y_kept = veh.car.antenna()[1]
+    check(verdicts == [(False, "Checksum"), (False, "BadE2e")] and d is not None and d["RouteId"] == 12 and
+          abs(d["LateralError"] - (y_kept - 1.5)) < abs(d["LateralError"] - (y_kept - 5.0)),
+          f"routes: corrupted transfers refused {verdicts}; route 12 kept: RouteId {d and d['RouteId']}, LateralError "
+          f"{d and round(d['LateralError'], 3)} m at y {y_kept:.3f} m (to route 12 at 1.5 m, not route 13 at 5 m)")
+    # Streaming: 250 m in windows of 60 points (1 m apart) to the route's end, stopped there.
+    x2, y2 = veh.car.antenna()
+    long_csv = os.path.join(work, "long.csv")
+    pts = [(x2 - 10 + i, y2 + 2.0 * math.sin(i / 40.0)) for i in range(250)]
+    with open(long_csv, "w") as f:
+        f.writelines(f"{x:.3f},{y:.3f}\n" for x, y in pts)
+    # tools/send-route's stream() in this process: a niced process on the slow guest answers
+    # RouteStatus too late to keep a window ahead of the car.
+    import argparse as ap_
+    import contextlib
+    import io
+    ns = ap_.Namespace(window_points=60, lookahead_m=30, behind_m=10, route_id=15, corrupt=None, frame_gap_ms=1.0,
+                       timeout_s=10)
+    res, buf = [], io.StringIO()
+
+    def streamer():
+        with contextlib.redirect_stdout(buf):
+            res.append(sr.stream(tx, [(x, y, 30 / 3.6) for x, y in pts], ns))
+    th = threading.Thread(target=streamer, daemon=True)
+    th.start()
+    end = veh.wait_diag(lambda d: int(d["EcuState"]) == 5, 90)
+    th.join(30)
+    rc_w, out_w = (res[0] if res else None), buf.getvalue()
+    ex, ey = veh.car.antenna()
+    gap = math.hypot(ex - pts[-1][0], ey - pts[-1][1])
+    windows = out_w.count("accepted")
+    check(rc_w == 0 and windows >= 4 and end is not None and end["RouteId"] == 15 and gap < 2.0,
+          f"routes: 250 m streamed in {windows} windows of 60 points (exit {rc_w}), RouteComplete "
+          f"{end is not None} at the end, {gap:.2f} m from its last point")
+    rc, counters, text = ecu.stop()
+    veh.stop()
+    tx.bus.shutdown()
+    print("     counters: " + " ".join(f"{k} {v}" for k, v in counters.items() if v), flush=True)
+    print("     " + "\n     ".join(ln for ln in text.splitlines() if "route" in ln or "state" in ln), flush=True)
+    check(counters.get("route_refused_checksum") == 1 and counters.get("route_refused_e2e") == 1 and
+          counters.get("routes_accepted", 0) == 1 + windows and "route transfer 13 refused: Checksum" in text,
+          "routes: counted (route_refused_checksum 1, route_refused_e2e 1, routes_accepted 1 + windows), logged")
+
+
+def importlib_load(name, path):
+    import importlib.machinery
+    import importlib.util
+    loader = importlib.machinery.SourceFileLoader(name, path)
+    mod = importlib.util.module_from_spec(importlib.util.spec_from_loader(name, loader))
+    loader.exec_module(mod)
+    return mod
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--ecu", required=True)
     ap.add_argument("--sim", required=True)
     ap.add_argument("--dbc", required=True)
-    ap.add_argument("--only", default="equality,periodic,outages,replay,faults,lifecycle")
+    ap.add_argument("--only", default="equality,periodic,outages,replay,faults,lifecycle,routes")
     ap.add_argument("--log-dir", help="keep the paper suite's candump log here")
     a = ap.parse_args()
     dec = Decoder(a.dbc)
@@ -677,7 +801,7 @@ def main():
         for part in a.only.split(","):
             t0 = time.monotonic()
             {"equality": equality, "periodic": periodic, "outages": outages, "replay": replay,
-             "faults": faults, "lifecycle": lifecycle}[part](a, dec, path_csv, work)
+             "faults": faults, "lifecycle": lifecycle, "routes": routes}[part](a, dec, path_csv, work)
             print(f"     {part}: {time.monotonic() - t0:.1f} s", flush=True)
     print(f"{results.count(True)} passed, {results.count(False)} failed")
     return 0 if results and all(results) else 1
