@@ -293,10 +293,13 @@ def periodic(a, dec, path_csv, work):
           f"jump {counters.get('counter_jump')})")
     check(counters.get("wrong_length", 0) >= 1, f"periodic: wrong length counted ({counters.get('wrong_length')})")
     # 0x123 by cansend and cangen's 0x104..0x12B (40 ids; 0x103 is VehicleRequest) are inside the
-    # block; the rest is not.
-    check(counters.get("unknown_id", 0) >= 41,
-          f"periodic: unknown ids inside the receive block counted ({counters.get('unknown_id')}; 1 cansend + "
-          f"40 cangen ids), those outside dropped by the kernel's CAN_RAW filter")
+    # block; the rest is not. Of cangen's ids, the route frames 0x110..0x113 are known: outside a
+    # transfer they are counted as route_frames_ignored, the other 36 and 0x123 as unknown_id.
+    unknown, route_ignored = counters.get("unknown_id", 0), counters.get("route_frames_ignored", 0)
+    check(unknown >= 37 and route_ignored >= 4,
+          f"periodic: unknown ids inside the receive block counted ({unknown}; 1 cansend + 36 cangen ids), "
+          f"cangen's route ids as ignored route frames ({route_ignored}; 4), those outside dropped by the "
+          f"kernel's CAN_RAW filter")
     check(counters.get("odometry_timeouts", -1) == 0, "periodic: no odometry timeout (fed at 10 Hz throughout)")
     steps = steps_of(reader.msgs, dec)
     flags = [int(s["FaultFlags"]) for s in steps]
@@ -453,7 +456,9 @@ def replay(a, dec, path_csv, work):
     recorded = [ln.split()[2] for ln in lines if ln.split()[2][:3] not in ("100", "101", "102", "1F0")]
     ecu = Ecu(a.ecu, path_csv, ["--lockstep", "--auto-engage", "--speed-kmh", "30"], work, "replay")
     cap_path = os.path.join(work, "replay.candump")
-    cap = subprocess.Popen(["candump", "-L", IFACE + ",200:7FE,300:7FC"], stdout=open(cap_path, "w"))
+    # The ECU's command, status, heartbeat and diagnostic frames (0x200-0x201, 0x300-0x302): what the
+    # SIL's bus link reads and so recorded; RouteStatus (0x303) it does not read.
+    cap = subprocess.Popen(["candump", "-L", IFACE + ",200:7FE,300:7FE,302:7FF"], stdout=open(cap_path, "w"))
     time.sleep(0.3)
     subprocess.run(["canplayer", "-I", ins], check=True)
     time.sleep(1.0)
