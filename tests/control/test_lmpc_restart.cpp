@@ -16,7 +16,6 @@ namespace {
 
 using Controller = Lmpc<PaperDims>;
 using Path = ReferencePath<1024>;
-constexpr Scalar kT = PaperDims::kPeriod_s;
 constexpr Scalar kAntenna_m = static_cast<Scalar>(1.585);
 
 std::unique_ptr<Path> straight() {
