@@ -12,7 +12,6 @@
 // summary points at).
 // Exit status: 0 ok, 1 a limit violation or RSS growth above K, 2 bad arguments.
 #include <algorithm>
-#include <limits>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -33,6 +32,7 @@
 #include "hal/manual_clock.hpp"
 #include "sim/cause_tally.hpp"
 #include "sim/drift.hpp"
+#include "sim/limit_tolerance.hpp"
 #include "sim/plant.hpp"
 #include "sim/road_metric.hpp"
 #include "sim/routes_gen.hpp"
@@ -360,12 +360,7 @@ int main(int argc, char** argv) {
         violation(k, "bus speed outside the envelope", speed);
       if (prev_sent) {
         const double dv = c(kV) - prev(kV), dd = c(kDelta) - prev(kDelta);
-        // The loop computes in Scalar: a rate bound met exactly there can read a few units of
-        // Scalar's last place beyond the same bound recomputed here in double (float build).
-        const auto ulps = [](double a, double b) {
-          return 1e-9 + 4.0 * std::numeric_limits<Scalar>::epsilon() * std::max({1.0, std::abs(a), std::abs(b)});
-        };
-        const double tv = ulps(c(kV), prev(kV)), td = ulps(c(kDelta), prev(kDelta));
+        const double tv = sim::limitTolerance(c(kV), prev(kV)), td = sim::limitTolerance(c(kDelta), prev(kDelta));
         if (dv > l.accel_max_mps2 * kT_s + tv || dv < -l.decel_max_mps2 * kT_s - tv) violation(k, "speed rate", dv);
         if (std::abs(dd) > l.steer_rate_max_rps * kT_s + td) violation(k, "steering rate", dd);
       }

@@ -3,12 +3,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <limits>
 
 #include "control/ltv_mpc.hpp"
 #include "control/reference_path.hpp"
 #include "sim/controllers.hpp"
 #include "sim/drift.hpp"
+#include "sim/limit_tolerance.hpp"
 #include "sim/paths.hpp"
 #include "sim/plant.hpp"
 #include "sim/road_metric.hpp"
@@ -34,14 +34,6 @@ namespace {
 
 constexpr double kControllerPathSpacing_m = 0.5;
 constexpr double kMetricPathSpacing_m = 0.05;  // the metric path: chord error < 0.1 mm
-constexpr double kLimitTolerance = 1e-9;
-
-// The controller computes in Scalar (double, or float in the single-precision build): a bound
-// u_prev + rate * T it meets exactly in Scalar can read a few units of the Scalar's last place
-// beyond the same bound recomputed here in double. Tolerance: 4 ulp of the operands' magnitude.
-double limitTolerance(double a, double b) {
-  return kLimitTolerance + 4.0 * std::numeric_limits<Scalar>::epsilon() * std::max({1.0, std::abs(a), std::abs(b)});
-}
 // An open route is done when the car has rested this long; laps end at their count.
 constexpr double kRestAtEnd_s = 3;
 constexpr double kAtRest_mps = 0.05;
