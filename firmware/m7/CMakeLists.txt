@@ -8,6 +8,24 @@ add_executable(lmpc-m7 main.cpp startup.cpp syscalls.cpp semihosting.cpp ${LMPC_
 set_target_properties(lmpc-m7 PROPERTIES SUFFIX .elf LINK_DEPENDS ${LMPC_M7_LINKER_SCRIPT})
 target_include_directories(lmpc-m7 PRIVATE ${PROJECT_SOURCE_DIR}/firmware ${PROJECT_SOURCE_DIR})
 target_link_libraries(lmpc-m7 PRIVATE lmpc_control lmpc_hal lmpc_firmware_flags)
+# The loop replay (docs/targets.md, "Loop replay"): LMPC_M7_LOOP_DIR holds the candump log of an
+# lmpc-ecu --lockstep run and the header made from it (tools/replay/loop-data writes both).
+set(LMPC_M7_LOOP_DIR "" CACHE PATH "directory with ecu-lockstep.candump and loop_log.hpp (tools/replay/loop-data)")
+if(LMPC_M7_LOOP_DIR)
+  foreach(f ecu-lockstep.candump loop_log.hpp)
+    if(NOT EXISTS ${LMPC_M7_LOOP_DIR}/${f})
+      message(FATAL_ERROR "LMPC_M7_LOOP_DIR=${LMPC_M7_LOOP_DIR} has no ${f}: run tools/replay/loop-data ${LMPC_M7_LOOP_DIR}")
+    endif()
+  endforeach()
+  target_sources(lmpc-m7 PRIVATE loop_replay.cpp)
+  target_include_directories(lmpc-m7 PRIVATE ${LMPC_M7_LOOP_DIR})
+  target_link_libraries(lmpc-m7 PRIVATE lmpc_app)
+  target_compile_definitions(lmpc-m7 PRIVATE LMPC_M7_LOOP=1)
+  set_property(SOURCE loop_replay.cpp main.cpp APPEND PROPERTY OBJECT_DEPENDS ${LMPC_M7_LOOP_DIR}/loop_log.hpp)
+else()
+  message(STATUS "lmpc-m7.elf without the loop replay (LMPC_M7_LOOP_DIR not set; tools/replay/loop-data)")
+  target_compile_definitions(lmpc-m7 PRIVATE LMPC_M7_LOOP=0)
+endif()
 # Stack frames per function (.su files next to the objects) for tools/memcheck.
 target_compile_options(lmpc-m7 PRIVATE -fstack-usage)
 target_link_options(lmpc-m7 PRIVATE

@@ -1,11 +1,17 @@
-// lmpc-m7.elf: runs the CAN backend self-test and the recorded replay through Lmpc<PaperDims>
-// on the MPS2-AN500 (QEMU mps2-an500), prints over semihosting and reports the stack
-// high-water mark measured by painting.
+// lmpc-m7.elf: runs the CAN backend self-test, the recorded replay through Lmpc<PaperDims> and,
+// when built with a recorded log (LMPC_M7_LOOP_DIR), the replay of an lmpc-ecu --lockstep run
+// through the firmware loop (loop_replay.hpp) on the MPS2-AN500 (QEMU mps2-an500), prints over
+// semihosting and reports the stack high-water mark measured by painting.
+#include <cstddef>
 #include <cstdint>
+#include <new>
 
 #include "m7/can_selftest.hpp"
 #include "m7/irq_mask.hpp"
 #include "m7/replay.hpp"
+#if LMPC_M7_LOOP
+#include "m7/loop_replay.hpp"
+#endif
 #include "m7/semihosting.hpp"
 #include "m7/step_clock.hpp"
 
@@ -95,8 +101,40 @@ std::uint32_t stackHighWater_bytes() {
   return static_cast<std::uint32_t>(reinterpret_cast<std::uintptr_t>(&__stack_top) - reinterpret_cast<std::uintptr_t>(p));
 }
 
-// The controller and its path in .bss: their size is in the link map, not hidden in the stack.
-lmpc::m7::ReplayWorkspace workspace;
+// The two replays run one after the other and share one .bss arena (64 KiB of RAM hold either
+// workspace, not both): each is constructed in it (placement new, no heap), run and destroyed.
+// Its size is in the link map, not hidden in the stack.
+using lmpc::m7::ReplayWorkspace;
+#if LMPC_M7_LOOP
+using lmpc::m7::LoopWorkspace;
+constexpr std::size_t kArenaBytes = sizeof(ReplayWorkspace) > sizeof(LoopWorkspace) ? sizeof(ReplayWorkspace) : sizeof(LoopWorkspace);
+constexpr std::size_t kArenaAlign = alignof(ReplayWorkspace) > alignof(LoopWorkspace) ? alignof(ReplayWorkspace) : alignof(LoopWorkspace);
+#else
+constexpr std::size_t kArenaBytes = sizeof(ReplayWorkspace);
+constexpr std::size_t kArenaAlign = alignof(ReplayWorkspace);
+#endif
+alignas(kArenaAlign) unsigned char workspace[kArenaBytes];
+
+lmpc::m7::ReplaySummary runLmpcReplay(lmpc::m7::Console& out, lmpc::m7::StepClock& clock) {
+  ReplayWorkspace* ws = new (workspace) ReplayWorkspace();
+  const lmpc::m7::ReplaySummary sum = lmpc::m7::runReplay(*ws, out, clock);
+  ws->~ReplayWorkspace();
+  return sum;
+}
+
+#if LMPC_M7_LOOP
+bool runLoopReplay(lmpc::m7::Console& out, lmpc::m7::StepClock& clock) {
+  LoopWorkspace* ws = new (workspace) LoopWorkspace();
+  const lmpc::m7::LoopSummary sum = lmpc::m7::runLoopReplay(*ws, out, clock);
+  ws->~LoopWorkspace();
+  return sum.ok;
+}
+#else
+bool runLoopReplay(lmpc::m7::Console& out, lmpc::m7::StepClock&) {
+  out.print("# loop-replay not built (no LMPC_M7_LOOP_DIR: tools/replay/loop-data)\n");
+  return true;
+}
+#endif
 
 }  // namespace
 
@@ -110,7 +148,8 @@ int main() {
 
   const int can_failures = lmpc::m7::runCanSelfTest(out, irq);
   printClockCalibration(out, clock);
-  const lmpc::m7::ReplaySummary sum = lmpc::m7::runReplay(workspace, out, clock);
+  const lmpc::m7::ReplaySummary sum = runLmpcReplay(out, clock);
+  const bool loop_ok = runLoopReplay(out, clock);
 
   const std::uint32_t high_water = stackHighWater_bytes();
   out.print("# stack high_water_bytes=");
@@ -122,5 +161,5 @@ int main() {
   out.print(" sizeof_workspace=");
   out.printDec(sizeof(workspace));
   out.print("\n");
-  return can_failures == 0 && sum.steps == lmpc::m7::scenario::kSteps ? 0 : 1;
+  return can_failures == 0 && sum.steps == lmpc::m7::scenario::kSteps && loop_ok ? 0 : 1;
 }

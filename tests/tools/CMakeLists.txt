@@ -14,3 +14,14 @@ endforeach()
 lmpc_add_test(NAME tools_test_cause_tally SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_cause_tally.cpp
   LIBS lmpc_app LABELS unit)
 target_include_directories(tools_test_cause_tally PRIVATE ${PROJECT_SOURCE_DIR}/tools)
+
+# lmpc-m7.elf's loop replay (docs/targets.md, "Loop replay"): the vcan suite boot records the
+# candump log of an lmpc-ecu --lockstep run into the build tree (build/host-release/m7-loop),
+# where tools/test-cross and tools/timing-budget take it (tools/replay/loop-data).
+if(COMMAND lmpc_add_vcan_test AND TARGET lmpc-loop-log-gen)
+  set(lmpc_loop_record ${CMAKE_CURRENT_BINARY_DIR}/record_m7_loop_log)
+  file(GENERATE OUTPUT ${lmpc_loop_record}
+       CONTENT "#!/bin/sh\n# Generated from tests/tools/CMakeLists.txt; run by tests/hal/vcan/run-suite where vcan0 exists.\nexec ${PROJECT_SOURCE_DIR}/tools/replay/record-loop-log $<TARGET_FILE:lmpc_sim> $<TARGET_FILE:lmpc-loop-log-gen> ${CMAKE_BINARY_DIR}/m7-loop\n"
+       FILE_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE WORLD_READ WORLD_EXECUTE)
+  lmpc_add_vcan_test(SCRIPT ${lmpc_loop_record})
+endif()

@@ -15,4 +15,11 @@ if(NOT CMAKE_CROSSCOMPILING AND LMPC_SCALAR STREQUAL "double")
     COMMAND lmpc-replay-gen ${PROJECT_SOURCE_DIR}/firmware/m7/scenario.hpp
     DEPENDS lmpc-replay-gen
     COMMENT "Writing firmware/m7/scenario.hpp")
+
+  # The loop replay of lmpc-m7.elf (docs/targets.md, "Loop replay"): the route of the recorded
+  # run and the header made from its candump log. tools/replay/loop-data drives both.
+  if(TARGET lmpc_silcore)
+    add_executable(lmpc-loop-log-gen loop_log_gen.cpp)
+    target_link_libraries(lmpc-loop-log-gen PRIVATE lmpc_silcore lmpc_app lmpc_ecu_support lmpc_host_flags)
+  endif()
 endif()
