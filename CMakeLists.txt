@@ -30,6 +30,11 @@ add_library(lmpc_host_flags INTERFACE)
 target_compile_options(lmpc_host_flags INTERFACE -Wall -Wextra -Werror)
 target_compile_definitions(lmpc_host_flags INTERFACE LMPC_SCALAR=${LMPC_SCALAR})
 
+# The bare-metal image's tests (firmware/m7: QEMU runs) are found from the top of the build tree
+# (ctest --preset cortex-m7) only when testing is enabled here.
+if(LMPC_BARE_METAL)
+  enable_testing()
+endif()
 add_subdirectory(firmware)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/hal/CMakeLists.txt)
   add_subdirectory(hal)

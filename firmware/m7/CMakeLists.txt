@@ -42,3 +42,22 @@ if(LMPC_QEMU_SYSTEM_ARM)
   set_tests_properties(m7_replay PROPERTIES LABELS target TIMEOUT 120
     PASS_REGULAR_EXPRESSION "# can selftest ok.*# done steps=[0-9]+ ")
 endif()
+
+# The loop replay against lmpc-ecu's frames in the log, read by tools/replay/check_loop.py on its
+# own (not through the header the image was built from). m7_loop_planted: the same check with one
+# SteerAngleCmd of the log 4 raw units off must fail.
+if(LMPC_QEMU_SYSTEM_ARM AND LMPC_M7_LOOP_DIR)
+  find_program(LMPC_PYTHON3 python3 REQUIRED)
+  foreach(t m7_loop_replay m7_loop_planted)
+    set(plant)
+    if(t STREQUAL "m7_loop_planted")
+      set(plant --plant 100)
+    endif()
+    add_test(NAME ${t}
+      COMMAND ${LMPC_PYTHON3} ${PROJECT_SOURCE_DIR}/tools/replay/check_loop.py ${LMPC_M7_LOOP_DIR}/ecu-lockstep.candump
+              --elf $<TARGET_FILE:lmpc-m7> --qemu ${LMPC_QEMU_SYSTEM_ARM} ${plant})
+    set_tests_properties(${t} PROPERTIES LABELS "target;cross" TIMEOUT 300)
+  endforeach()
+  # Fails for that reason only: the planted step named, the verdict DIFFERENT.
+  set_tests_properties(m7_loop_planted PROPERTIES PASS_REGULAR_EXPRESSION "FAIL step 100: 200#.*check_loop: DIFFERENT")
+endif()

@@ -11,8 +11,8 @@ Double image (scalar_bytes=8): every frame equal byte for byte, ControllerStatus
 (bytes 6-7, the ECU's wall time) and its CRC (byte 0) excepted. Float image: the command
 signals (SteerAngleCmd, SpeedCmd) within --raw-tol raw CAN units (default 1), their alive
 counters equal; the other frames' differences are counted and printed, not failed.
---plant K flips the lowest bit of step K's SteerAngleCmd in the log before comparing: the
-check must then fail (CTest m7_loop_planted).
+--plant K moves step K's SteerAngleCmd in the log by 4 raw units (0.0004 rad) before comparing:
+the check must then fail, in double and in float (CTest m7_loop_planted).
 
 Usage: check_loop.py LOG.candump (--output M7.txt | --elf lmpc-m7.elf [--qemu QEMU]) [--plant K]
 Exit 0 equal, 1 different, 2 bad input.
@@ -22,6 +22,7 @@ import subprocess
 import sys
 
 TICK, STATUS, HEARTBEAT, STEER, SPEED = 0x1F0, 0x300, 0x301, 0x200, 0x201
+PLANT_RAW = 4  # --plant: beyond the float tolerance too
 
 
 def frame(text):
@@ -127,7 +128,7 @@ def main():
     ap.add_argument("--output", help="the image's console output")
     ap.add_argument("--elf", help="run this image under QEMU's mps2-an500")
     ap.add_argument("--qemu", default="qemu-system-arm")
-    ap.add_argument("--plant", type=int, help="flip a bit of step K's SteerAngleCmd in the log first")
+    ap.add_argument("--plant", type=int, help="move step K's SteerAngleCmd in the log by 4 raw units first")
     ap.add_argument("--raw-tol", type=int, default=1)
     a = ap.parse_args()
     if bool(a.output) == bool(a.elf):
@@ -146,8 +147,9 @@ def main():
     if a.plant is not None:
         for i, (cid, data) in enumerate(log_steps[a.plant]):
             if cid == STEER:
-                log_steps[a.plant][i] = (cid, data[:2] + bytes([data[2] ^ 1]) + data[3:])
-                print(f"check_loop: planted: step {a.plant}'s SteerAngleCmd one raw unit off in the log")
+                raw = (raw16(data) + PLANT_RAW + 0x8000) % 0x10000 - 0x8000
+                log_steps[a.plant][i] = (cid, data[:2] + raw.to_bytes(2, "little", signed=True) + data[4:])
+                print(f"check_loop: planted: step {a.plant}'s SteerAngleCmd {PLANT_RAW} raw units off in the log")
                 break
     scalar_bytes, out_steps, out_stop, done = load_output(text)
     exact = scalar_bytes == 8
