@@ -18,6 +18,14 @@ target_include_directories(tools_test_cause_tally PRIVATE ${PROJECT_SOURCE_DIR}/
 # lmpc-m7.elf's loop replay (docs/targets.md, "Loop replay"): the vcan suite boot records the
 # candump log of an lmpc-ecu --lockstep run into the build tree (build/host-release/m7-loop),
 # where tools/test-cross and tools/timing-budget take it (tools/replay/loop-data).
+if(TARGET lmpc-loop-log-gen)
+  find_program(LMPC_LOOP_PYTHON3 NAMES python3 REQUIRED)
+  # Both log readers refuse a log that is not a lockstep run, and split a valid one alike.
+  add_test(NAME tools_loop_log
+           COMMAND ${LMPC_LOOP_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/test_loop_log.py $<TARGET_FILE:lmpc-loop-log-gen>
+                   ${PROJECT_SOURCE_DIR}/tools/replay/check_loop.py)
+  set_tests_properties(tools_loop_log PROPERTIES LABELS unit TIMEOUT 60)
+endif()
 if(COMMAND lmpc_add_vcan_test AND TARGET lmpc-loop-log-gen)
   set(lmpc_loop_record ${CMAKE_CURRENT_BINARY_DIR}/record_m7_loop_log)
   file(GENERATE OUTPUT ${lmpc_loop_record}

@@ -25,6 +25,11 @@ TICK, STATUS, HEARTBEAT, STEER, SPEED = 0x1F0, 0x300, 0x301, 0x200, 0x201
 PLANT_RAW = 4  # --plant: beyond the float tolerance too
 
 
+def die(msg):
+    print("check_loop: " + msg, file=sys.stderr)
+    sys.exit(2)
+
+
 def frame(text):
     cid, data = text.split("#")
     return int(cid, 16), bytes.fromhex(data)
@@ -36,9 +41,15 @@ def load_log(path):
     with open(path) as f:
         for n, line in enumerate(f, 1):
             parts = line.split()
-            if len(parts) != 3 or not parts[0].startswith("(") or "#" not in parts[2]:
-                sys.exit(f"check_loop: {path}:{n}: not a candump -L line")
-            frames.append(frame(parts[2]))
+            try:
+                if len(parts) != 3 or not parts[0].startswith("(") or "#" not in parts[2]:
+                    raise ValueError
+                cid, data = frame(parts[2])
+                if cid > 0x7FF or len(data) > 8:
+                    raise ValueError
+            except ValueError:
+                die(f"{path}:{n}: not a candump -L line")
+            frames.append((cid, data))
     steps, current, ticks = [], None, 0
     for cid, data in frames:
         if cid < 0x200:
@@ -49,21 +60,21 @@ def load_log(path):
                 ticks += 1
                 current = []
         elif current is None:
-            sys.exit(f"check_loop: {path}: an ECU frame outside a step")
+            die(f"{path}: an ECU frame outside a step")
         else:
             current.append((cid, data))
     if current is None:
-        sys.exit(f"check_loop: {path}: the log does not end with the ECU's frames")
+        die(f"{path}: the log does not end with the ECU's frames")
     # The last tick's set: up to its ControllerStatus and a Heartbeat right after it.
     end = next((i for i, (cid, _) in enumerate(current) if cid == STATUS), None)
     if end is None:
-        sys.exit(f"check_loop: {path}: the last step has no ControllerStatus")
+        die(f"{path}: the last step has no ControllerStatus")
     end += 1
     if end < len(current) and current[end][0] == HEARTBEAT:
         end += 1
     steps.append(current[:end])
     if len(steps) != ticks:
-        sys.exit(f"check_loop: {path}: {ticks} ticks but {len(steps)} steps")
+        die(f"{path}: {ticks} ticks but {len(steps)} steps")
     return steps, current[end:]
 
 
@@ -83,7 +94,7 @@ def load_output(text):
             else:
                 steps[int(parts[1])] = got
     if scalar_bytes is None or done is None:
-        sys.exit("check_loop: the image printed no loop replay (built without LMPC_M7_LOOP_DIR?)")
+        die("the image printed no loop replay (built without LMPC_M7_LOOP_DIR?)")
     return scalar_bytes, [steps[k] for k in sorted(steps)], stop, done
 
 
