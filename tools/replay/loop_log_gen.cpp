@@ -9,6 +9,7 @@
 //     lmpc-ecu conditions ROUTE.csv for that run (the M7 takes the samples as they are:
 //     ReferencePath::assign; the conditioner's scratch does not fit beside the loop).
 // Host tool. Exit 0 written, 1 bad input, 2 usage.
+#include <cctype>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
