@@ -76,6 +76,16 @@ constexpr std::uint64_t readyInputAge_us(std::uint64_t control_period_us) {
   return kReadyInputPeriods * control_period_us > by_rate ? kReadyInputPeriods * control_period_us : by_rate;
 }
 inline constexpr int kEngagePendingPeriods = 3;
+// The same in periods of a loop: at least kEngagePendingPeriods, and as many as Ready's input
+// age spans (readyInputAge_us), so that an Engage edge finds a fresh fix of a 10 Hz receiver at
+// a 20 ms loop (10 periods there; 3 at 100 ms). With 3 periods at 20 ms an edge 60 ms or more
+// before the next fix was refused: 49 of 50 presses on vcan0 (docs/vehicle.md).
+constexpr int engagePendingPeriods(std::uint64_t control_period_us) {
+  const std::uint64_t n = (readyInputAge_us(control_period_us) + control_period_us - 1) / control_period_us;
+  return n > static_cast<std::uint64_t>(kEngagePendingPeriods) ? static_cast<int>(n) : kEngagePendingPeriods;
+}
+static_assert(engagePendingPeriods(100000) == 3 && engagePendingPeriods(20000) == 10,
+              "3 periods at 100 ms, 200 ms at 20 ms");
 
 // The configuration of each mode, as tools/sim's controllers of the same name use it. The
 // antenna's place is installation data, the same for every mode.
@@ -247,12 +257,18 @@ class ControlLoop {
         productEngage(in, rq, ready, now_us);
       }
     }
+    // Still not engaged (the step that engages gives its sample to the controller instead).
+    if (!active_) observeWhileDisengaged(in, now_us);
 
     ControllerReport rep;
     rep.fault_flags = static_cast<std::uint8_t>(faultFlags(in) | takeGateFlag());
     rep.request_timeout = cfg_.auto_engage ? request_lost : !rq.present;  // the product: from the start
     rep.request_rejected = rq.rejected;
     rep.route_id = cfg_.route_id;
+    const ModelCorrection& mc = lmpc_.adaptation().correction();
+    rep.steer_offset_rad = static_cast<double>(mc.steer_offset_rad);
+    rep.steer_offset_identified = mc.steer_offset_identified;
+    rep.steer_offset_at_bound = mc.steer_offset_at_bound;
     const Scalar cap = windowCap(cruiseCap(rq));
     rep.speed_limited = cruiseCap(rq) < cfg_.v_ref_mps;
     if (!config_ok_) {
@@ -260,7 +276,7 @@ class ControlLoop {
     } else if (!active_) {
       rep.state = ready ? protocol::EcuState::Ready : protocol::EcuState::Standby;
     } else {
-      runController(in, cap, rep);
+      runController(in, cap, rep, now_us);
       // Engaged: the errors of this step's estimate; the reasons say what would keep a new
       // engagement from Ready now (Engage is not "held" while engaged).
       geo = geometry(in);
@@ -405,6 +421,19 @@ class ControlLoop {
     fallback_run_ = 0;
   }
 
+  // Not engaged, the driver drives: each new odometry sample feeds the steering offset's
+  // identification (Lmpc::observe), so that an engagement starts with the offset known.
+  void observeWhileDisengaged(const InputSnapshot& in, std::uint64_t now_us) {
+    if (!config_ok_ || !in.odometry_fresh || !in.odometry.valid) return;
+    // The gap since the last sample, at most 1 s: a car that stood (or sent nothing) for a while
+    // forgets no more than over one second of driving.
+    std::uint64_t gap_us = have_observed_ && now_us > observed_us_ ? now_us - observed_us_ : Dims::kPeriodUs;
+    if (gap_us > 1000000u) gap_us = 1000000u;
+    lmpc_.observe(in.odometry, in.measured_steer_rad, static_cast<Scalar>(gap_us) / static_cast<Scalar>(1e6));
+    observed_us_ = now_us;
+    have_observed_ = true;
+  }
+
   struct Geometry {
     bool known = false;
     Scalar lateral_m = std::numeric_limits<Scalar>::quiet_NaN();
@@ -468,7 +497,7 @@ class ControlLoop {
   void productEngage(const InputSnapshot& in, const RequestSnapshot& rq, bool ready, std::uint64_t now_us) {
     if (rq.engage_rise) {
       if (ready) {
-        engage_pending_ = kEngagePendingPeriods;
+        engage_pending_ = engagePendingPeriods(Dims::kPeriodUs);
       } else {
         engage_pending_ = 0;
         bump(counters_.engage_refused);
@@ -586,7 +615,7 @@ class ControlLoop {
     return o;
   }
 
-  void runController(const InputSnapshot& in, Scalar cruise_mps, ControllerReport& rep) {
+  void runController(const InputSnapshot& in, Scalar cruise_mps, ControllerReport& rep, std::uint64_t now_us) {
     if (in.odometry_timeout) latch(SafeStopCause::OdometryTimeout);
     // No fix this step: between two fixes of a slower GNSS (predicted, not drift), or one was
     // due (lost, rejected, timed out, too old: dead reckoning as a drift).
@@ -601,7 +630,13 @@ class ControlLoop {
                                   : std::numeric_limits<Scalar>::quiet_NaN();
     Odometry odo = odometryAtStep(in);
     odo.fresh = in.odometry_fresh;  // a held sample is not compared with the fixes (OdometryMonitor)
-    last_ = lmpc_.step(*path_, fixAtStep(in, odo), odo, u_sent_, v_ref, steer_meas, fix_in);
+    // The command acted since the previous step: a late wake-up or a skipped period is predicted
+    // over its real length (the loop's timing contract, docs/integration.md).
+    const Scalar elapsed_s = steps_active_ > 0 && now_us > last_step_us_
+                                 ? static_cast<Scalar>(now_us - last_step_us_) / static_cast<Scalar>(1e6)
+                                 : kPeriod_s;
+    last_step_us_ = now_us;
+    last_ = lmpc_.step(*path_, fixAtStep(in, odo), odo, u_sent_, v_ref, steer_meas, fix_in, elapsed_s);
     ++steps_active_;
     const MpcStepResult& m = last_.mpc;
     if (m.status != QpStatus::Solved) bump(counters_.qp_not_solved);
@@ -701,6 +736,9 @@ class ControlLoop {
   Scalar odo_cmd_yaw_rps_ = 0;  // model yaw rate of the command when the odometry was sampled
   bool have_odo_cmd_ = false;
   std::uint64_t steps_active_ = 0;  // controller steps since the last activation
+  std::uint64_t last_step_us_ = 0;  // now_us of the last controller step
+  std::uint64_t observed_us_ = 0;   // step of the last odometry sample observed while disengaged
+  bool have_observed_ = false;
 };
 
 }  // namespace lmpc::app

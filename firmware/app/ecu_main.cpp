@@ -70,6 +70,7 @@ struct Options {
   double wheelbase_m = std::nan("");
   double delay_compensation_s = std::nan("");
   double steer_max_deg = std::nan("");
+  double steer_offset_rad = std::nan("");  // a stored steering offset (NaN: none)
 };
 
 // A number option in [lo, hi]; false (and a message) otherwise.
@@ -91,7 +92,7 @@ void usage() {
                "                [--closed auto|yes|no] [--speed-profile const|curvature|file] [--lat-accel-max A]\n"
                "                [--accel-max A] [--decel-max A]\n"
                "                [--auto-engage] [--ready-distance-m D] [--ready-heading-deg H] [--route-id N]\n"
-               "                [--wheelbase-m L] [--delay-compensation-s T] [--steer-max-deg D]\n"
+               "                [--wheelbase-m L] [--delay-compensation-s T] [--steer-max-deg D] [--steer-offset-rad O]\n"
                "       lmpc-ecu --path FILE.csv --check [route options]: load and condition the route, print\n"
                "                a one-line summary, exit 0 (accepted) or 2 (refused); no bus is opened\n"
                "  --speed-kmh: cruise speed, 0..108 (default 30); the route's speed profile stays under it\n"
@@ -112,6 +113,9 @@ void usage() {
                "  --wheelbase-m 1..6 (default 2.6), --delay-compensation-s 0..0.3 (default 0.05 for lmpc, 0\n"
                "                for the paper's methods), --steer-max-deg 5..25 (default 25): the vehicle\n"
                "                the controller assumes, inside the safety table (docs/integration.md)\n"
+               "  --steer-offset-rad O: the road wheels' offset against the angle sensor identified in an\n"
+               "                earlier drive (ModelStatus.SteerOffset, or the exit line), the start of this\n"
+               "                drive's identification; inside +-adaptation.steer_offset_max_rad (0.05)\n"
                "  exit codes: 0 stopped at a standstill, 2 usage, 3 path file, 4 CAN interface, 5 CAN at run\n"
                "                time, 6 stopped with the speed command at 0 but no standstill measured\n");
 }
@@ -176,6 +180,10 @@ bool parseArgs(int argc, char** argv, Options& o) {
       if (!numberOption(a, argv[++i], 0, 0.3, "s", o.delay_compensation_s)) return false;
     } else if (std::strcmp(a, "--steer-max-deg") == 0 && has_value) {
       if (!numberOption(a, argv[++i], 5, 25, "deg", o.steer_max_deg)) return false;
+    } else if (std::strcmp(a, "--steer-offset-rad") == 0 && has_value) {
+      // Any number here; the parameter table and its rule (adaptation.steer_offset_stored_rad)
+      // refuse one outside the offset's bound at start-up, as every other parameter.
+      if (!numberOption(a, argv[++i], -1e6, 1e6, "rad", o.steer_offset_rad)) return false;
     }
     else if (std::strcmp(a, "--controller") == 0 && has_value) {
       const char* v = argv[++i];
@@ -276,6 +284,10 @@ app::LoopConfig loopConfigOf(const Options& o) {
     cfg.mpc.steer_max_rad = degToRad(static_cast<Scalar>(o.steer_max_deg));
     cfg.limits.steer_max_rad = cfg.mpc.steer_max_rad;
   }
+  if (std::isfinite(o.steer_offset_rad)) {
+    cfg.adaptation.steer_offset_stored = true;
+    cfg.adaptation.steer_offset_stored_rad = static_cast<Scalar>(o.steer_offset_rad);
+  }
   cfg.auto_engage = o.auto_engage;
   cfg.ready_distance_m = static_cast<Scalar>(o.ready_distance_m);
   cfg.ready_heading_rad = degToRad(static_cast<Scalar>(o.ready_heading_deg));
@@ -303,6 +315,13 @@ void printVehicle(std::FILE* f, const char* prefix, const app::LoopConfig& c) {
                c.auto_engage ? "auto-engage (SIL only)" : "VehicleRequest (Engage while Ready)",
                static_cast<double>(c.ready_distance_m), static_cast<double>(radToDeg(c.ready_heading_rad)),
                static_cast<unsigned>(c.route_id));
+}
+
+// The identified steering offset at exit, for the integrator to store and give back with
+// --steer-offset-rad at the next start (also sent as ModelStatus.SteerOffset every step).
+void printSteerOffset(const ModelCorrection& c) {
+  std::fprintf(stderr, "lmpc-ecu: steering offset: %.5f rad, identified %s%s\n", static_cast<double>(c.steer_offset_rad),
+               c.steer_offset_identified ? "yes" : "no", c.steer_offset_at_bound ? ", at its bound" : "");
 }
 
 template <class Loop>
@@ -542,6 +561,7 @@ int run(const Options& o, const EcuPath& path, const RouteOptions& route_options
   const int rc = o.lockstep ? runner.runLockstep(Dims::kPeriodUs) : runner.runPeriodic(Dims::kPeriodUs);
   printCounters("faults", loop->counters());
   printBusCounters(bus.counters());
+  printSteerOffset(loop->lmpc().adaptation().correction());
   return rc;
 }
 

@@ -75,6 +75,10 @@ params::Refusal validateLoopConfig(const L& c) {
                                d(m.accel_max_mps2), 0, d(l.accel_max_mps2));
   if (r.ok()) r = detail::rule(m.decel_max_mps2 <= l.decel_max_mps2, "mpc.decel_max_mps2 <= limits.decel_max_mps2",
                                d(m.decel_max_mps2), 0, d(l.decel_max_mps2));
+  const AdaptationParams& a = c.adaptation;
+  if (r.ok()) r = detail::rule(!a.steer_offset_stored || std::abs(a.steer_offset_stored_rad) <= a.steer_offset_max_rad,
+                               "|adaptation.steer_offset_stored_rad| <= adaptation.steer_offset_max_rad",
+                               d(a.steer_offset_stored_rad), -d(a.steer_offset_max_rad), d(a.steer_offset_max_rad));
   return r;
 }
 

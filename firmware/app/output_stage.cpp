@@ -56,6 +56,11 @@ void encodeOutputs(const ControllerReport& rep, TxCounters& tx, FaultCounters& c
   s.step_time_us = rep.step_time_us > 65535u ? 65535u : rep.step_time_us;
   bool status_rejected = false;
   if (rep.status_due) push(s, tx.status, c, out, status_rejected);
+  protocol::ModelStatus& m = out.model;
+  m.steer_offset_rad = saturateSigned(rep.steer_offset_rad, 0.2);
+  m.steer_offset_identified = rep.steer_offset_identified;
+  m.steer_offset_at_bound = rep.steer_offset_at_bound;
+  if (rep.status_due) push(m, tx.model, c, out, status_rejected);
   if (rep.heartbeat_due) {
     protocol::Heartbeat hb;
     hb.state = rep.state;

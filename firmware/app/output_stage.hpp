@@ -11,7 +11,7 @@
 
 namespace lmpc::app {
 
-inline constexpr int kMaxOutputFrames = 5;  // steering, speed, diag, status, heartbeat
+inline constexpr int kMaxOutputFrames = 6;  // steering, speed, diag, status, model, heartbeat
 
 // Everything the status and heartbeat frames report about one step.
 struct ControllerReport {
@@ -38,6 +38,10 @@ struct ControllerReport {
   bool request_rejected = false;
   bool speed_limited = false;
   std::uint8_t route_id = 0;
+  // ModelStatus (with the status frame; the offset saturated to the signal's range).
+  double steer_offset_rad = 0;
+  bool steer_offset_identified = false;
+  bool steer_offset_at_bound = false;
 };
 
 struct StepOutput {
@@ -47,16 +51,18 @@ struct StepOutput {
   Input command = Input::Zero();   // [speed_mps, steer_rad] after the safety layer (unquantized)
   protocol::ControllerStatus status{};  // as encoded into the ControllerStatus frame
   protocol::ControllerDiag diag{};      // as encoded into the ControllerDiag frame
+  protocol::ModelStatus model{};        // as encoded into the ModelStatus frame
   protocol::EcuState state = protocol::EcuState::Init;
 };
 
 // Alive counters of the frames we send, 0..14 each.
 struct TxCounters {
-  std::uint8_t steering = 0, speed = 0, status = 0, heartbeat = 0, diag = 0;
+  std::uint8_t steering = 0, speed = 0, status = 0, heartbeat = 0, diag = 0, model = 0;
 };
 
 // Encodes the step's frames into out (command frames only when out.send_commands), in the order
-// SteeringCommand, SpeedCommand, ControllerDiag, ControllerStatus, Heartbeat (when due).
+// SteeringCommand, SpeedCommand, ControllerDiag, ControllerStatus, ModelStatus (both but in the
+// Released output), Heartbeat (when due).
 void encodeOutputs(const ControllerReport& rep, TxCounters& tx, FaultCounters& c, StepOutput& out);
 
 }  // namespace lmpc::app

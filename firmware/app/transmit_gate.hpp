@@ -45,8 +45,8 @@ struct GateRule {
 };
 
 // [0] SteeringCommand, [1] SpeedCommand, [2] ControllerStatus, [3] ControllerDiag, [4] Heartbeat,
-// [5] RouteStatus.
-inline constexpr int kGateFrames = 6;
+// [5] RouteStatus, [6] ModelStatus.
+inline constexpr int kGateFrames = 7;
 inline constexpr std::uint8_t kGateDlc = 8;
 
 struct GateTable {
@@ -105,7 +105,8 @@ constexpr GateTable gateTableFor(const SafetyLimits& l, double period_s) {
                     commandRule(protocol::kSpeedCommand, speed, static_cast<double>(l.speed_min_mps),
                                 static_cast<double>(l.speed_max_mps), rise_steps, fall_steps),
                     statusRule(protocol::kControllerStatus), statusRule(protocol::kControllerDiag),
-                    statusRule(protocol::kHeartbeat), statusRule(protocol::kRouteStatus)}};
+                    statusRule(protocol::kHeartbeat), statusRule(protocol::kRouteStatus),
+                    statusRule(protocol::kModelStatus)}};
 }
 
 static_assert(gate_detail::isPlainInt16(gate_detail::signalOf(protocol::kSteeringCommand, "SteerAngleCmd")) &&
@@ -113,7 +114,8 @@ static_assert(gate_detail::isPlainInt16(gate_detail::signalOf(protocol::kSteerin
               "the gate reads the command values as plain 16-bit fields");
 static_assert(protocol::kSteeringCommand.dlc == kGateDlc && protocol::kSpeedCommand.dlc == kGateDlc &&
                   protocol::kControllerStatus.dlc == kGateDlc && protocol::kControllerDiag.dlc == kGateDlc &&
-                  protocol::kHeartbeat.dlc == kGateDlc && protocol::kRouteStatus.dlc == kGateDlc,
+                  protocol::kHeartbeat.dlc == kGateDlc && protocol::kRouteStatus.dlc == kGateDlc &&
+                  protocol::kModelStatus.dlc == kGateDlc,
               "every frame the ECU sends has the gate's length");
 
 // The product's table at the 0.1 s period (docs/can.md lists these numbers).

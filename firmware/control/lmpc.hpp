@@ -56,11 +56,13 @@ class Lmpc {
         odometry_monitor_(mpc_cfg.wheelbase_m, odo_mon) {}
 
   // Starts from a known pose (e.g. the first accepted fix); without it the first
-  // measurement is taken as it is.
+  // measurement is taken as it is. The identified model starts afresh, except the steering
+  // offset: a property of the car, identified before (observe(), a stored value, an earlier
+  // engagement) and kept (ModelAdaptation::newEngagement).
   void reset(const State& start) {
     mpc_.reset();
     supervisor_.reset();
-    adaptation_.reset();
+    adaptation_.newEngagement();
     odometry_monitor_.reset();
     estimate_ = rearAxleFromPoint(start, referencePoint_m());
     have_estimate_ = allFinite(start.data(), kNx);
@@ -99,6 +101,14 @@ class Lmpc {
     mpc_.forgetRouteProgress();
   }
 
+  // Odometry while not engaged (the driver drives): identifies the steering offset and
+  // understeer from it (ModelAdaptation::observe), so that the first engagement starts with
+  // the offset known. period_s: the time since the previous call with a sample.
+  void observe(const Odometry& odo, Scalar steer_meas_rad, Scalar period_s) {
+    if (!odometryUsable(odo)) return;
+    adaptation_.observe(odo.wheel_speed_mps, odo.yaw_rate_rps, steer_meas_rad, period_s);
+  }
+
   // Off: the paper's plain MPC behind the same interface (the comparison method of Tables 3
   // and 4): every finite measurement is used as it is; a non-finite one keeps the last pose.
   void setSupervision(bool on) { supervised_ = on; }
@@ -116,12 +126,14 @@ class Lmpc {
   // the commanded angle). The identified steering offset o is added to the angle sent where a
   // model predicts with it (supervisor, lever arm: the wheels' angle) and removed from the command
   // by the MPC (LtvMpc::step). fix: NoNewFix on a step between two fixes of a GNSS slower than the
-  // control rate (meas_point is then ignored).
+  // control rate (meas_point is then ignored). elapsed_s: the time since the previous step, over
+  // which u_prev acted (default the period; a loop that woke late or skipped a period passes the
+  // real interval, so that the pose is predicted to where the car is, not one period short).
   template <class PathT>
   const LmpcStepResult& step(const PathT& path, const State& meas_point, const Odometry& odo_in, const Input& u_prev,
                              Scalar v_ref_mps, Scalar steer_in_rad = std::numeric_limits<Scalar>::quiet_NaN(),
-                             FixInput fix = FixInput::Measured) {
-    prepare(meas_point, odo_in, u_prev, steer_in_rad, fix);
+                             FixInput fix = FixInput::Measured, Scalar elapsed_s = kPeriod_s) {
+    prepare(meas_point, odo_in, u_prev, steer_in_rad, fix, elapsed_s);
     return plan(path, u_prev, v_ref_mps);
   }
 
@@ -129,8 +141,11 @@ class Lmpc {
   // monitor, the supervisor and the identification (the verdict and the estimate are in
   // lastResult() after it), plan() the MPC from what prepare() left. Always in this order, once each.
   void prepare(const State& meas_point, const Odometry& odo_in, const Input& u_prev, Scalar steer_in_rad,
-               FixInput fix = FixInput::Measured) {
+               FixInput fix = FixInput::Measured, Scalar elapsed_s = kPeriod_s) {
     LmpcStepResult& r = result_;
+    // The supervisor's prediction runs over the real interval; outside (0, 1 s] (a caller's error,
+    // or non-finite: app::ControlLoop latches a gap beyond the odometry timeout) over the period.
+    const Scalar dt_s = elapsed_s > 0 && elapsed_s <= 1 ? elapsed_s : kPeriod_s;
     const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
     // Odometry channels found implausible are not used from here on (docs/supervisor.md,
     // "Odometry plausibility").
@@ -142,7 +157,8 @@ class Lmpc {
     Input u_wheels = u_prev;
     u_wheels(kDelta) += adaptation_.correction().steer_offset_rad;
     // Supervisor, estimator, adaptation and MPC work at the rear axle, the model's point.
-    const State meas = fix == FixInput::NoNewFix ? State::Constant(nan) : measuredRearAxle(meas_point, odo, u_wheels);
+    const State meas =
+        fix == FixInput::NoNewFix ? State::Constant(nan) : measuredRearAxle(meas_point, odo, u_wheels, dt_s);
     // The estimate dead-reckoned on the lying channel since its fault began: restart from the fix,
     // which the vote found consistent with the command model.
     if ((found & odometry_fault::kMotion) != 0 && have_estimate_ && allFinite(meas.data(), kNx)) {
@@ -163,7 +179,7 @@ class Lmpc {
       return;
     }
     if (supervised_) {
-      r.verdict = supervisor_.update(meas, estimate_, u_wheels, odo, kPeriod_s, fix);
+      r.verdict = supervisor_.update(meas, estimate_, u_wheels, odo, dt_s, fix);
     } else {
       r.verdict = SupervisorVerdict{};
       const bool finite = allFinite(meas.data(), kNx);
@@ -233,10 +249,10 @@ class Lmpc {
     return found;
   }
 
-  State measuredRearAxle(const State& meas_point, const Odometry& odo, const Input& u_prev) const {
+  State measuredRearAxle(const State& meas_point, const Odometry& odo, const Input& u_prev, Scalar dt_s) const {
     const bool robust = supervised_ && supervisor_.params().mode == SupervisorMode::Robust && have_estimate_;
     return fixAtRearAxle(meas_point, referencePoint_m(), robust ? &estimate_ : nullptr, odo, u_prev,
-                         supervisor_.estimator().model(), supervisor_.params(), kPeriod_s);
+                         supervisor_.estimator().model(), supervisor_.params(), dt_s);
   }
 
   Mpc mpc_;

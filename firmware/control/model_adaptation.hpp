@@ -48,6 +48,18 @@ struct AdaptationParams {
   Scalar steer_offset_max_lat_accel_mps2 = 4;  // above, the tires leave the linear range K stands for
   Scalar steer_offset_max_steer_rad = static_cast<Scalar>(0.5);  // a measured angle beyond: not a sample
   Scalar steady_state_filter_s = static_cast<Scalar>(0.5);  // low-pass of the regression's signals (0: none)
+  // A stored offset (identified in an earlier drive and kept by the integrator, lmpc-ecu
+  // --steer-offset-rad): the regression starts from it with the weight of
+  // steer_offset_stored_weight pseudo-samples at 10 m/s, which the forgetting time fades as new
+  // samples come in (the stored value matters for the first seconds, then the car's own samples).
+  // Without one (steer_offset_stored false) the regression starts from its prior alone.
+  bool steer_offset_stored = false;
+  Scalar steer_offset_stored_rad = 0;
+  Scalar steer_offset_stored_weight = 20;
+  // Identified: the regression holds at least this many pseudo-samples at 10 m/s (samples and
+  // a stored value; the prior does not count). 10: one second of straight driving at 10 m/s and
+  // 10 Hz, which moves the estimate 99 % of the way from the prior.
+  Scalar steer_offset_identified_weight = 10;
   // Steering actuator lag: identified from the command and the measured road-wheel angle.
   bool steer_lag = true;
   Scalar steer_lag_max_s = static_cast<Scalar>(0.3);  // slower than any power steering in service
@@ -77,6 +89,7 @@ struct ModelCorrection {
   Scalar speed_lag_s = 0;      // tau_v of the car's speed behind the speed command (0: at once)
   Scalar steer_offset_rad = 0;  // o: actual road-wheel angle = measured angle + o
   bool steer_offset_at_bound = false;  // o sits at +-steer_offset_max_rad (a sensor or the car is wrong)
+  bool steer_offset_identified = false;  // enough samples (or a stored value) behind o
   Scalar wheelbaseAt(Scalar wheelbase_m, Scalar v_mps) const { return wheelbase_m + understeer_s2pm * v_mps * v_mps; }
   // Rear-axle sideslip of a car driving curvature kappa at speed v.
   Scalar slipAt(Scalar v_mps, Scalar kappa_1pm) const { return -slip_gain_s2pm * v_mps * v_mps * kappa_1pm; }
@@ -91,9 +104,44 @@ struct AdaptationCounters {
 class ModelAdaptation {
  public:
   explicit ModelAdaptation(Scalar wheelbase_m, const AdaptationParams& p = AdaptationParams{})
-      : l_(wheelbase_m), p_(p) {}
+      : l_(wheelbase_m), p_(p) {
+    seedStoredOffset();
+  }
 
   void reset() { *this = ModelAdaptation(l_, p_); }
+
+  // A new engagement of the same car: everything starts afresh but the steering offset's
+  // regression (its sums, the estimate and whether it is identified), which belongs to the car
+  // and was fed while the driver drove (observe()) or in the previous engagement.
+  void newEngagement() {
+    ModelAdaptation fresh(l_, p_);
+    fresh.s11_ = s11_;
+    fresh.s12_ = s12_;
+    fresh.s22_ = s22_;
+    fresh.s1y_ = s1y_;
+    fresh.s2y_ = s2y_;
+    fresh.c_.steer_offset_rad = c_.steer_offset_rad;
+    fresh.c_.steer_offset_at_bound = c_.steer_offset_at_bound;
+    fresh.c_.steer_offset_identified = c_.steer_offset_identified;
+    fresh.n_ = n_;
+    *this = fresh;
+  }
+
+  // One odometry sample while the controller is not engaged (the driver steers): the steady-state
+  // regression alone (understeer and steering offset need odometry only, no fix and no command).
+  // period_s: the time since the previous sample; a gap longer than the low-pass's time constant
+  // restarts the filter. Non-finite samples are skipped and restart it too.
+  void observe(Scalar speed_mps, Scalar yaw_rate_rps, Scalar steer_meas_rad, Scalar period_s) {
+    if (!p_.enabled) return;
+    if (!std::isfinite(speed_mps) || !std::isfinite(yaw_rate_rps) || !std::isfinite(period_s) || period_s <= 0) {
+      have_filtered_ = false;
+      return;
+    }
+    if (period_s > p_.steady_state_filter_s) have_filtered_ = false;
+    const Scalar lambda = std::exp(-period_s / p_.forgetting_time_s);
+    const bool excited = speed_mps > p_.min_speed_mps && std::abs(speed_mps * yaw_rate_rps) > p_.min_lat_accel_mps2;
+    updateSteadyState(speed_mps, yaw_rate_rps, steer_meas_rad, lambda, excited, period_s);
+  }
   const ModelCorrection& correction() const { return c_; }
   const AdaptationCounters& counters() const { return n_; }
 
@@ -256,7 +304,23 @@ class ModelAdaptation {
     boxLeastSquares2(a, b, lo, hi, th);
     c_.steer_offset_rad = th[1];
     c_.steer_offset_at_bound = std::abs(th[1]) >= o_max;
+    c_.steer_offset_identified = s22_ >= p_.steer_offset_identified_weight * prior_v_mps * prior_v_mps;
     if (c_.steer_offset_at_bound) ++n_.steer_offset_bounded_steps;
+  }
+
+  // The stored offset as steer_offset_stored_weight samples on a straight at 10 m/s that saw it
+  // (x2 = -10, y = x2 o): s22 and s2y only, so that it says nothing about K.
+  void seedStoredOffset() {
+    if (!p_.steer_offset || !p_.steer_offset_stored || !(p_.steer_offset_stored_weight > 0) ||
+        !std::isfinite(p_.steer_offset_stored_rad))
+      return;
+    const Scalar v2 = 100;  // (10 m/s)^2
+    s22_ = p_.steer_offset_stored_weight * v2;
+    s2y_ = s22_ * clamp(p_.steer_offset_stored_rad, -p_.steer_offset_max_rad, p_.steer_offset_max_rad);
+    const Scalar w0 = s22_ + p_.steer_offset_prior_weight * v2;
+    c_.steer_offset_rad = s2y_ / w0;
+    c_.steer_offset_at_bound = std::abs(c_.steer_offset_rad) >= p_.steer_offset_max_rad;
+    c_.steer_offset_identified = s22_ >= p_.steer_offset_identified_weight * v2;
   }
 
   // Minimizes th' A th - 2 b' th over lo <= th <= hi, A = [a0 a1; a1 a2] positive definite: the

@@ -90,7 +90,11 @@ class RobustSupervisor {
   // the prediction's uncertainty grows until the next fix widens its gates by it, and the
   // step-to-step tests span the whole gap. Should dead reckoning follow (a missing or rejected
   // fix), its budget counts from the last fix, these steps included. While dead reckoning
-  // NoNewFix is a missing fix, as before.
+  // NoNewFix is a dead-reckoned step (the budget runs) that neither confirms nor breaks the chain
+  // of consistent fixes towards reacquire_count: the previous fix is carried on over the gap as
+  // while Trusting, so the next fix is checked step to step against it. (Counted as an
+  // inconsistent fix, it reset the chain in four of five steps of a 10 Hz GNSS at a 20 ms loop:
+  // no dead reckoning there ever ended before its budget, docs/vehicle.md.)
   [[gnu::noinline]] inline SupervisorVerdict update(const State& meas_in, const State& prev, const Input& u_in,
                                                     const Odometry& odo, Scalar period_s, const LinearizationPoint* ref,
                                                     FixInput fix = FixInput::Measured);
@@ -135,6 +139,8 @@ class RobustSupervisor {
     State pred = State::Zero();         // from prev (eqs. 22-23 with odometry)
     TrackUnc unc_next;                  // of pred
     Scalar step_pos_unc = 0, step_head_unc = 0;  // one period from a fix
+    TrackUnc step_unc_next;             // the step-to-step track's, grown over this period
+    bool between = false;               // NoNewFix: a step between two fixes of a slower GNSS
     State anchor_pred = State::Zero();  // the anchor track, one period on
     TrackUnc anchor_unc_next;
     bool step_ok = false;               // position step-to-step consistent with the previous fix
@@ -174,6 +180,7 @@ class RobustSupervisor {
 
   void predictTracks(StepContext& c, const State& prev, const LinearizationPoint* ref) const;
   void checkStepConsistency(StepContext& c, const LinearizationPoint* ref);
+  void carryStepBase(const StepContext& c, const LinearizationPoint* ref);
   Decision decide(const StepContext& c, const State& prev, SupervisorVerdict& v);
   void transitions(const StepContext& c, Decision& d, SupervisorVerdict& v);
   void carryAnchor(const StepContext& c, const Decision& d, const SupervisorVerdict& v);
@@ -485,6 +492,7 @@ inline void RobustSupervisor::predictTracks(StepContext& c, const State& prev, c
   step0.base_yaw_rate_rps = last_odo_.yaw_rate_rps;
   if (coast_time_s_ > 0) step0 = coast_unc_;  // the previous fix was carried on over the gap
   const TrackUnc step_unc = grow(step0, c);
+  c.step_unc_next = step_unc;
   c.step_pos_unc = step_unc.pos_m;
   c.step_head_unc = step_unc.heading();
   c.anchor_pred = c.pred;
@@ -578,6 +586,8 @@ inline RobustSupervisor::Decision RobustSupervisor::decide(const StepContext& c,
 inline void RobustSupervisor::transitions(const StepContext& c, Decision& d, SupervisorVerdict& v) {
   if (state_ == TrustState::Trusting) {
     d.accept = d.plausible;
+  } else if (c.between) {
+    // no fix this step: the chain towards reacquire_count is kept as it is
   } else if (!d.plausible) {
     consistent_count_ = 0;
   } else {  // plausible against the dead-reckoned pose: count consistent fixes
@@ -675,6 +685,21 @@ inline void RobustSupervisor::carryAnchor(const StepContext& c, const Decision& 
   }
 }
 
+// A step between two fixes while dead reckoning: the previous fix, the base of the next fix's
+// step-to-step check, is carried on by the prediction with the step track's uncertainty grown
+// over the gap, as betweenFixes does while Trusting; the odometry is this step's.
+inline void RobustSupervisor::carryStepBase(const StepContext& c, const LinearizationPoint* ref) {
+  const State carried = predict(last_meas_, c.u, c.odo, c.m, c.t_s, ref);
+  last_raw_heading_rad_ = wrapAngle(last_raw_heading_rad_ + wrapAngle(carried(kPhi) - last_meas_(kPhi)));
+  last_meas_ = carried;
+  last_meas_valid_ = allFinite(carried.data(), kNx);
+  coast_unc_ = c.step_unc_next;
+  coast_time_s_ += c.t_s;
+  coast_dist_m_ += c.m.dist_m;
+  last_odo_valid_ = c.use_odo;
+  if (c.use_odo) last_odo_ = c.odo;
+}
+
 // A step between two fixes while Trusting: the estimate, the previous fix (the base of the
 // step-to-step tests) and the anchor are carried on by the prediction, the uncertainty grows;
 // no state changes, no budget runs (a predicted heading keeps its own time running).
@@ -751,12 +776,21 @@ SupervisorVerdict RobustSupervisor::update(const State& meas_in, const State& pr
   if (between && state_ == TrustState::Trusting && coast_time_s_ + c.t_s <= params_.dr_budget_time_s) {
     return betweenFixes(c, prev, ref);
   }
+  c.between = between && state_ != TrustState::Trusting;
   predictTracks(c, prev, ref);
   checkStepConsistency(c, ref);
   SupervisorVerdict v;
   Decision d = decide(c, prev, v);
   transitions(c, d, v);
   carryAnchor(c, d, v);
+  if (c.between && last_meas_valid_) {
+    carryStepBase(c, ref);  // dead reckoning between two fixes: the step-to-step base goes on
+    v.dead_reckon_time_s = dr_time_s_;
+    v.dead_reckon_distance_m = dr_dist_m_;
+    v.safe_stop_requested = safe_stop_latched_;
+    v.reacquire_progress = consistent_count_;
+    return v;
+  }
   last_meas_valid_ = c.meas_ok;
   if (c.meas_ok) last_meas_ = c.meas;
   if (c.meas_ok) last_raw_heading_rad_ = c.meas(kPhi);

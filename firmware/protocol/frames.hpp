@@ -201,6 +201,16 @@ inline constexpr SignalSpec kRouteStatusSignals[] = {
     {"Progress", 32, 24, false, 0.1, 0, 0, 1677721.5, "m"},
     {"WindowAhead", 56, 8, false, 1, 0, 0, 255, "m"},
 };
+// Per step: the model the controller identified online that an integrator keeps across drives
+// (docs/can.md, "ModelStatus"): the road wheels' steering offset against the angle sensor
+// (actual = measured + SteerOffset), whether enough samples stand behind it, and whether it sits
+// at its bound (a sensor or the car needs a workshop).
+inline constexpr SignalSpec kModelStatusSignals[] = {
+    LMPC_E2E_SIGNALS,
+    {"SteerOffset", 16, 16, true, 0.00001, 0, -0.2, 0.2, "rad"},
+    {"SteerOffsetIdentified", 32, 1, false, 1, 0, 0, 1, "", LMPC_ENUM(kNoYesNames)},
+    {"SteerOffsetAtBound", 33, 1, false, 1, 0, 0, 1, "", LMPC_ENUM(kNoYesNames)},
+};
 // SIL only: the harness's clock in lockstep runs (lmpc-ecu --lockstep steps on it).
 inline constexpr SignalSpec kSilTickSignals[] = {
     LMPC_E2E_SIGNALS,
@@ -250,6 +260,8 @@ inline constexpr FrameSpec kRouteEnd{
     "RouteEnd", 0x113, 8, kRouteFrameGapMs, kRouteFrameGapMs + kControlPeriodMs, 0x4C43, "PLANNER", LMPC_SIGNALS(kRouteEndSignals)};
 inline constexpr FrameSpec kRouteStatus{
     "RouteStatus", 0x303, 8, kControlPeriodMs, timeoutForPeriodMs(kControlPeriodMs), 0x4C33, "LMPC", LMPC_SIGNALS(kRouteStatusSignals)};
+inline constexpr FrameSpec kModelStatus{
+    "ModelStatus", 0x304, 8, kControlPeriodMs, timeoutForPeriodMs(kControlPeriodMs), 0x4C34, "LMPC", LMPC_SIGNALS(kModelStatusSignals)};
 inline constexpr FrameSpec kHeartbeat{
     "Heartbeat", 0x301, 8, kHeartbeatPeriodMs, timeoutForPeriodMs(kHeartbeatPeriodMs), 0x4C31, "LMPC",
     LMPC_SIGNALS(kHeartbeatSignals)};
@@ -260,7 +272,8 @@ inline constexpr const FrameSpec* kFrames[] = {&kGnssPosition,    &kGnssHeading,
                                                &kSteeringCommand, &kSpeedCommand, &kControllerStatus,
                                                &kHeartbeat,      &kSilTick,      &kVehicleRequest,
                                                &kControllerDiag,  &kRouteHeader,  &kRouteStart,
-                                               &kRouteSegment,    &kRouteEnd,     &kRouteStatus};
+                                               &kRouteSegment,    &kRouteEnd,     &kRouteStatus,
+                                               &kModelStatus};
 
 constexpr bool framesDistinct() {
   for (std::size_t i = 0; i < std::size(kFrames); ++i)
@@ -283,6 +296,7 @@ static_assert(isValidFrame(kRouteStart));
 static_assert(isValidFrame(kRouteSegment));
 static_assert(isValidFrame(kRouteEnd));
 static_assert(isValidFrame(kRouteStatus));
+static_assert(isValidFrame(kModelStatus));
 static_assert(framesDistinct(), "CAN ids and E2E data IDs must be unique");
 
 }  // namespace lmpc::protocol

@@ -176,6 +176,19 @@ template <> struct Mapping<ControllerDiag> {
   }
 };
 
+template <> struct Mapping<ModelStatus> {
+  static constexpr const FrameSpec& f = kModelStatus;
+  static constexpr std::uint8_t kOffset = idx(f, "SteerOffset"), kIdent = idx(f, "SteerOffsetIdentified"),
+                                kBound = idx(f, "SteerOffsetAtBound");
+  static_assert(found(f, kOffset, kIdent, kBound));
+  static void put(const ModelStatus& m, SignalValues& s) {
+    s.v[kOffset] = m.steer_offset_rad;
+    s.v[kIdent] = m.steer_offset_identified ? 1.0 : 0.0;
+    s.v[kBound] = m.steer_offset_at_bound ? 1.0 : 0.0;
+  }
+  static ModelStatus get(const SignalValues& s) { return {s.v[kOffset], s.v[kIdent] != 0.0, s.v[kBound] != 0.0}; }
+};
+
 template <class Msg>
 EncodeResult encodeAs(const Msg& msg, std::uint8_t counter) {
   SignalValues s{};
@@ -205,6 +218,7 @@ EncodeResult encode(const Heartbeat& msg, std::uint8_t counter) { return encodeA
 EncodeResult encode(const SilTick& msg, std::uint8_t counter) { return encodeAs(msg, counter); }
 EncodeResult encode(const VehicleRequest& msg, std::uint8_t counter) { return encodeAs(msg, counter); }
 EncodeResult encode(const ControllerDiag& msg, std::uint8_t counter) { return encodeAs(msg, counter); }
+EncodeResult encode(const ModelStatus& msg, std::uint8_t counter) { return encodeAs(msg, counter); }
 
 template <class Msg>
 DecodeResult<Msg> decode(const hal::CanFrame& frame) {
@@ -233,6 +247,7 @@ LMPC_PROTOCOL_INSTANTIATE(Heartbeat);
 LMPC_PROTOCOL_INSTANTIATE(SilTick);
 LMPC_PROTOCOL_INSTANTIATE(VehicleRequest);
 LMPC_PROTOCOL_INSTANTIATE(ControllerDiag);
+LMPC_PROTOCOL_INSTANTIATE(ModelStatus);
 #undef LMPC_PROTOCOL_INSTANTIATE
 
 }  // namespace lmpc::protocol

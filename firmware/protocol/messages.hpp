@@ -79,6 +79,13 @@ struct ControllerDiag {
   std::uint8_t route_id = 0;
 };
 
+// Per step: the identified model an integrator keeps across drives.
+struct ModelStatus {
+  double steer_offset_rad = 0;  // road wheels minus the angle sensor, -0.2..0.2
+  bool steer_offset_identified = false;
+  bool steer_offset_at_bound = false;
+};
+
 // SIL lockstep clock (tools/sil --bus): the end of the simulated period whose step is due.
 struct SilTick {
   std::uint32_t sim_time_ms = 0;  // wraps after 49.7 days
@@ -96,6 +103,7 @@ template <> struct FrameOf<Heartbeat> { static constexpr const FrameSpec& spec =
 template <> struct FrameOf<SilTick> { static constexpr const FrameSpec& spec = kSilTick; };
 template <> struct FrameOf<VehicleRequest> { static constexpr const FrameSpec& spec = kVehicleRequest; };
 template <> struct FrameOf<ControllerDiag> { static constexpr const FrameSpec& spec = kControllerDiag; };
+template <> struct FrameOf<ModelStatus> { static constexpr const FrameSpec& spec = kModelStatus; };
 
 struct EncodeResult {
   Status status = Status::Ok;
@@ -119,6 +127,7 @@ EncodeResult encode(const Heartbeat& msg, std::uint8_t counter);
 EncodeResult encode(const SilTick& msg, std::uint8_t counter);
 EncodeResult encode(const VehicleRequest& msg, std::uint8_t counter);
 EncodeResult encode(const ControllerDiag& msg, std::uint8_t counter);
+EncodeResult encode(const ModelStatus& msg, std::uint8_t counter);
 
 // Stateless: id, length, CRC and ranges (for logs and tools).
 template <class Msg>

@@ -72,12 +72,14 @@ struct Car {
 };
 
 struct Decoded {
-  bool has_steer = false, has_speed = false, has_status = false, has_heartbeat = false, has_diag = false;
+  bool has_steer = false, has_speed = false, has_status = false, has_heartbeat = false, has_diag = false,
+       has_model = false;
   protocol::ControllerDiag diag{};
   protocol::SteeringCommand steer{};
   protocol::SpeedCommand speed{};
   protocol::ControllerStatus status{};
   protocol::Heartbeat heartbeat{};
+  protocol::ModelStatus model{};
 };
 
 inline Decoded decodeOutputs(const StepOutput& out) {
@@ -100,6 +102,10 @@ inline Decoded decodeOutputs(const StepOutput& out) {
       const auto r = protocol::decode<protocol::ControllerDiag>(f);
       d.has_diag = r.status == protocol::Status::Ok;
       d.diag = r.value;
+    } else if (f.id == protocol::kModelStatus.id) {
+      const auto r = protocol::decode<protocol::ModelStatus>(f);
+      d.has_model = r.status == protocol::Status::Ok;
+      d.model = r.value;
     } else if (f.id == protocol::kHeartbeat.id) {
       const auto r = protocol::decode<protocol::Heartbeat>(f);
       d.has_heartbeat = r.status == protocol::Status::Ok;

@@ -6,6 +6,8 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <string>
+#include <vector>
 
 #include "app/control_loop.hpp"
 #include "control/route_conditioning.hpp"
@@ -47,9 +49,11 @@ struct PhaseResult {
 // at gnss_phase_us after the control step, odometry every 100 ms odo_lag_us later; each frame
 // arrives at its sampling instant (stamp = that instant). The car (no actuator lag) is moved in
 // 1 ms steps with the command of the last step.
+// late_every > 0: every late_every-th wake-up of the loop comes late_us late (late_us > T: the
+// periods in between are skipped, as lmpc-ecu's periodic runner does), the next one on its grid.
 template <class Dims>
 PhaseResult runPhase(std::uint64_t gnss_phase_us, std::uint64_t odo_lag_us, std::uint64_t input_period_us = 100000,
-                     double steer_lag_s = 0) {
+                     double steer_lag_s = 0, std::uint64_t late_every = 0, std::uint64_t late_us = 0) {
   using Loop = ControlLoop<Dims, BenchPath>;
   constexpr std::uint64_t kT_us = Dims::kPeriodUs;
   constexpr std::uint64_t kT0_us = 1000000;  // the clock's start
@@ -77,6 +81,16 @@ PhaseResult runPhase(std::uint64_t gnss_phase_us, std::uint64_t odo_lag_us, std:
                  static_cast<Scalar>(car.y_m + kAntenna_m * std::sin(car.phi_rad)), static_cast<Scalar>(car.phi_rad));
   };
   const std::uint64_t end_us = 12000000;
+  // The loop's wake-ups: on the period's grid, or late_us late every late_every-th from 2 s on,
+  // the next deadline then the first grid point after the late wake-up (lmpc-ecu's runPeriodic).
+  std::vector<std::uint64_t> wakes;
+  for (std::uint64_t d = 0, i = 0; d <= end_us; ++i) {
+    const bool late = late_every > 0 && d >= 2000000 && i % late_every == 0;
+    wakes.push_back(late ? d + late_us : d);
+    const std::uint64_t missed = late && late_us > kT_us ? late_us / kT_us : 0;
+    d += (missed + 1) * kT_us;
+  }
+  std::size_t next_wake = 0;
   for (std::uint64_t t = 0; t <= end_us; t += 1000) {
     const std::uint64_t now = kT0_us + t;
     if (t % input_period_us == gnss_phase_us % input_period_us) {
@@ -87,7 +101,9 @@ PhaseResult runPhase(std::uint64_t gnss_phase_us, std::uint64_t odo_lag_us, std:
     if (t % input_period_us == (gnss_phase_us + odo_lag_us) % input_period_us) {
       loop.onFrame(src.odometry(car.v_mps, car.yawRate(), car.steer_rad, now));
     }
-    if (t % kT_us == 0) {
+    const bool wake = next_wake < wakes.size() && wakes[next_wake] == t;
+    if (wake) ++next_wake;
+    if (wake) {
       clock.set_us(now);
       const StepOutput& out = loop.step(now);
       const Decoded d = decodeOutputs(out);
@@ -175,6 +191,28 @@ void checkPhases(const char* name) {
 }
 
 TEST(InputTiming, TenHertzInputsAtTenPhasesOfA100msPeriod) { checkPhases<PaperDims>("100 ms"); }
+
+TEST(InputTiming, LateWakeUpsAndSkippedPeriodsAt20msArePredictedOverTheirRealLength) {
+  // lmpc-ecu's loop wakes 7 or 27 ms late every 10th period (a loaded host; 27 ms skips one
+  // period): the command acted for that long, and the supervisor predicts over it. Predicted
+  // over one period instead, the estimate fell 0.06-0.22 m behind the car at each late wake-up,
+  // the fixes were rejected (region) and the dead-reckoning budget ended in a safe stop.
+  double worst = 0;
+  for (std::uint64_t late_us : {std::uint64_t{7000}, std::uint64_t{27000}}) {
+    for (int i = 0; i < 5; ++i) {
+      const std::uint64_t phase_us = static_cast<std::uint64_t>(i) * 20000u + 3000u;
+      const PhaseResult r = runPhase<FastDims>(phase_us, 30000, 100000, 0, 10, late_us);
+      const std::string at = "late " + std::to_string(late_us) + " us, GNSS +" + std::to_string(phase_us) + " us";
+      EXPECT_TRUE(r.engaged) << at;
+      EXPECT_FALSE(r.safe_stop) << at;
+      EXPECT_FALSE(r.dead_reckoning) << at;
+      EXPECT_LE(r.max_lat_m, 0.10) << at;
+      EXPECT_EQ(r.counters.gnss_missing_steps + r.counters.gnss_timeouts, 0u) << at;
+      worst = std::fmax(worst, r.max_lat_m);
+    }
+  }
+  std::printf("20 ms, late wake-ups of 7 / 27 ms every 10th period: max |e_lat| %.4f m\n", worst);
+}
 
 TEST(InputTiming, TenHertzInputsAtTenPhasesOfA20msPeriod) {
   checkPhases<FastDims>("20 ms");
@@ -355,6 +393,68 @@ TEST(InputTiming, AHalfFixWithoutItsPartnerIsDroppedAndCounted) {
   EXPECT_TRUE(s.gnss_fresh);
   EXPECT_NEAR(s.gnss_pose(kX), 2, 1e-9);
   EXPECT_EQ(s.gnss_age_us, 30000u);  // from the heading's stamp, the earlier of the two
+}
+
+}  // namespace
+}  // namespace lmpc::app::test
+
+namespace lmpc::app::test {
+namespace {
+
+// The product's lifecycle at 20 ms with a 10 Hz receiver: an Engage edge in any of the five steps
+// between two fixes engages on the next fix (the pending window covers a GNSS period), at every
+// phase of the fix against the step. Returns the steps from the edge to Active (-1: refused).
+int stepsToEngage20ms(std::uint64_t gnss_phase_us, int press_step) {
+  using Loop = ControlLoop<FastDims, BenchPath>;
+  constexpr std::uint64_t kT_us = FastDims::kPeriodUs, kT0_us = 1000000;
+  auto path = straightPath();
+  hal::ManualClock clock(kT0_us);
+  LoopConfig cfg;  // the product: Engage while Ready
+  Loop loop(cfg, *path, clock);
+  FrameSource src;
+  Car car;
+  car.v_mps = 30.0 / 3.6;
+  car.x_m = 0;
+  bool engage = false;
+  int pressed_at = -1;
+  for (int k = 0; k < 200; ++k) {
+    const std::uint64_t t0 = kT0_us + static_cast<std::uint64_t>(k) * kT_us;
+    for (std::uint64_t t = t0; t < t0 + kT_us; t += 1000) {
+      if ((t - kT0_us) % 100000 == gnss_phase_us) {
+        loop.onFrame(src.position(car.x_m + kAntenna_m, car.y_m, t));
+        loop.onFrame(src.heading(car.phi_rad, t));
+      }
+      if ((t - kT0_us) % kT_us == 5000) {  // odometry and VehicleRequest at 50 Hz
+        loop.onFrame(src.odometry(car.v_mps, 0, 0, t));
+        protocol::VehicleRequest rq;
+        rq.engage = engage;
+        rq.speed_limit_mps = 80;
+        loop.onFrame(src.request(rq, t));
+      }
+      car.step(car.v_mps, 0, 1e-3);
+    }
+    const std::uint64_t now = t0 + kT_us;
+    clock.set_us(now);
+    loop.step(now);
+    if (loop.active()) return pressed_at < 0 ? -2 : k - pressed_at;
+    // From 1 s on (Ready by then), press in the step press_step of a 100 ms GNSS period.
+    if (!engage && k >= 50 && k % 5 == press_step && loop.notReadyReasons() == 0) {
+      engage = true;
+      pressed_at = k;
+    }
+    if (engage && (loop.notReadyReasons() & protocol::not_ready::kEngageHeld) != 0) return -1;
+  }
+  return -1;
+}
+
+TEST(InputTiming, AnEngageEdgeAt20msFindsTheNextFixOfA10HzReceiver) {
+  for (std::uint64_t phase_us : {std::uint64_t{3000}, std::uint64_t{37000}, std::uint64_t{81000}}) {
+    for (int press = 0; press < 5; ++press) {
+      const int n = stepsToEngage20ms(phase_us, press);
+      EXPECT_GE(n, 1) << "GNSS at +" << phase_us << " us, Engage in step " << press << " of 5";
+      EXPECT_LE(n, 6) << "GNSS at +" << phase_us << " us, Engage in step " << press << " of 5";
+    }
+  }
 }
 
 }  // namespace

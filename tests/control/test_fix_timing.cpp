@@ -197,5 +197,42 @@ TEST(SupervisorBetweenFixes, WhileDeadReckoningNoNewFixSpendsTheBudgetAsBefore) 
   }
 }
 
+TEST(SupervisorBetweenFixes, DeadReckoningAtAFiftyHertzLoopEndsWithTheReturningFixes) {
+  // Given 10 Hz fixes at a 50 Hz loop, none from 4 s to 5 s (the fixes due there missing), and the
+  // wheel speed 6 % high meanwhile: the dead-reckoned pose ends about 0.6 m ahead, outside the
+  // un-widened gate, so the returning fixes need reacquire_count consistent ones in a row.
+  const CircleTruth c;
+  DriftSupervisor sup(kCar, noSlipParams());
+  State est = c.at(0);
+  const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
+  Scalar max_dr_s = 0, last_err_m = 0;
+  bool safe_stop = false, reacquiring_seen = false;
+  int back_at = -1;
+  for (int k = 1; k <= 500; ++k) {
+    const bool fix_due = k % kStepsPerFix == 0, outage = k >= 200 && k < 250;
+    const State meas = fix_due && !outage ? c.at(k) : State::Constant(nan);
+    Odometry odo = c.odo();
+    if (outage) odo.wheel_speed_mps *= static_cast<Scalar>(1.06);
+    const SupervisorVerdict v = sup.update(meas, est, c.u(), odo, kFastT, fix_due ? FixInput::Measured : FixInput::NoNewFix);
+    est = v.estimate;
+    max_dr_s = std::fmax(max_dr_s, v.dead_reckon_time_s);
+    safe_stop = safe_stop || v.safe_stop_requested;
+    reacquiring_seen = reacquiring_seen || v.reacquire_progress > 1;
+    if (k >= 250 && back_at < 0 && !v.drifted) back_at = k;
+    const State t = c.at(k);
+    last_err_m = std::hypot(est(kX) - t(kX), est(kY) - t(kY));
+  }
+  // Then the chain of consistent fixes builds across the steps between them, dead reckoning ends
+  // within a few fixes of the return, long before its budget, and the estimate is the truth again.
+  // (Counting each step between as an inconsistent fix, the chain never passed 1 and the
+  // budget, 3 s, ended in a safe stop.)
+  EXPECT_TRUE(reacquiring_seen);
+  EXPECT_FALSE(safe_stop);
+  ASSERT_GE(back_at, 250);
+  EXPECT_LE(back_at, 250 + (SupervisorParams{}.reacquire_count + 1) * kStepsPerFix);
+  EXPECT_LT(max_dr_s, 1.5);
+  EXPECT_LT(last_err_m, 0.001);
+}
+
 }  // namespace
 }  // namespace lmpc

@@ -198,7 +198,7 @@ struct Noise {
 // sensor angle = atan((L + k_us v^2) r / v) - offset. Yaw-rate noise sigma_r (a MEMS gyro:
 // 0.2 deg/s), angle noise sigma_d. Returns the estimate after each 0.1 s sample.
 std::vector<Scalar> driveWithOffset(ModelAdaptation& a, Scalar offset_rad, Scalar k_us, int steps, Scalar sigma_r,
-                                    Scalar sigma_d, bool straight_only = false) {
+                                    Scalar sigma_d, bool straight_only = false, bool observe = false) {
   Noise n;
   std::vector<Scalar> est;
   const Scalar l = Scalar(2.6), t = Scalar(0.1);
@@ -210,7 +210,8 @@ std::vector<Scalar> driveWithOffset(ModelAdaptation& a, Scalar offset_rad, Scala
     const Scalar kappa = straight_only ? Scalar(0) : (phase == 1 ? Scalar(1) / 60 : phase == 3 ? Scalar(-1) / 60 : 0);
     const Scalar r = v * kappa;
     const Scalar steer = std::atan((l + k_us * v * v) * kappa) - offset_rad;
-    a.update(State(0, 0, 0), false, v, r + n(sigma_r), steer + n(sigma_d), t);
+    if (observe) a.observe(v, r + n(sigma_r), steer + n(sigma_d), t);  // not engaged: odometry only
+    else a.update(State(0, 0, 0), false, v, r + n(sigma_r), steer + n(sigma_d), t);
     est.push_back(a.correction().steer_offset_rad);
   }
   return est;
@@ -296,4 +297,69 @@ TEST(ModelAdaptation, SteeringOffsetIsBoundedAndCountedOnJunk) {
   a.update(State(0, 0, 0), false, 1, 0, Scalar(0.3), Scalar(0.1));
   EXPECT_EQ(a.counters().steer_samples_rejected, rejected + 2);
   EXPECT_EQ(a.correction().steer_offset_rad, before);
+}
+
+// ---- the offset while not engaged, across engagements, stored across power cycles -----------
+
+TEST(ModelAdaptation, SteeringOffsetIsIdentifiedWhileNotEngaged) {
+  // The driver drives (observe(): odometry only, no fix, no command): straights and arcs both
+  // ways, both signs, with the gyro's and the angle sensor's noise; and a straight alone.
+  for (Scalar offset : {Scalar(0.02), Scalar(-0.02)}) {
+    ModelAdaptation a(2.6);
+    EXPECT_FALSE(a.correction().steer_offset_identified);
+    const std::vector<Scalar> est =
+        driveWithOffset(a, offset, Scalar(0.0035), 600, Scalar(0.0035), Scalar(0.0005), false, true);
+    EXPECT_LT(settledFrom(est, offset, Scalar(0.002)), 100) << offset;
+    EXPECT_NEAR(est.back(), offset, 0.0005) << offset;
+    EXPECT_TRUE(a.correction().steer_offset_identified);
+    ModelAdaptation straight(2.6);
+    const std::vector<Scalar> s2 = driveWithOffset(straight, offset, 0, 40, Scalar(0.0035), Scalar(0.0005), true, true);
+    EXPECT_LT(settledFrom(s2, offset, Scalar(0.002)), 20) << offset;  // the lead-in of a drive: 2 s
+    EXPECT_TRUE(straight.correction().steer_offset_identified);
+  }
+}
+
+TEST(ModelAdaptation, SteeringOffsetIsKeptAcrossEngagementsAndForgottenByReset) {
+  ModelAdaptation a(2.6);
+  driveWithOffset(a, Scalar(0.02), 0, 40, 0, 0, true, true);
+  const Scalar o = a.correction().steer_offset_rad;
+  ASSERT_NEAR(o, 0.02, 0.001);
+  a.updateSpeedResponse(5, 8, Scalar(0.1));
+  a.newEngagement();
+  EXPECT_EQ(a.correction().steer_offset_rad, o);
+  EXPECT_TRUE(a.correction().steer_offset_identified);
+  // The next sample continues the same regression: no jump back towards the prior.
+  a.observe(10, 0, Scalar(-0.02), Scalar(0.1));
+  EXPECT_NEAR(a.correction().steer_offset_rad, o, 2e-4);
+  a.reset();
+  EXPECT_EQ(a.correction().steer_offset_rad, 0);
+  EXPECT_FALSE(a.correction().steer_offset_identified);
+}
+
+TEST(ModelAdaptation, AStoredSteeringOffsetStartsTheIdentificationAndDoesNotDriftWithoutSamples) {
+  AdaptationParams p;
+  p.steer_offset_stored = true;
+  p.steer_offset_stored_rad = Scalar(-0.015);
+  ModelAdaptation a(2.6, p);
+  // The stored value against the prior's 0.1 pseudo-samples: 20 / 20.1 of it, identified.
+  EXPECT_NEAR(a.correction().steer_offset_rad, -0.015 * 20 / 20.1, 1e-6);
+  EXPECT_TRUE(a.correction().steer_offset_identified);
+  // Standing, crawling, or an implausible angle: no sample, the estimate stays.
+  const Scalar o0 = a.correction().steer_offset_rad;
+  for (int i = 0; i < 600; ++i) {
+    a.observe(0, 0, Scalar(0.3), Scalar(0.1));
+    a.observe(1, Scalar(0.01), Scalar(0.3), Scalar(0.1));
+    a.observe(10, 0, Scalar(0.8), Scalar(0.1));
+    a.observe(std::numeric_limits<Scalar>::quiet_NaN(), 0, 0, Scalar(0.1));
+  }
+  EXPECT_NEAR(a.correction().steer_offset_rad, o0, 1e-7);  // the same solve, in two parametrisations
+  // The car was realigned since (the true offset is now +0.01): its own samples take over.
+  const std::vector<Scalar> est = driveWithOffset(a, Scalar(0.01), Scalar(0.0035), 600, Scalar(0.0035), Scalar(0.0005),
+                                                  false, true);
+  EXPECT_NEAR(est.back(), 0.01, 0.001);
+  // Without the flag the value is ignored: the prior alone.
+  AdaptationParams q;
+  q.steer_offset_stored_rad = Scalar(-0.015);
+  EXPECT_EQ(ModelAdaptation(2.6, q).correction().steer_offset_rad, 0);
+  EXPECT_FALSE(ModelAdaptation(2.6, q).correction().steer_offset_identified);
 }

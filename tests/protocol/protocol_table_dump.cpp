@@ -134,6 +134,10 @@ void printSamples() {
   sample(dtop, 0,
          {{"EcuState", 7}, {"NotReadyReasons", 255}, {"LateralError", 32.767}, {"HeadingError", -3.142},
           {"RequestTimeout", 1}, {"RequestRejected", 0}, {"SpeedLimited", 1}, {"RouteId", 255}});
+  sample(ModelStatus{-0.01234, true, false}, 3,
+         {{"SteerOffset", -0.01234}, {"SteerOffsetIdentified", 1}, {"SteerOffsetAtBound", 0}});
+  sample(ModelStatus{0.2, false, true}, 14,
+         {{"SteerOffset", 0.2}, {"SteerOffsetIdentified", 0}, {"SteerOffsetAtBound", 1}});
   // The route frames have no message struct: encoded through the table-driven codec by name.
   generic(kRouteHeader, 3, {{"RouteId", 200}, {"Closed", 0}, {"MoreFollows", 1}, {"Continuation", 1},
                             {"SegmentCount", 4095}, {"WindowStart", 7890.3}});

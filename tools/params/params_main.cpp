@@ -53,6 +53,8 @@ int main(int argc, char** argv) {
               "- `mpc.speed_min_mps < mpc.speed_max_mps`; `loop.v_ref_mps` inside the MPC's speed range.\n"
               "- `limits.safe_stop_decel_mps2 <= limits.decel_max_mps2`.\n"
               "- The MPC's bounds inside the safety limits: steering angle, speed range, steering rate,\n"
-              "  acceleration and deceleration.\n");
+              "  acceleration and deceleration.\n"
+              "- A stored steering offset (`adaptation.steer_offset_stored` 1, `lmpc-ecu --steer-offset-rad`)\n"
+              "  inside the offset's bound: `|adaptation.steer_offset_stored_rad| <= adaptation.steer_offset_max_rad`.\n");
   return 0;
 }

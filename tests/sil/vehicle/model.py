@@ -44,6 +44,11 @@ class Car:
     def wheel_angle(self):
         return self.steer_sensor + self.offset
 
+    def hold_wheels_straight(self):
+        """The driver's hands at the start: the road wheels straight, so the sensor reads -offset
+        (and the actuator is asked to keep it there)."""
+        self.steer_sensor = self.steer_target = -self.offset
+
     def yaw_rate(self):
         return self.v * math.tan(self.wheel_angle()) / self.L
 

@@ -45,6 +45,7 @@ GATES = {"speed": 0.15, "phase": 0.10, "offset": 0.05, "ref": 0.10}
 ODO_GATE_M, ODO_REPORT_S = 0.5, 1.0
 REPORT_BITS = 0xFF & ~((1 << 0) | (1 << 2) | (1 << 4) | (1 << 5))  # but GNSS timeout/rejected, overrun, gate
 OFFSET_IDENT_S = 10.0
+OFFSET_TOL_RAD = 0.002    # "identified": ModelStatus.SteerOffset within 10 % of a 0.02 rad offset, to the end
 SEND_LATE_P99_MS = 25.0   # the vehicle's own schedule in a loaded VM under TCG (--gate ci, the "!" mark)
 ECU_PERIOD_MAX = 1.5      # the ECU's wake-up interval beyond 1.5 periods: the VM stalled (the "!" mark)
 KMH = 1 / 3.6
@@ -234,6 +235,11 @@ def drive(case, a, codec, bus, ecu, line, T, s_c0, s_end, res):
     v0 = case["v0_kmh"] * KMH
     d_pre = 0.0 if case.get("standstill") else v0 * 1.5 + 3.0
     car = model.Car(-d_pre, 0.0, 0.0, v_mps=v0, steer_offset_rad=case["offset_rad"])
+    # The driver drives the lead-in with the road wheels straight from the first instant. (Started
+    # with the sensor at 0 instead, an offset car turned by o v tau / L = 5 mrad over the actuator's
+    # first 80 ms and reached the route 0.085 m off it, with either sign of o: that was the error
+    # the offset cases measured after Engage before.)
+    car.hold_wheels_straight()
     gnss = Stream(1.0 / case["gnss_hz"])
     odo_hz = case["odo_hz"] or (1000.0 / case["period_ms"] if case["period_ms"] < 100 else 10.0)
     odo = Stream(1.0 / odo_hz)
@@ -408,6 +414,34 @@ def first_report(st, t_lie):
     return next(((t, v) for t, v in st if t >= t_lie and report_bits(v) & ~pre), None)
 
 
+def identified_at(series, truth, tol):
+    """First t of (t, SteerOffset, SteerOffsetIdentified) from which the estimate is identified and
+    within tol of truth to the end of the series; None if never."""
+    t_from = None
+    for t, o, ident in series:
+        if ident and abs(o - truth) <= tol:
+            t_from = t if t_from is None else t_from
+        else:
+            t_from = None
+    return t_from
+
+
+def offset_identification(res, case, frames, t_active, t_end):
+    """From ModelStatus (the whole run, before Active too): when the ECU's steering offset was
+    identified, relative to Active (negative: before the engagement, while the driver drove), and
+    the estimate at Active and at the end."""
+    ms = [(t, float(v["SteerOffset"]), int(v["SteerOffsetIdentified"])) for t, n, v in frames
+          if n == "ModelStatus" and v is not None and t <= t_end]
+    if not ms:
+        res["offset_identified_s"] = None
+        return
+    at_active = [o for t, o, _ in ms if t <= t_active]
+    res["offset_est_active_rad"] = at_active[-1] if at_active else None
+    res["offset_est_end_rad"] = ms[-1][1]
+    t_id = identified_at(ms, case["offset_rad"], OFFSET_TOL_RAD)
+    res["offset_identified_s"] = None if t_id is None else t_id - t_active
+
+
 def evaluate(case, res, line, traj, frames, wakes, sends, streams, loop_gaps, cmd_lat, t_active, t_lie,
              t_end, t_lock, wake_ref, T, end_reason):
     res["end"] = end_reason
@@ -426,6 +460,8 @@ def evaluate(case, res, line, traj, frames, wakes, sends, streams, loop_gaps, cm
             errs.append((t, e, s, v, wheel))
     es = [abs(e) for _, e, *_ in errs]
     res["max_elat_m"] = max(es)
+    res["max_elat_at_s"] = round(errs[es.index(res["max_elat_m"])][0] - t_active, 2)   # from Active
+    res["elat_at_active_m"] = round(errs[0][1], 4)     # where the engagement found the car
     res["rms_elat_m"] = math.sqrt(sum(e * e for e in es) / len(es))
     res["duration_s"] = errs[-1][0] - t_active
     res["v_max_mps"] = max(v for *_, v, _ in errs)
@@ -435,6 +471,8 @@ def evaluate(case, res, line, traj, frames, wakes, sends, streams, loop_gaps, cm
         res["max_elat_after_10s_m"] = max(late) if late else None
         tail = [e for t, e, *_ in errs if t >= errs[-1][0] - 5.0]
         res["mean_elat_last5s_m"] = sum(tail) / len(tail)
+    if case["group"] == "offset" or case["offset_rad"]:
+        offset_identification(res, case, frames, t_active, t_end)
     # what the ECU said
     frames = [f for f in frames if t_active <= f[0] <= t_end]   # Active to the end of the run
     st = [(t, v) for t, n, v in frames if n == "ControllerStatus" and v is not None]
@@ -520,6 +558,10 @@ def gate(r, mode="must-show"):
             why.append(f"|e| {r.get('max_elat_after_lie_m', float('nan')):.3f} >= {ODO_GATE_M} m")
         return not why, "; ".join(why)
     why = []
+    if g == "offset":
+        ti = r.get("offset_identified_s")
+        if ti is None or ti > OFFSET_IDENT_S:
+            why.append(f"offset identified at {'never' if ti is None else f'{ti:+.1f} s'} (> {OFFSET_IDENT_S} s)")
     if r["max_elat_m"] > GATES[g]:
         why.append(f"|e| {r['max_elat_m']:.3f} > {GATES[g]} m")
     if r["safe_stop"]:
@@ -541,7 +583,12 @@ def row(r):
                  f" |e|>T0 {r['max_elat_after_lie_m']:.3f} final {r['final_elat_m']:.3f}")
     elif r["group"] == "offset":
         m10 = r.get("max_elat_after_10s_m")
-        extra = f" |e|>10s {'-' if m10 is None else f'{m10:.3f}'} mean(last5s) {r['mean_elat_last5s_m']:+.3f}"
+        ti = r.get("offset_identified_s")
+        oa = r.get("offset_est_active_rad")
+        extra = (f" max at {r.get('max_elat_at_s', float('nan')):.1f}s e@Active {r.get('elat_at_active_m', float('nan')):+.3f}"
+                 f" |e|>10s {'-' if m10 is None else f'{m10:.3f}'} mean(last5s) {r['mean_elat_last5s_m']:+.3f}"
+                 f" identified {'never' if ti is None else f'{ti:+.1f}s'}"
+                 f" est@Active {'-' if oa is None else f'{oa:+.4f}'} end {r.get('offset_est_end_rad', float('nan')):+.4f}")
     age = r.get("fix_age_ms", ["-"] * 3)
     name = r["name"] + ("" if r.get("timing_ok", True) else "!")
     return (f"{name:<22} {r['max_elat_m']:7.3f} {r['rms_elat_m']:7.3f} {r['steer_cmd_max_deg'] or 0:5.1f}"

@@ -55,6 +55,16 @@ class CarTest(unittest.TestCase):
         self.assertAlmostEqual(car.yaw_rate(), 8.0 * math.tan(0.02) / model.WHEELBASE_M, places=9)
         self.assertGreater(car.phi, 0.05)                              # it drifts left with a straight sensor
 
+    def test_a_driver_holding_the_wheels_straight_drives_straight(self):
+        for off in (0.02, -0.02):
+            car = model.Car(0.0, 0.0, 0.0, v_mps=8.0, steer_offset_rad=off)
+            car.hold_wheels_straight()
+            self.assertEqual(car.wheel_angle(), 0.0)
+            self.assertEqual(car.steer_sensor, -off)                      # the sensor reads the misalignment
+            car.advance(5.0)
+            self.assertEqual(car.phi, 0.0)
+            self.assertAlmostEqual(car.y, 0.0, places=12)
+
 
 class GeometryTest(unittest.TestCase):
     def test_arc_route_distances(self):
@@ -131,7 +141,19 @@ class SuiteTest(unittest.TestCase):
         self.assertFalse(suite.gate(dict(base, safe_stop=True))[0])
         self.assertFalse(suite.gate(dict(base, end="stopped"))[0])
         self.assertFalse(suite.gate(dict(base, group="phase", max_elat_m=0.11))[0])
-        self.assertFalse(suite.gate(dict(base, group="offset", max_elat_m=0.06))[0])
+        self.assertFalse(suite.gate(dict(base, group="offset", max_elat_m=0.06, offset_identified_s=-1.0))[0])
+        off = dict(base, group="offset", max_elat_m=0.04, offset_identified_s=-1.0)
+        self.assertTrue(suite.gate(off)[0])
+        self.assertFalse(suite.gate(dict(off, offset_identified_s=None))[0])     # never (or no ModelStatus)
+        self.assertFalse(suite.gate(dict(off, offset_identified_s=10.5))[0])
+        self.assertTrue(suite.gate(dict(off, offset_identified_s=9.9))[0])
+
+    def test_offset_identified_from_model_status(self):
+        s = [(0.0, 0.0, 0), (1.0, 0.019, 1), (2.0, 0.0205, 1), (3.0, 0.030, 1), (4.0, 0.0199, 1), (5.0, 0.020, 1)]
+        self.assertEqual(suite.identified_at(s, 0.02, 0.002), 4.0)                  # left the band at 3 s
+        self.assertIsNone(suite.identified_at(s[:4], 0.02, 0.002))
+        self.assertIsNone(suite.identified_at([(1.0, 0.02, 0)], 0.02, 0.002))      # not flagged identified
+        self.assertEqual(suite.identified_at(s, -0.02, 0.002), None)
         odo = dict(group="odometry", report_s=0.5, max_elat_after_lie_m=0.3)
         self.assertTrue(suite.gate(odo)[0])
         self.assertFalse(suite.gate(dict(odo, report_s=None))[0])
