@@ -88,7 +88,8 @@ def check_log(path, dbc, runs, period_ms):
     beats = sum((r["metrics"]["steps"] + 1000 // period_ms - 1) // (1000 // period_ms) for r in runs)
     want = {"Odometry": steps, "GNSS_Position": steps, "GNSS_Heading": steps, "SilTick": steps,
             "SteeringCommand": steps + len(runs), "SpeedCommand": steps + len(runs),
-            "ControllerStatus": steps + len(runs), "ControllerDiag": steps + len(runs), "Heartbeat": beats}
+            "ControllerStatus": steps + len(runs), "ControllerDiag": steps + len(runs),
+            "ModelStatus": steps + len(runs), "Heartbeat": beats}  # ModelStatus: with every ControllerStatus
     if by_id != want:
         failures.append(f"frame counts {by_id}, expected {want}")
     return failures, count

@@ -481,6 +481,13 @@ def evaluate(case, res, line, traj, frames, wakes, sends, streams, loop_gaps, cm
     res["safe_stop"] = any(int(v["EcuState"]) == 3 for _, v in dg) or any(int(v["Verdict"]) == 3 for _, v in st)
     res["verdicts"] = sorted({int(v["Verdict"]) for _, v in st})
     res["dead_reckoning_steps"] = sum(1 for _, v in st if int(v["Verdict"]) == 2)
+    first_dr = next(((t, v) for t, v in st if int(v["Verdict"]) == 2), None)
+    if first_dr is not None:   # when and at what speed the first dead reckoning came, and why
+        t_dr, v_dr = first_dr
+        v_car = next((v for t, e, s_, v, w in errs if t >= t_dr), errs[-1][3])
+        res["first_dr"] = {"t_s": round(t_dr - t_active, 2), "v_mps": round(v_car, 2),
+                           "s_m": round(next((s_ for t, e, s_, v, w in errs if t >= t_dr), 0.0), 1),
+                           "reasons": bits(v_dr["DriftReasons"], DRIFT_BITS)}
     res["gnss_timeout_steps"] = sum(1 for _, v in st if int(v["FaultFlags"]) & 1)
     res["qp_not_solved_steps"] = sum(1 for _, v in st if int(v["QpStatus"]) not in (0, 5))
     ff = dr = 0
@@ -589,6 +596,9 @@ def row(r):
                  f" |e|>10s {'-' if m10 is None else f'{m10:.3f}'} mean(last5s) {r['mean_elat_last5s_m']:+.3f}"
                  f" identified {'never' if ti is None else f'{ti:+.1f}s'}"
                  f" est@Active {'-' if oa is None else f'{oa:+.4f}'} end {r.get('offset_est_end_rad', float('nan')):+.4f}")
+    if r.get("first_dr"):
+        fd = r["first_dr"]
+        extra += f" first DR at {fd['t_s']}s s={fd['s_m']}m v={fd['v_mps']}m/s ({fd['reasons']})"
     age = r.get("fix_age_ms", ["-"] * 3)
     name = r["name"] + ("" if r.get("timing_ok", True) else "!")
     return (f"{name:<22} {r['max_elat_m']:7.3f} {r['rms_elat_m']:7.3f} {r['steer_cmd_max_deg'] or 0:5.1f}"
