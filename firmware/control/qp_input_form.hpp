@@ -17,6 +17,7 @@
 #pragma once
 
 #include <cmath>
+#include <cstdint>
 
 #include "control/qp_types.hpp"
 
@@ -33,15 +34,25 @@ struct AbsoluteInputForm {
 
   // In place: p holds the increment form with A = S on entry, the scaled absolute form on return.
   void fromIncrements(Problem& p) {
-    auto& H = p.H;
-    // H S^-1: column j minus column j + Nu (ascending j reads the columns not yet changed).
-    for (int j = 0; j + Nu < N; ++j) H.col(j) -= H.col(j + Nu);
-    // S^-T (H S^-1): row i minus row i + Nu.
-    for (int i = 0; i + Nu < N; ++i) H.row(i) -= H.row(i + Nu);
+    // H_y = S^-T H S^-1: G = H S^-1 (column j minus column j + Nu), then H_y = S^-T G (row i
+    // minus row i + Nu), then D H_y D. One pass down each column (contiguous) with the same
+    // operations on each entry as the textbook order: column, then row, then scale.
+    Scalar* const h = p.H.data();
+    for (int i = 0; i < N; ++i) d(i) = powerOfTwoScale(diagonalOfHy(h, i));
+    Scalar g[N];
+    for (int j = 0; j < N; ++j) {
+      Scalar* const hj = h + j * N;
+      if (j + Nu < N) {
+        const Scalar* const hn = h + (j + Nu) * N;
+        for (int i = 0; i < N; ++i) g[i] = hj[i] - hn[i];
+      } else {
+        for (int i = 0; i < N; ++i) g[i] = hj[i];
+      }
+      for (int i = 0; i + Nu < N; ++i) g[i] -= g[i + Nu];
+      const Scalar dj = d(j);
+      for (int i = 0; i < N; ++i) hj[i] = g[i] * (d(i) * dj);
+    }
     for (int i = 0; i + Nu < N; ++i) p.f(i) -= p.f(i + Nu);
-    for (int i = 0; i < N; ++i) d(i) = powerOfTwoScale(H(i, i));
-    for (int j = 0; j < N; ++j)
-      for (int i = 0; i < N; ++i) H(i, j) *= d(i) * d(j);
     p.f = p.f.cwiseProduct(d);
     // Swap the boxes: the input box (rows) becomes the bound on z, the increment box the rows.
     for (int i = 0; i < N; ++i) {
@@ -57,6 +68,12 @@ struct AbsoluteInputForm {
     for (int i = 0; i < N; ++i) {
       p.A(i, i) = d(i);
       if (i >= Nu) p.A(i, i - Nu) = -d(i - Nu);
+    }
+    // ... and so declared to the solver (qp_types.hpp), which then need not look for them.
+    for (int i = 0; i < N; ++i) {
+      p.rows.count[i] = static_cast<std::int8_t>(i >= Nu ? 2 : 1);
+      p.rows.col[i][0] = static_cast<std::int16_t>(i >= Nu ? i - Nu : i);
+      p.rows.col[i][1] = static_cast<std::int16_t>(i);
     }
   }
 
@@ -79,6 +96,14 @@ struct AbsoluteInputForm {
   }
 
  private:
+  // H_y(i, i) from H, in the order fromIncrements() computes it: G(i, i) = H(i, i) - H(i, i + Nu),
+  // G(i + Nu, i) = H(i + Nu, i) - H(i + Nu, i + Nu), H_y(i, i) = G(i, i) - G(i + Nu, i).
+  static Scalar diagonalOfHy(const Scalar* h, int i) {
+    if (i + Nu >= N) return h[i + i * N];
+    const int n = i + Nu;
+    return (h[i + i * N] - h[i + n * N]) - (h[n + i * N] - h[n + n * N]);
+  }
+
   // 2^round(-log2(sqrt(h))): exact to apply; 1 for a diagonal that is not positive and finite
   // (the solver then reports the problem as it would have).
   static Scalar powerOfTwoScale(Scalar h) {

@@ -6,7 +6,9 @@
 #include <Eigen/Core>
 #include <array>
 #include <cstdint>
+#include <cstring>
 #include <limits>
+#include <type_traits>
 
 #include "control/qp_active_set.hpp"
 #include "control/qp_types.hpp"
@@ -109,6 +111,28 @@ class QpSolver {
     // Squared row norms: finite only if A is (a non-finite sum is a non-finite entry, or a
     // finite one above sqrt(max): told apart by the exact sweep, taken only then).
     VecM sq = VecM::Zero();
+    if (declaredPatternHolds(p)) {
+      // A is zero outside the declared entries: their squares, in column order, are the sums
+      // over the whole row (the zeros add exactly nothing).
+      for (int i = 0; i < M; ++i) {
+        row_nnz_[i] = p.rows.count[i];
+        for (int k = 0; k < row_nnz_[i]; ++k) {
+          row_col_[i][k] = p.rows.col[i][k];
+          const Scalar a = p.A(i, row_col_[i][k]);
+          sq(i) += a * a;
+        }
+      }
+      all_rows_sparse_ = true;
+    } else {
+      scanRows(p, sq);
+    }
+    if (!F::template allFiniteFast<M>(sq.data()) && !F::template allFiniteFast<M * N>(p.A.data())) return false;
+    row_norm_ = sq.cwiseSqrt();
+    return F::template allFiniteFast<N * N>(p.H.data());
+  }
+
+  // Sparsity of A's rows found from its entries, and the squared row norms.
+  void scanRows(const QpProblem<N, M>& p, VecM& sq) {
     row_nnz_.fill(0);
     for (int k = 0; k < N; ++k) {
       const Scalar* a = &p.A(0, k);
@@ -122,9 +146,71 @@ class QpSolver {
     }
     all_rows_sparse_ = true;
     for (int i = 0; i < M; ++i) all_rows_sparse_ &= row_nnz_[i] <= kSparseRow;
-    if (!F::template allFiniteFast<M>(sq.data()) && !F::template allFiniteFast<M * N>(p.A.data())) return false;
-    row_norm_ = sq.cwiseSqrt();
-    return F::template allFiniteFast<N * N>(p.H.data());
+  }
+
+  // The problem's declared row pattern is well formed (counts 0..kSparseRow, columns in range
+  // and ascending) and A has no nonzero bit outside it (a NaN there is nonzero: the declaration
+  // is then ignored and the scan finds what A holds). Column by column: a copy with the declared
+  // entries cleared is OR-ed together as bits, over its whole length (no branch per entry).
+  bool declaredPatternHolds(const QpProblem<N, M>& p) {
+    static_assert(QpRowPattern<M>::kMaxNonzeros == kSparseRow, "one sparse-row width");
+    if (!p.rows.declared()) return false;
+    if (!samePattern(p.rows, pattern_) && !learnPattern(p.rows)) return false;
+    Bits bits = 0;
+    Scalar column[M];
+    for (int k = 0; k < N; ++k) {
+      std::memcpy(column, &p.A(0, k), sizeof column);
+      for (int e = pattern_start_[k]; e < pattern_start_[k + 1]; ++e) column[pattern_rows_[e]] = 0;
+      bits |= orOfBits(column);
+    }
+    constexpr Bits kMagnitude = ~(Bits(1) << (8 * sizeof(Bits) - 1));
+    return (bits & kMagnitude) == 0;
+  }
+
+  static bool samePattern(const QpRowPattern<M>& a, const QpRowPattern<M>& b) {
+    for (int i = 0; i < M; ++i) {
+      if (a.count[i] != b.count[i]) return false;
+      for (int k = 0; k < a.count[i]; ++k)
+        if (a.col[i][k] != b.col[i][k]) return false;
+    }
+    return true;
+  }
+
+  // A well-formed declaration becomes pattern_, with its rows listed by column (ascending rows
+  // within a column); a malformed one is refused and pattern_ keeps no declaration.
+  bool learnPattern(const QpRowPattern<M>& rows) {
+    pattern_.clear();
+    std::int16_t start[N + 1] = {};
+    for (int i = 0; i < M; ++i) {
+      const int c = rows.count[i];
+      if (c < 0 || c > kSparseRow) return false;
+      for (int k = 0; k < c; ++k) {
+        const int col = rows.col[i][k];
+        if (col < 0 || col >= N || (k > 0 && col <= rows.col[i][k - 1])) return false;
+        ++start[col + 1];
+      }
+    }
+    for (int k = 0; k < N; ++k) start[k + 1] = static_cast<std::int16_t>(start[k + 1] + start[k]);
+    std::int16_t fill[N];
+    for (int k = 0; k < N; ++k) fill[k] = start[k];
+    for (int i = 0; i < M; ++i)
+      for (int k = 0; k < rows.count[i]; ++k) pattern_rows_[fill[rows.col[i][k]]++] = static_cast<std::int16_t>(i);
+    for (int k = 0; k <= N; ++k) pattern_start_[k] = start[k];
+    pattern_ = rows;
+    return true;
+  }
+
+  // OR of the bit images of M scalars (fixed length: the loop vectorizes).
+  using Bits = std::conditional_t<sizeof(Scalar) == 8, std::uint64_t, std::uint32_t>;
+  static Bits orOfBits(const Scalar* a) {
+    static_assert(sizeof(Bits) == sizeof(Scalar), "bit image of one scalar");
+    Bits bits = 0;
+    for (int i = 0; i < M; ++i) {
+      Bits b;
+      std::memcpy(&b, a + i, sizeof b);
+      bits |= b;
+    }
+    return bits;
   }
 
   void setNan() {
@@ -407,6 +493,10 @@ class QpSolver {
   std::array<std::int8_t, M> row_nnz_ = {};
   std::int16_t row_col_[M][kSparseRow] = {};
   bool all_rows_sparse_ = false;
+  // The last well-formed declared row pattern and its rows by column (declaredPatternHolds()).
+  QpRowPattern<M> pattern_;
+  std::int16_t pattern_start_[N + 1] = {};
+  std::int16_t pattern_rows_[M * kSparseRow] = {};
   VecN d_, z_, r_, u_, w_, v_, tmp_, normal_;  // scratch of one iteration
   std::int16_t active_id_[N] = {};
   std::int8_t active_side_[N] = {};

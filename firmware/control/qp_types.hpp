@@ -3,10 +3,28 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cstdint>
 
 #include "control/scalar.hpp"
 
 namespace lmpc {
+
+// Where A's nonzeros may be, declared by whoever builds A: row i has count[i] nonzeros at
+// columns col[i][0] < col[i][1] (count -1: no declaration). The solver checks the declaration
+// against A on every solve (one branch-free pass over the entries outside it) and then skips its
+// own sparsity scan; a declaration that does not hold is ignored. Rows with more than
+// kMaxNonzeros nonzeros cannot be declared.
+template <int M>
+struct QpRowPattern {
+  static constexpr int kMaxNonzeros = 2;
+  std::int8_t count[M];
+  std::int16_t col[M][kMaxNonzeros];
+  QpRowPattern() { clear(); }
+  void clear() {
+    for (int i = 0; i < M; ++i) count[i] = -1;
+  }
+  bool declared() const { return count[0] >= 0; }
+};
 
 template <int N, int M>
 struct QpProblem {
@@ -19,6 +37,7 @@ struct QpProblem {
   Eigen::Matrix<Scalar, M, 1> ubA;
   Eigen::Matrix<Scalar, N, 1> lb;
   Eigen::Matrix<Scalar, N, 1> ub;
+  QpRowPattern<M> rows;  // optional: A's sparsity as its builder knows it
 };
 
 // Outcome of a solve. A bad problem (non-finite data, lb > ub) is reported as InvalidProblem
