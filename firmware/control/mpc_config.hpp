@@ -76,8 +76,11 @@ struct MpcConfig {
   // closed-loop dumps); in double the solutions agree with the increment form's to rounding.
   // false: the increment form as condensed (problem() then shows it as eqs. 36-40 state it).
   bool qp_absolute_inputs = true;
-  // Half-width of the nearest-point search around the previous segment.
-  int search_window_segments = 200;
+  // Half-width of the nearest-point search around the previous segment: 60 segments are 30 m of
+  // a conditioned route (0.5 m samples), ten periods at 30 m/s; the hint moves every step, and a
+  // new route or a reset searches the whole route. (200 before: every suite's figures are the
+  // same with 60, bit for bit; the search was 18.6k of the step's instructions at 200.)
+  int search_window_segments = 60;
 };
 
 // The product's settings: the paper's weights; positions along the period's mean heading; the
