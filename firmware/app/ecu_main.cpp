@@ -17,9 +17,11 @@
 
 #include "app/bus_io.hpp"
 #include "app/control_loop.hpp"
+#include "app/ecu_report.hpp"
 #include "app/route_file.hpp"
 #include "app/route_io.hpp"
 #include "app/route_summary.hpp"
+#include "app/sil_lockstep.hpp"
 #include "control/route_conditioning.hpp"
 #include "hal/linux/linux_clock.hpp"
 #include "hal/socketcan/socketcan_bus.hpp"
@@ -57,6 +59,7 @@ struct Options {
   int period_ms = 100;
   double reference_point_m = static_cast<double>(app::kDefaultReferencePoint_m);
   bool check = false;  // load and condition the route, print its summary, exit
+  const char* report = nullptr;  // --report PATH: the machine-readable record (app/ecu_report.hpp)
   ClosedMode closed = ClosedMode::Auto;
   SpeedProfile profile = SpeedProfile::Constant;
   double lat_accel_max_mps2 = 4;
@@ -109,6 +112,8 @@ void usage() {
                "  --ready-distance-m 0.1..10 (default 1), --ready-heading-deg 1..90 (default 15): how close to\n"
                "                the path, in place and heading, the car must be to be Ready\n"
                "  --route-id 0..255 (default 0): reported in ControllerDiag\n"
+               "  --report PATH: one key=value line per event (ready, stop, exit: counters, safe-stop\n"
+               "                cause) for programs; stderr is for people (docs/app.md)\n"
                "  --wheelbase-m 1..6 (default 2.6), --delay-compensation-s 0..0.3 (default 0.05 for lmpc, 0\n"
                "                for the paper's methods), --steer-max-deg 5..25 (default 25): the vehicle\n"
                "                the controller assumes, inside the safety table (docs/integration.md)\n"
@@ -157,6 +162,7 @@ bool parseArgs(int argc, char** argv, Options& o) {
       (lat ? o.lat_accel_max_mps2 : (acc ? o.accel_max_mps2 : o.decel_max_mps2)) = v;
     }
     else if (std::strcmp(a, "--lockstep") == 0) o.lockstep = true;
+    else if (std::strcmp(a, "--report") == 0 && has_value) o.report = argv[++i];
     else if (std::strcmp(a, "--auto-engage") == 0) o.auto_engage = true;
     else if (std::strcmp(a, "--ready-distance-m") == 0 && has_value) {
       if (!numberOption(a, argv[++i], 0.1, static_cast<double>(app::kMaxReadyDistance_m), "m", o.ready_distance_m)) return false;
@@ -308,8 +314,9 @@ void printVehicle(std::FILE* f, const char* prefix, const app::LoopConfig& c) {
 template <class Loop>
 class Runner {
  public:
-  Runner(Loop& loop, EcuRouteReceiver& routes, hal::CanBus& bus, hal::MonotonicClock& clock, const sigset_t& sigs)
-      : loop_(loop), routes_(routes), bus_(bus), clock_(clock), sigs_(sigs) {}
+  Runner(Loop& loop, EcuRouteReceiver& routes, hal::CanBus& bus, hal::MonotonicClock& clock, const sigset_t& sigs,
+         std::FILE* report)
+      : loop_(loop), routes_(routes), bus_(bus), clock_(clock), sigs_(sigs), report_(report) {}
 
   // Between two steps: a route accepted since the last step is adopted (logged), a refusal logged.
   void takeRoute(std::uint64_t now_us) {
@@ -418,20 +425,19 @@ class Runner {
     return rc;
   }
 
-  // Lockstep (docs/app.md): the SIL harness is the time master. The frames received since the
-  // previous SilTick are the period's; the tick carries the step's simulated time t, at which the
-  // harness sampled them: they are stamped t - 1 us (received in the period the step closes, an
-  // age under kMinPropagationAge_s: used as they are), then the step runs at t. Loss, delay,
-  // reordering or a total outage of input frames cannot stall or shift a step.
+  // Lockstep (docs/app.md): the SIL harness is the time master; the rule is app::SilLockstep's
+  // (app/sil_lockstep.hpp, also the in-process SIL's). Route frames are no period's input.
   int runLockstep(std::uint32_t period_us) {
     for (;;) {
       if (stopRequested(sigs_)) {
-        // The run's record before the final safe-stop set (tools/sil --suite faults reads it).
+        // The run's record before the final safe-stop set (tools/sil --suite faults reads it
+        // from --report).
         std::fprintf(stderr, "lmpc-ecu: safe-stop cause: %d (%s)\n", static_cast<int>(loop_.safeStopCause()),
                      app::toString(loop_.safeStopCause()));
         printCounters("faults before stop", loop_.counters());
+        app::writeStopReport(report_, loop_.safeStopCause(), loop_.counters());
         loop_.requestSafeStop();
-        if (loop_.active()) stepAndSend(last_tick_us_ + period_us);  // one last, safe-stop command set
+        if (loop_.active()) stepAndSend(lockstep_.tick_us() + period_us);  // one last, safe-stop command set
         printLockstepCounters();
         return kExitOk;
       }
@@ -444,36 +450,19 @@ class Runner {
       hal::CanFrame f;
       while (bus_.receive(f) == hal::kOk) {
         if (EcuRouteReceiver::isRouteFrame(f.id)) {  // a transfer is not a period's input: no stamp
-          routes_.onFrame(f, last_tick_us_);
+          routes_.onFrame(f, lockstep_.tick_us());
           continue;
         }
-        if (f.id != protocol::kSilTick.id) {
-          if (pending_count_ < kMaxPending) pending_[pending_count_++] = f;
-          else ++pending_dropped_;  // more than a period's worth: the harness misbehaves
-          continue;
-        }
-        const protocol::DecodeResult<protocol::SilTick> t = protocol::decode<protocol::SilTick>(f, tick_rx_);
-        if (t.status != protocol::Status::Ok) {  // a corrupt tick: that period's step is lost
-          ++bad_ticks_;
-          continue;
-        }
-        const std::uint64_t now_us = std::uint64_t{t.value.sim_time_ms} * 1000u;
-        const std::uint64_t stamp_us = now_us >= 1 ? now_us - 1 : 0;
-        for (std::size_t i = 0; i < pending_count_; ++i) {
-          pending_[i].stamp_us = stamp_us;  // simulated time: timeouts count simulated periods
-          loop_.onFrame(pending_[i]);
-        }
-        pending_count_ = 0;
-        app::reportBusState(bus_, loop_);  // error frames were counted by the receives above
-        stepAndSend(now_us);
-        last_tick_us_ = now_us;
+        if (lockstep_.onFrame(f, loop_, bus_) == Lockstep::Event::Tick) stepAndSend(lockstep_.tick_us());
       }
     }
   }
 
   void printLockstepCounters() const {
-    std::fprintf(stderr, "lmpc-ecu: lockstep: bad_ticks %u frames_dropped %u\n", bad_ticks_, pending_dropped_);
+    std::fprintf(stderr, "lmpc-ecu: lockstep: bad_ticks %u frames_dropped %u\n", lockstep_.badTicks(),
+                 lockstep_.framesDropped());
   }
+  const app::SilLockstep<>& lockstep() const { return lockstep_; }
 
  private:
   static const char* stateName(protocol::EcuState s) {
@@ -489,14 +478,10 @@ class Runner {
   const sigset_t& sigs_;
   protocol::EcuState last_state_ = protocol::EcuState::Init;
   std::uint32_t reported_bus_off_ = 0;
+  std::FILE* report_ = nullptr;
   // Lockstep: the frames of the current period, until its tick (no heap: a fixed array).
-  static constexpr std::size_t kMaxPending = 64;
-  hal::CanFrame pending_[kMaxPending] = {};
-  std::size_t pending_count_ = 0;
-  std::uint32_t pending_dropped_ = 0;
-  std::uint32_t bad_ticks_ = 0;
-  protocol::E2eReceiver tick_rx_;
-  std::uint64_t last_tick_us_ = 0;
+  using Lockstep = app::SilLockstep<>;
+  Lockstep lockstep_;
 };
 
 void printBusCounters(const hal::CanCounters& c) {
@@ -513,7 +498,7 @@ void printRefusal(const params::Refusal& r) {
 
 template <class Dims>
 int run(const Options& o, const EcuPath& path, const RouteOptions& route_options, hal::SocketCanBus& bus,
-        const sigset_t& sigs) {
+        const sigset_t& sigs, std::FILE* report) {
   hal::LinuxClock clock;
   app::LoopConfig cfg = loopConfigOf(o);
   // Lockstep: the harness's ticks are the clock and a step may take as long as the machine
@@ -538,10 +523,13 @@ int run(const Options& o, const EcuPath& path, const RouteOptions& route_options
                static_cast<double>(cfg.mpc.reference_point_m));
   printVehicle(stderr, "lmpc-ecu: ", cfg);
   auto routes = std::make_unique<EcuRouteReceiver>(loop->faultCounters(), route_options, cfg.route_id);  // start-up heap
-  Runner<app::ControlLoop<Dims, EcuPath>> runner(*loop, *routes, bus, clock, sigs);
+  Runner<app::ControlLoop<Dims, EcuPath>> runner(*loop, *routes, bus, clock, sigs, report);
+  app::writeReadyReport(report, o.lockstep, o.controller, o.period_ms);
   const int rc = o.lockstep ? runner.runLockstep(Dims::kPeriodUs) : runner.runPeriodic(Dims::kPeriodUs);
   printCounters("faults", loop->counters());
   printBusCounters(bus.counters());
+  app::writeExitReport(report, rc, loop->counters(), bus.counters(), runner.lockstep().badTicks(),
+                       runner.lockstep().framesDropped());
   return rc;
 }
 
@@ -617,7 +605,13 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "lmpc-ecu: error: CAN filters on %s (%s)\n", o.ifname, std::strerror(-fs));
     return kExitCan;
   }
-  const int rc = o.period_ms == 20 ? run<FastDims>(o, *path, ro, bus, sigs) : run<PaperDims>(o, *path, ro, bus, sigs);
+  std::FILE* report = nullptr;  // closed by the exit
+  if (o.report != nullptr && (report = std::fopen(o.report, "w")) == nullptr) {
+    std::fprintf(stderr, "lmpc-ecu: error: --report %s: %s\n", o.report, std::strerror(errno));
+    return kExitUsage;
+  }
+  const int rc = o.period_ms == 20 ? run<FastDims>(o, *path, ro, bus, sigs, report)
+                                   : run<PaperDims>(o, *path, ro, bus, sigs, report);
   std::fprintf(stderr, "lmpc-ecu: exit %d\n", rc);
   return rc;
 }

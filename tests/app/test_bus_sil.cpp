@@ -39,6 +39,7 @@ sim::RunSpec scenario() {
   s.noise = true;
   s.seed = 3;
   s.period_ms = 100;
+  s.direct = true;  // the controller alone: this test puts the loop around it itself
   return s;
 }
 

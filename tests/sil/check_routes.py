@@ -82,8 +82,8 @@ def main():
             check(max(errs) - min(errs) <= 0.15, f"spacing: max road errors spread {max(errs) - min(errs):.3f} m > 0.15 "
                                                  f"({', '.join(f'{n}: {e:.3f}' for n, e in spacing)})")
 
-        # The firmware loop behind the loopback bus equals the in-process controller with the CAN
-        # rounding on an open route to its end (the end state travels in the Heartbeat).
+        # The firmware loop behind the loopback bus equals the controller alone (--direct) with the
+        # CAN rounding on an open route to its end (the end state travels in the Heartbeat).
         ends = [r for r in runs if r["group"].startswith("end")]
         if ends:
             r0 = ends[0]
@@ -91,13 +91,13 @@ def main():
                     str(r0["seed"]), "--speed-profile", "curvature", "--lat-accel-max", "4", "--speed-kmh", "60",
                     "--duration", "400", "--drift", "none", "--json"]
             got = {}
-            for mode in (["--quantize", "can"], ["--bus", "loopback"]):
+            for mode in (["--direct", "--quantize", "can"], ["--bus", "loopback"]):
                 out = subprocess.run(base + mode, capture_output=True, text=True)
                 got[mode[0]] = json.loads(out.stdout)["runs"][0]["metrics"] if out.returncode == 0 else None
-            q, b = got["--quantize"], got["--bus"]
+            q, b = got["--direct"], got["--bus"]
             same = q is not None and b is not None and all(
                 q[k] == b[k] for k in q if not k.startswith(("step_time", "steer_offset_")))  # lmpc-ecu: no estimate on CAN
-            check(same, f"route end over the loopback bus differs from in-process --quantize can: {q} vs {b}")
+            check(same, f"route end over the loopback bus differs from --direct --quantize can: {q} vs {b}")
 
         # Files as users write them: refused with the line, or accepted, by both programs alike.
         comma = os.path.join(tmp, "comma.csv")

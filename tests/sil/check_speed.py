@@ -10,7 +10,7 @@ track : every run under --max-err (default 0.15 m) from the road while more than
         end, no safe stop, no false alarm, no command-limit violation.
 end   : every run ends at rest within --max-end-gap (default 0.3 m) of the last point.
 bus   : one case over the firmware loop behind the loopback bus (--bus loopback) equals the
-        in-process run with the CAN rounding (--quantize can), every metric but the step time.
+        controller alone with the CAN rounding (--direct --quantize can), every metric but the step time.
 --table prints the per-case maxima as a markdown table. Exit status 1 if a check failed.
 """
 import argparse
@@ -84,13 +84,13 @@ def main():
                       "--controller", "lmpc", "--plant", "dynamic", "--drift", "none", "--noise", "--seed", "1",
                       "--speed-profile", "file", "--speed-kmh", "108", "--decel-max", "2",
                       "--start-speed-kmh", "30", "--plant-speed-lag-s", "0.4", "--duration", "60", "--json"]
-            quant = sim_json(single + ["--quantize", "can"])[0]["metrics"]
+            quant = sim_json(single + ["--direct", "--quantize", "can"])[0]["metrics"]
             bus = sim_json(single + ["--bus", "loopback"])[0]["metrics"]
             for m in (quant, bus):  # wall time, and estimates the ECU does not send over CAN
                 for k in [k for k in m if k == "step_time_max_us" or k.startswith("steer_offset_")]:
                     m.pop(k)
             diff = {k: (quant[k], bus.get(k)) for k in quant if quant[k] != bus.get(k)}
-            check(not diff, f"bus: arc 30-50 over the loopback bus equals --quantize can in-process (differs: {diff})")
+            check(not diff, f"bus: arc 30-50 over the loopback bus equals --direct --quantize can (differs: {diff})")
             check(quant["max_abs_road_err_before_end_m"] <= a.max_err,
                   f"bus: arc 30-50 with the CAN rounding {quant['max_abs_road_err_before_end_m']:.3f} m from the road")
     if a.table:

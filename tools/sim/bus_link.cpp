@@ -12,14 +12,16 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
-#include <sstream>
 
 #include "app/bus_io.hpp"
 #include "app/control_loop.hpp"
+#include "app/ecu_report.hpp"
+#include "app/sil_lockstep.hpp"
 #include "hal/linux/linux_clock.hpp"
 #include "hal/loopback/loopback_pair.hpp"
 #include "hal/socketcan/socketcan_bus.hpp"
 #include "sim/faults.hpp"
+#include "sim/qp_dump.hpp"
 #include "sim/quantize.hpp"
 
 namespace lmpc::sim {
@@ -37,15 +39,6 @@ std::uint64_t nowUs(clockid_t clock) {
   timespec ts{};
   clock_gettime(clock, &ts);
   return static_cast<std::uint64_t>(ts.tv_sec) * 1000000u + static_cast<std::uint64_t>(ts.tv_nsec) / 1000u;
-}
-
-app::ControllerMode modeOf(ControllerKind k) {
-  switch (k) {
-    case ControllerKind::Mpc: return app::ControllerMode::Mpc;
-    case ControllerKind::LmpcPaper: return app::ControllerMode::LmpcPaper;
-    case ControllerKind::Lmpc: break;
-  }
-  return app::ControllerMode::Lmpc;
 }
 
 std::string hex3(std::uint32_t id) {
@@ -96,9 +89,16 @@ class Link {
   virtual void stretchNextStep(std::uint64_t) {}
   // --suite faults: the ECU's counters and safe-stop cause once it has stopped.
   virtual void recordInto(FaultRun&) {}
+  // In-process only: what the loop's controller computed but no frame carries (the pose it was
+  // given, the reference point, the reference speed, the QP fallback, the identified steering
+  // offset, which odometry channels are implausible); over a real bus these stay NaN / false
+  // (the channels: bit 0 for any).
+  virtual void readInternals(ControlOut&) const {}
+  virtual void dumpQp(std::ostream&, int) const {}
 };
 
-// lmpc-ecu as a child process; its stderr is kept for error messages.
+// lmpc-ecu as a child process; its stderr is kept for error messages only (what it did comes
+// from its --report file, app/ecu_report.hpp).
 class EcuProcess {
  public:
   EcuProcess(const std::vector<std::string>& argv) {
@@ -127,10 +127,12 @@ class EcuProcess {
     if (fd_ >= 0) close(fd_);
   }
 
-  // Waits for the start-up line (socket open and filtered), or the process's end.
-  void waitReady(const std::string& marker) {
+  // Waits until ready() (lmpc-ecu's report says the socket is open and the loop runs), or
+  // the process's end.
+  template <class Ready>
+  void waitReady(const Ready& ready) {
     const std::uint64_t deadline = nowUs(CLOCK_MONOTONIC) + kEcuStartTimeout_ms * 1000ull;
-    while (log_.find(marker) == std::string::npos) {
+    while (!ready()) {
       if (!alive()) throw BusError("lmpc-ecu did not start: " + describe());
       const std::uint64_t now = nowUs(CLOCK_MONOTONIC);
       if (now >= deadline) throw BusError("lmpc-ecu did not report ready within 20 s: " + describe());
@@ -169,12 +171,6 @@ class EcuProcess {
     const std::string tail = log_.size() > 1500 ? log_.substr(log_.size() - 1500) : log_;
     return s + (tail.empty() ? "" : "; its stderr:\n" + tail);
   }
-  // Everything lmpc-ecu wrote to stderr so far (describe() keeps only its tail for messages).
-  const std::string& stderrText() {
-    drain();
-    return log_;
-  }
-
  private:
   void drain() {
     char buf[4096];
@@ -206,6 +202,11 @@ class SocketLink final : public Link {
       throw BusError("--bus " + ifname_ + ": " + bus_.failedStep() + " failed (" + std::strerror(-st) + ")" +
                      (st == -EAFNOSUPPORT ? "; this kernel has no SocketCAN" : ""));
     }
+    char rtmpl[] = "/tmp/lmpc-sil-report-XXXXXX";
+    const int rfd = mkstemp(rtmpl);
+    if (rfd < 0) throw BusError(std::string("report file: ") + std::strerror(errno));
+    close(rfd);
+    report_ = rtmpl;
     char tmpl[] = "/tmp/lmpc-sil-path-XXXXXX";
     const int fd = mkstemp(tmpl);
     if (fd < 0) throw BusError(std::string("path file: ") + std::strerror(errno));
@@ -231,10 +232,13 @@ class SocketLink final : public Link {
         std::to_string(spec.period_ms), "--controller", app::toString(modeOf(spec.controller)),
         "--reference-point-m", num(referencePoint_m(spec)), "--closed", toString(spec.closed), "--speed-profile",
         toString(spec.speed_profile), "--lat-accel-max", num(spec.lat_accel_max_mps2), "--accel-max",
-        num(spec.accel_max_mps2), "--decel-max", num(spec.decel_max_mps2)});
-    ecu_->waitReady("lockstep on");
+        num(spec.accel_max_mps2), "--decel-max", num(spec.decel_max_mps2), "--report", report_});
+    ecu_->waitReady([this] { return readReport(app::ReportEvent::Kind::Ready) != nullptr; });
   }
-  ~SocketLink() override { std::remove(csv_.c_str()); }
+  ~SocketLink() override {
+    std::remove(csv_.c_str());
+    std::remove(report_.c_str());
+  }
 
   void send(const hal::CanFrame& f) override {
     const hal::Status st = bus_.send(f);
@@ -265,37 +269,14 @@ class SocketLink final : public Link {
     const hal::Status st = bus_.sendErrorFrame(bus_off);
     if (st != hal::kOk) throw BusError("--bus " + ifname_ + ": error frame refused (" + std::strerror(-st) + ")");
   }
-  // From lmpc-ecu's lines at the stop request ("safe-stop cause: n", "faults before stop: name n
-  // ...") and at exit ("can: name n ..."): what LoopbackLink records in-process.
+  // From lmpc-ecu's report: the stop event (cause and counters at the stop request) and the
+  // exit event (the HAL's counters): what LoopbackLink records in-process.
   void recordInto(FaultRun& run) override {
-    const std::string& log = ecu_->stderrText();  // the whole text: the record lines are not its tail
-    app::FaultCounters c;
-    hal::CanCounters h;
-    const auto pairs = [&](const char* tag, const auto& on) {
-      const std::size_t at = log.find(tag);
-      if (at == std::string::npos) return;
-      std::size_t end = log.find('\n', at);
-      std::istringstream is(log.substr(at + std::strlen(tag), end == std::string::npos ? std::string::npos : end - at));
-      std::string name;
-      std::uint32_t v = 0;
-      while (is >> name >> v) on(name, v);
-    };
-    pairs("lmpc-ecu: faults before stop: ", [&](const std::string& n, std::uint32_t v) {
-      for (const app::FaultCounterField& f : app::kFaultCounterFields)
-        if (n == f.name) c.*f.member = v;
-    });
-    pairs("lmpc-ecu: can: ", [&](const std::string& n, std::uint32_t v) {
-      if (n == "tx_ok") h.tx_ok = v;
-      else if (n == "tx_dropped") h.tx_dropped = v;
-      else if (n == "rx_ok") h.rx_ok = v;
-      else if (n == "rx_overflow") h.rx_overflow = v;
-      else if (n == "error_frames") h.error_frames = v;
-      else if (n == "bus_off") h.bus_off = v;
-    });
-    int cause = 0;
-    const std::size_t at = log.find("lmpc-ecu: safe-stop cause: ");
-    if (at != std::string::npos) cause = std::atoi(log.c_str() + at + std::strlen("lmpc-ecu: safe-stop cause: "));
-    run.recordLoop(c, h, cause);
+    const app::ReportEvent* stop = readReport(app::ReportEvent::Kind::Stop);
+    const app::ReportEvent* exit = readReport(app::ReportEvent::Kind::Exit);
+    if (stop == nullptr || exit == nullptr)
+      throw BusError("lmpc-ecu's --report " + report_ + " has no " + (stop == nullptr ? "stop" : "exit") + " event");
+    run.recordLoop(stop->faults, exit->can, static_cast<int>(stop->cause));
   }
   std::uint64_t realtimeOf(const hal::CanFrame& f) const override {
     const std::uint64_t mono = nowUs(CLOCK_MONOTONIC), real = nowUs(CLOCK_REALTIME);
@@ -304,30 +285,54 @@ class SocketLink final : public Link {
   std::string describeEcu() { return ecu_->describe(); }
 
  private:
+  // The report's last event of that kind read so far, or nullptr; a malformed event line ends
+  // the run (the format is the ECU's contract, app/ecu_report.hpp).
+  const app::ReportEvent* readReport(app::ReportEvent::Kind kind) {
+    std::ifstream is(report_);
+    std::string line;
+    events_.clear();
+    while (std::getline(is, line)) {
+      if (is.eof()) break;  // no '\n' yet: the line is still being written
+      const app::ReportEvent e = app::readReportLine(line.c_str());
+      if (!e.ok) throw BusError("lmpc-ecu's --report: unreadable line '" + line + "'");
+      events_.push_back(e);
+    }
+    for (auto it = events_.rbegin(); it != events_.rend(); ++it)
+      if (it->kind == kind) return &*it;
+    return nullptr;
+  }
+
   std::string ifname_;
   hal::SocketCanBus bus_;
-  std::string csv_;
+  std::string csv_, report_;
+  std::vector<app::ReportEvent> events_;
   std::unique_ptr<EcuProcess> ecu_;
   bool stopping_ = false;
 };
 
 // The firmware loop in-process behind a loopback pair, stepped by lmpc-ecu's lockstep rule
-// (ecu_main.cpp runLockstep): the frames received since the previous SilTick are the period's,
-// stamped t - 1 us (sampled at t), and the step runs at the tick's time t.
+// (app/sil_lockstep.hpp, the same code as lmpc-ecu --lockstep).
 template <class Dims, int MaxQpIterations = 100>
 class LoopbackLink final : public Link {
  public:
   LoopbackLink(const RunSpec& spec, const Polyline& path) : pair_(clock_), fault_(spec.fault) {
     path_ = std::make_unique<HostPath>();
-    app::LoopConfig cfg = app::loopConfigFor(modeOf(spec.controller));
-    cfg.auto_engage = true;  // as lmpc-ecu --auto-engage
-    cfg.mpc.reference_point_m = static_cast<Scalar>(referencePoint_m(spec));
-    applyRouteLimits(spec, cfg.mpc);
+    app::LoopConfig cfg;
     std::string error;
+    if (!loopConfigForRun(spec, cfg, error)) throw BusError(error);
+    // As lmpc-ecu --lockstep: the harness's ticks are the clock, a step may take as long as the
+    // machine needs, so the figures do not depend on load. The fault suite keeps the budget
+    // (its overrun case stretches the step past it).
+    if (!spec.fault) cfg.limits.step_budget_us = UINT32_MAX;
     if (!conditionRoute(spec, cfg.mpc, path, *path_, nullptr, error)) throw BusError("loopback: " + error);
-    cfg.v_ref_mps = static_cast<Scalar>(spec.speed_kmh / 3.6);
     loop_ = std::make_unique<app::ControlLoop<Dims, HostPath, MaxQpIterations>>(cfg, *path_, clock_);
-    if (!loop_->configValid()) throw BusError("loopback: the firmware loop rejects this configuration");
+    if (!loop_->configValid()) {
+      const params::Refusal& r = loop_->configRefusal();
+      char why[200];
+      if (r.ok()) std::snprintf(why, sizeof why, "path not loaded or antenna too far out");
+      else std::snprintf(why, sizeof why, "%s.%s = %g %s outside [%g, %g]", r.table, r.name, r.value, r.unit, r.min, r.max);
+      throw BusError(std::string("the firmware loop refuses the configuration: ") + why);
+    }
     pair_.a().setFilterBlocks(app::kInputBlock, std::size(app::kInputBlock));
   }
   void send(const hal::CanFrame& f) override {
@@ -339,7 +344,7 @@ class LoopbackLink final : public Link {
     stopped_cause_ = static_cast<int>(loop_->safeStopCause());
     stopped_counters_ = loop_->counters();
     loop_->requestSafeStop();
-    if (loop_->active()) stepAndSend(last_tick_us_ + Dims::kPeriodUs);  // lmpc-ecu's last set
+    if (loop_->active()) stepAndSend(lockstep_.tick_us() + Dims::kPeriodUs);  // lmpc-ecu's last set
   }
   void finish() override {}
   std::uint64_t realtimeOf(const hal::CanFrame&) const override { return nowUs(CLOCK_REALTIME); }
@@ -349,27 +354,29 @@ class LoopbackLink final : public Link {
   }
   void stretchNextStep(std::uint64_t us) override { stretch_us_ = us; }
   void recordInto(FaultRun& run) override { run.recordLoop(stopped_counters_, pair_.a().counters(), stopped_cause_); }
+  void readInternals(ControlOut& c) const override {
+    const LmpcStepResult& r = loop_->lastResult();
+    c.estimate = r.estimate;
+    c.ref_x_m = r.mpc.ref.x_m;
+    c.ref_y_m = r.mpc.ref.y_m;
+    c.v_ref_mps = r.mpc.v_ref_mps;
+    c.qp_fallback = r.mpc.fallback;
+    c.steer_offset_est_rad = loop_->lmpc().adaptation().correction().steer_offset_rad;
+    // ControllerStatus carries one OdometryImplausible bit; the loop knows which channels.
+    if (c.odo_faults != 0 && r.odometry_faults != 0) c.odo_faults = r.odometry_faults;
+  }
+  void dumpQp(std::ostream& os, int step) const override {
+    dumpMpcQp(os, step, loop_->lmpc().mpc(), loop_->lastResult().mpc);
+  }
 
  private:
   void service() {
     hal::CanFrame f;
     while (pair_.a().receive(f) == hal::kOk) {
-      if (f.id != protocol::kSilTick.id) {
-        pending_.push_back(f);
-        continue;
-      }
-      const protocol::DecodeResult<protocol::SilTick> t = protocol::decode<protocol::SilTick>(f, tick_rx_);
-      if (t.status != protocol::Status::Ok) throw BusError("loopback: SilTick rejected");
-      const std::uint64_t now_us = std::uint64_t{t.value.sim_time_ms} * 1000u;
-      const std::uint64_t stamp_us = now_us >= 1 ? now_us - 1 : 0;
-      for (hal::CanFrame& p : pending_) {
-        p.stamp_us = stamp_us;
-        loop_->onFrame(p);
-      }
-      pending_.clear();
-      app::reportBusState(pair_.a(), *loop_);
-      stepAndSend(now_us);
-      last_tick_us_ = now_us;
+      const auto e = lockstep_.onFrame(f, *loop_, pair_.a());
+      if (e == Lockstep::Event::BadTick) throw BusError("loopback: SilTick rejected");
+      if (e == Lockstep::Event::Dropped) throw BusError("loopback: more input frames in a period than lmpc-ecu holds");
+      if (e == Lockstep::Event::Tick) stepAndSend(lockstep_.tick_us());
     }
   }
   void stepAndSend(std::uint64_t now_us) {
@@ -379,14 +386,13 @@ class LoopbackLink final : public Link {
     app::sendOutputs(pair_.a(), out, *loop_);
   }
 
+  using Lockstep = app::SilLockstep<>;
   FaultClock clock_;  // CLOCK_MONOTONIC, for the step time only; the loop's time is the simulated one
   hal::LoopbackPair<64> pair_;
   std::shared_ptr<FaultRun> fault_;
   std::unique_ptr<HostPath> path_;
   std::unique_ptr<app::ControlLoop<Dims, HostPath, MaxQpIterations>> loop_;
-  std::vector<hal::CanFrame> pending_;
-  protocol::E2eReceiver tick_rx_;
-  std::uint64_t last_tick_us_ = 0;
+  Lockstep lockstep_;
   std::uint64_t stretch_us_ = 0;
   int stopped_cause_ = 0;
   app::FaultCounters stopped_counters_;
@@ -408,10 +414,10 @@ class BusController final : public SimController {
   BusController(const RunSpec& spec, std::unique_ptr<Link> link)
       : spec_(spec), link_(std::move(link)), log_(spec.candump, spec.bus), fault_(spec.fault),
         heartbeat_every_(protocol::kHeartbeatPeriodMs / spec.period_ms) {
-    cfg_ = app::loopConfigFor(modeOf(spec.controller)).mpc;
-    cfg_.linearization = spec.linearization;
-    cfg_.reference_point_m = static_cast<Scalar>(referencePoint_m(spec));
-    applyRouteLimits(spec, cfg_);
+    app::LoopConfig loop;
+    std::string error;
+    if (!loopConfigForRun(spec, loop, error)) throw BusError(error);
+    cfg_ = loop.mpc;
   }
   ~BusController() override {
     try {  // the ECU's last (safe-stop) frames belong to the run's log too
@@ -476,10 +482,11 @@ class BusController final : public SimController {
     }
     ++k_;
     c.route_end = route_end_;
+    link_->readInternals(c);
     return c;
   }
 
-  void dumpQp(std::ostream&, int) const override {}
+  void dumpQp(std::ostream& os, int step) const override { link_->dumpQp(os, step); }
   const MpcConfig& config() const override { return cfg_; }
 
  private:
@@ -548,6 +555,7 @@ class BusController final : public SimController {
 }  // namespace
 
 std::string busUnsupported(const RunSpec& spec) {
+  if (spec.bus.empty() || spec.bus == kLoopbackBus) return "";  // in-process: the loop takes any configuration
   if (!spec.tune.empty()) return "--bus: --tune is not available (the ECU has fixed weights)";
   if (spec.adapt && *spec.adapt != (spec.controller == ControllerKind::Lmpc))
     return std::string("--bus: --adapt ") + (*spec.adapt ? "on" : "off") + " is not available for " +
@@ -556,8 +564,10 @@ std::string busUnsupported(const RunSpec& spec) {
   return "";
 }
 
-bool makeBusController(const RunSpec& spec, const Polyline& path, std::unique_ptr<SimController>& out,
+bool makeBusController(const RunSpec& run, const Polyline& path, std::unique_ptr<SimController>& out,
                        std::string& error) {
+  RunSpec spec = run;
+  if (spec.bus.empty()) spec.bus = kLoopbackBus;  // the default in-process run
   error = busUnsupported(spec);
   if (!error.empty()) return false;
   if (spec.period_ms != 100 && spec.period_ms != 20) {

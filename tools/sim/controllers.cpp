@@ -5,58 +5,15 @@
 
 #include "control/lmpc.hpp"
 #include "control/ltv_mpc.hpp"
+#include "app/control_loop.hpp"
 #include "app/route_summary.hpp"
 #include "sim/bus_link.hpp"
+#include "sim/qp_dump.hpp"
 #include "sim/quantize.hpp"
 
 namespace lmpc::sim {
 
 namespace {
-
-template <class Derived>
-void writeMatrix(std::ostream& os, const Eigen::MatrixBase<Derived>& m) {
-  os << '[';
-  for (int i = 0; i < m.rows(); ++i) {
-    os << (i ? ",[" : "[");
-    for (int j = 0; j < m.cols(); ++j) os << (j ? "," : "") << static_cast<double>(m(i, j));
-    os << ']';
-  }
-  os << ']';
-}
-
-template <class Derived>
-void writeVector(std::ostream& os, const Eigen::MatrixBase<Derived>& v) {
-  os << '[';
-  for (int i = 0; i < v.size(); ++i) os << (i ? "," : "") << static_cast<double>(v(i));
-  os << ']';
-}
-
-template <class Mpc>
-void dumpMpcQp(std::ostream& os, int step, const Mpc& mpc, const MpcStepResult& r) {
-  const auto& p = mpc.problem();
-  const auto& s = mpc.solver();
-  os << std::setprecision(17) << "{\"step\":" << step << ",\"H\":";
-  writeMatrix(os, p.H);
-  os << ",\"f\":";
-  writeVector(os, p.f);
-  os << ",\"A\":";
-  writeMatrix(os, p.A);
-  os << ",\"lbA\":";
-  writeVector(os, p.lbA);
-  os << ",\"ubA\":";
-  writeVector(os, p.ubA);
-  os << ",\"lb\":";
-  writeVector(os, p.lb);
-  os << ",\"ub\":";
-  writeVector(os, p.ub);
-  os << ",\"x\":";
-  writeVector(os, s.x());
-  os << ",\"y_bounds\":";
-  writeVector(os, s.yBounds());
-  os << ",\"y_rows\":";
-  writeVector(os, s.yRows());
-  os << ",\"status\":\"" << toString(r.status) << "\",\"iterations\":" << r.iterations << "}\n";
-}
 
 template <class Dims>
 class MpcController final : public SimController {
@@ -161,28 +118,56 @@ class LmpcController final : public SimController {
 };
 
 template <class Dims>
-std::unique_ptr<SimController> makeFor(const RunSpec& spec, const MpcConfig& cfg, const AdaptationParams& tuned,
-                                       std::unique_ptr<HostPath> path) {
-  switch (spec.controller) {
-    case ControllerKind::Mpc: {
-      AdaptationParams adapt = tuned;
-      adapt.enabled = spec.adapt.value_or(false);
-
-      return std::make_unique<MpcController<Dims>>(cfg, adapt, std::move(path));
-    }
-    case ControllerKind::Lmpc:
-    case ControllerKind::LmpcPaper: {
-      SupervisorParams sup;
-      sup.mode = spec.controller == ControllerKind::Lmpc ? SupervisorMode::Robust : SupervisorMode::Paper;
-      AdaptationParams adapt = tuned;
-      adapt.enabled = spec.adapt.value_or(spec.controller == ControllerKind::Lmpc);
-      return std::make_unique<LmpcController<Dims>>(cfg, sup, adapt, std::move(path));
-    }
-  }
-  return nullptr;
+std::unique_ptr<SimController> makeFor(const RunSpec& spec, const app::LoopConfig& loop, std::unique_ptr<HostPath> path) {
+  if (spec.controller == ControllerKind::Mpc)
+    return std::make_unique<MpcController<Dims>>(loop.mpc, loop.adaptation, std::move(path));
+  return std::make_unique<LmpcController<Dims>>(loop.mpc, loop.supervisor, loop.adaptation, std::move(path));
 }
 
 }  // namespace
+
+app::ControllerMode modeOf(ControllerKind k) {
+  switch (k) {
+    case ControllerKind::Mpc: return app::ControllerMode::Mpc;
+    case ControllerKind::LmpcPaper: return app::ControllerMode::LmpcPaper;
+    case ControllerKind::Lmpc: break;
+  }
+  return app::ControllerMode::Lmpc;
+}
+
+bool loopConfigForRun(const RunSpec& spec, app::LoopConfig& cfg, std::string& error) {
+  cfg = app::loopConfigFor(modeOf(spec.controller));  // the paper's methods: the paper's weights
+  cfg.auto_engage = true;                              // as lmpc-ecu --auto-engage
+  cfg.v_ref_mps = static_cast<Scalar>(spec.speed_kmh / 3.6);
+  cfg.mpc.linearization = spec.linearization;
+  cfg.mpc.reference_point_m = static_cast<Scalar>(referencePoint_m(spec));
+  applyRouteLimits(spec, cfg.mpc);
+  if (spec.adapt) cfg.adaptation.enabled = *spec.adapt;
+  MpcConfig& m = cfg.mpc;
+  AdaptationParams& a = cfg.adaptation;
+  for (const auto& [name, value] : spec.tune) {
+    if (name == "q_pos") m.q_x = m.q_y = value;
+    else if (name == "q_phi") m.q_phi = value;
+    else if (name == "r_dv") m.r_dv = value;
+    else if (name == "r_ddelta") m.r_ddelta = value;
+    else if (name == "delay") m.delay_compensation_s = value;
+    else if (name == "understeer") a.understeer = value != 0;
+    else if (name == "steer_offset") a.steer_offset = value != 0;
+    else if (name == "offset_filter") a.steady_state_filter_s = value;
+    else if (name == "steer_lag") m.model_steer_lag = value != 0;
+    else if (name == "yaw_lag") m.model_yaw_lag = value != 0;
+    else if (name == "speed_lag") m.model_speed_lag = value != 0;
+    else if (name == "midpoint") m.discretization = value != 0 ? Discretization::Midpoint : Discretization::Euler;
+    else if (name == "point") m.reference_point_m = value;  // the controller's idea of the antenna's place
+    else {
+      error = "--tune: unknown parameter '" + name +
+              "' (q_pos, q_phi, r_dv, r_ddelta, delay, understeer, steer_offset, offset_filter, steer_lag, yaw_lag, "
+              "speed_lag, midpoint, point)";
+      return false;
+    }
+  }
+  return true;
+}
 
 RouteOptions routeOptionsFor(const RunSpec& spec, const MpcConfig& cfg) {
   return makeRouteOptions(spec.closed, spec.speed_profile, static_cast<Scalar>(spec.speed_kmh / 3.6),
@@ -222,44 +207,16 @@ bool conditionRoute(const RunSpec& spec, const MpcConfig& cfg, const Polyline& p
 
 bool makeController(const RunSpec& spec, const Polyline& poly, std::unique_ptr<SimController>& out,
                     std::string& error) {
-  if (!spec.bus.empty()) return makeBusController(spec, poly, out, error);  // the firmware over CAN
+  if (!spec.direct) return makeBusController(spec, poly, out, error);  // the firmware loop (default: loopback)
+  // --direct: the controller alone, configured as the loop's mode is (app::loopConfigFor).
+  app::LoopConfig loop;
+  if (!loopConfigForRun(spec, loop, error)) return false;
   auto path = std::make_unique<HostPath>();
-  // The paper's methods run with the paper's weights; the product with its own.
-  MpcConfig cfg = spec.controller == ControllerKind::Lmpc ? productMpcConfig() : MpcConfig{};
-  cfg.linearization = spec.linearization;
-  applyRouteLimits(spec, cfg);
-  cfg.reference_point_m = static_cast<Scalar>(referencePoint_m(spec));
-  AdaptationParams adapt;
-  for (const auto& [name, value] : spec.tune) {
-    if (name == "q_pos") cfg.q_x = cfg.q_y = value;
-    else if (name == "q_phi") cfg.q_phi = value;
-    else if (name == "r_dv") cfg.r_dv = value;
-    else if (name == "r_ddelta") cfg.r_ddelta = value;
-    else if (name == "delay") cfg.delay_compensation_s = value;
-    else if (name == "understeer") adapt.understeer = value != 0;
-    else if (name == "steer_offset") adapt.steer_offset = value != 0;
-    else if (name == "offset_filter") adapt.steady_state_filter_s = value;
-    else if (name == "steer_lag") cfg.model_steer_lag = value != 0;
-    else if (name == "yaw_lag") cfg.model_yaw_lag = value != 0;
-    else if (name == "speed_lag") cfg.model_speed_lag = value != 0;
-    else if (name == "midpoint") cfg.discretization = value != 0 ? Discretization::Midpoint : Discretization::Euler;
-    else if (name == "point") cfg.reference_point_m = value;  // the controller's idea of the antenna's place
-    else {
-      error = "--tune: unknown parameter '" + name +
-              "' (q_pos, q_phi, r_dv, r_ddelta, delay, understeer, steer_offset, offset_filter, steer_lag, yaw_lag, "
-              "speed_lag, midpoint, point)";
-      return false;
-    }
-  }
-  if (!conditionRoute(spec, cfg, poly, *path, nullptr, error)) return false;
-  if (spec.period_ms == 100) out = makeFor<PaperDims>(spec, cfg, adapt, std::move(path));
-  else if (spec.period_ms == 20) out = makeFor<FastDims>(spec, cfg, adapt, std::move(path));
+  if (!conditionRoute(spec, loop.mpc, poly, *path, nullptr, error)) return false;
+  if (spec.period_ms == 100) out = makeFor<PaperDims>(spec, loop, std::move(path));
+  else if (spec.period_ms == 20) out = makeFor<FastDims>(spec, loop, std::move(path));
   else {
     error = "--period-ms: must be 100 or 20 (the compiled controller variants)";
-    return false;
-  }
-  if (!out) {
-    error = std::string("--controller: '") + toString(spec.controller) + "' is not available";
     return false;
   }
   if (spec.quantize_can) out = makeCanQuantized(std::move(out));  // --quantize can

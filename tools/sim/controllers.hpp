@@ -14,6 +14,11 @@
 #include "sim/runner.hpp"
 #include "sim/sensors.hpp"
 
+namespace lmpc::app {
+struct LoopConfig;         // app/control_loop.hpp
+enum class ControllerMode : std::uint8_t;  // app/control_loop.hpp
+}  // namespace lmpc::app
+
 namespace lmpc::sim {
 
 constexpr int kHostPathCapacity = 16384;  // the Linux targets' route capacity (docs/routes.md)
@@ -60,6 +65,17 @@ void applyRouteLimits(const RunSpec& spec, MpcConfig& cfg);
 bool conditionRoute(const RunSpec& spec, const MpcConfig& cfg, const Polyline& poly, HostPath& out,
                     RouteReport* report, std::string& error);
 
+// The firmware loop's mode of a controller kind (lmpc-ecu --controller).
+app::ControllerMode modeOf(ControllerKind k);
+
+// The firmware loop's configuration of a run: app::loopConfigFor() of its controller (the one
+// mapping of a mode to weights, supervisor and adaptation), engaged by itself (--auto-engage), the
+// antenna's place, the route's speed increments, --linearization, --adapt and --tune. False with
+// a message for an unknown --tune name.
+bool loopConfigForRun(const RunSpec& spec, app::LoopConfig& cfg, std::string& error);
+
+// The run's controller: the firmware loop (ControlLoop over the loopback bus unless spec.bus
+// names a SocketCAN interface: sim/bus_link.hpp), or with spec.direct the controller alone.
 bool makeController(const RunSpec& spec, const Polyline& path, std::unique_ptr<SimController>& out,
                     std::string& error);
 

@@ -34,7 +34,7 @@ const char* kUsage =
     "                 [--window T0:T1]\n"
     "                 [--period-ms 100|20] [--linearization ltv|single] [--json] [--out DIR]\n"
     "                 [--dump-qp FILE] [--tune q_pos=W,q_phi=W,r_dv=W,r_ddelta=W]\n"
-    "                 [--adapt on|off] [--bus IFNAME|loopback [--candump FILE]] [--quantize can]\n"
+    "                 [--adapt on|off] [--bus IFNAME|loopback] [--candump FILE] [--direct [--quantize can]]\n"
     "                 [--steer-offset-rad O]\n"
     "With no arguments: the paper suite (Tables 3 and 4). Any of --path/--speed-kmh/--controller/\n"
     "--plant/--drift selects a single run (defaults: dlc, 30 km/h, mpc, dynamic, step:5:6:10:10).\n"
@@ -42,10 +42,12 @@ const char* kUsage =
     "            outlier:T0:T1:PROB:MAG_M heading:T0:T1:DPHI_DEG\n"
     "Odometry LIE (valid frames, wrong values from T0 on): speed-scale:T0:K speed:T0:V_MPS\n"
     "            yaw:T0:R_RPS steer:T0:D_RAD\n"
-    "--bus: the firmware (lmpc-ecu --lockstep) as a separate process on a SocketCAN interface\n"
-    "(vcan0 through tools/vcan-run's VM where this kernel has no CAN), or in-process behind a\n"
-    "loopback bus (lmpc-ecu --controller lmpc|lmpc-paper|mpc; no --tune).\n"
-    "--quantize can: in-process with the CAN codec's rounding.\n"
+    "Every run drives the firmware loop (ControlLoop: codec, input stage, controller, safety layer,\n"
+    "transmit gate) in this process behind a loopback bus, stepped by lmpc-ecu's lockstep rule.\n"
+    "--bus IFNAME: lmpc-ecu --lockstep as a separate process on a SocketCAN interface instead\n"
+    "(vcan0 through tools/vcan-run's VM where this kernel has no CAN; no --tune, --adapt, --dump-qp);\n"
+    "--bus loopback is the default. --candump FILE: every frame of the invocation (candump -L).\n"
+    "--direct: the controller alone, without the loop (--quantize can: with the codec's rounding).\n"
     "--ref-point: the point GNSS measures and e_lat is taken at (default cg, the paper's Q).\n"
     "Routes (docs/routes.md): --closed: lap detection (auto: the last point within 1.5 spacings of\n"
     "the first); --laps N ends the run after N laps; --speed-profile: const (--speed-kmh), curvature\n"
@@ -225,6 +227,8 @@ Options parse(int argc, char** argv) {
       if (o.spec.bus.empty()) fail("--bus: expected an interface name or 'loopback'");
     } else if (a == "--candump") {
       o.spec.candump = value();
+    } else if (a == "--direct") {
+      o.spec.direct = true;
     } else if (a == "--quantize") {
       const std::string v = value();
       if (v != "can") fail("--quantize: expected 'can', got '" + v + "'");
@@ -235,9 +239,12 @@ Options parse(int argc, char** argv) {
   }
   if (o.single && !o.suite.empty()) fail("--suite: cannot be combined with single-run flags");
   if (o.suite.empty() && !o.single) o.suite = "paper";
-  if (!o.spec.candump.empty() && o.spec.bus.empty()) fail("--candump: needs --bus");
-  if (!o.spec.bus.empty() && o.spec.quantize_can) fail("--quantize: --bus quantizes by itself");
-  if (!o.spec.bus.empty() && !o.dump_qp.empty()) fail("--dump-qp: the QPs stay inside the ECU with --bus");
+  if (o.spec.direct && o.suite == "faults") fail("--direct: the fault suite injects into the firmware loop");
+  if (o.spec.direct && !o.spec.bus.empty()) fail("--direct: the controller alone has no bus (drop --bus)");
+  if (o.spec.direct && !o.spec.candump.empty()) fail("--candump: the controller alone (--direct) sends no frames");
+  if (o.spec.quantize_can && !o.spec.direct) fail("--quantize can: with --direct only (the loop quantizes by itself)");
+  const bool socket = !o.spec.bus.empty() && o.spec.bus != kLoopbackBus;
+  if (socket && !o.dump_qp.empty()) fail("--dump-qp: the QPs stay inside the ECU with --bus " + o.spec.bus);
   if (o.single && !o.spec.bus.empty() && !busUnsupported(o.spec).empty()) fail(busUnsupported(o.spec));
   return o;
 }
@@ -276,6 +283,7 @@ int main(int argc, char** argv) {
     return runFaultSuite(specs, o.json, std::cout);
   }
 
+  std::string error_at_start;
   std::ofstream dump;
   if (!o.dump_qp.empty()) {
     dump.open(o.dump_qp);
@@ -286,6 +294,7 @@ int main(int argc, char** argv) {
     if (std::system(cmd.c_str()) != 0) fail("--out: cannot create '" + o.out_dir + "'");
   }
   if (!o.spec.bus.empty()) prepareBus(o, specs, argc, argv);
+  else if (!o.spec.candump.empty() && !startCandumpLog(o.spec.candump, error_at_start)) fail(error_at_start);
   std::vector<RunResult> runs;
   runs.reserve(specs.size());
   for (const RunSpec& s : specs) {

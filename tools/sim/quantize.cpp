@@ -1,5 +1,7 @@
 #include "sim/quantize.hpp"
 
+#include "app/output_stage.hpp"
+
 #include <stdexcept>
 #include <string>
 
@@ -78,17 +80,21 @@ void quantizeInputs(GnssMeasurement& gnss, Odometry& odo) {
 }
 
 protocol::ControllerStatus statusFor(const ControlOut& c) {
-  protocol::ControllerStatus s;
-  s.verdict = c.safe_stop ? protocol::Verdict::SafeStop
-                          : (c.drift_flag ? protocol::Verdict::DeadReckoning : protocol::Verdict::Trusted);
-  s.safe_stop_request = c.safe_stop;
-  s.qp_status = static_cast<protocol::QpStatusCode>(c.qp_status);
-  s.drift_reasons = static_cast<std::uint16_t>(c.reason & 0xFFu);
-  const double dr = c.dead_reckoning_s;
-  s.dead_reckoning_s = dr > 12.75 ? 12.75 : (dr > 0 ? dr : 0.0);
-  s.qp_iterations = static_cast<std::uint16_t>(c.qp_iterations < 0 ? 0 : (c.qp_iterations > 127 ? 127 : c.qp_iterations));
-  s.odometry_implausible = c.odo_faults != 0;
-  return s;
+  app::ControllerReport rep;  // what the loop reports for a step (control_loop.hpp)
+  rep.verdict = c.safe_stop ? protocol::Verdict::SafeStop
+                            : (c.drift_flag ? protocol::Verdict::DeadReckoning : protocol::Verdict::Trusted);
+  rep.safe_stop = c.safe_stop;
+  rep.qp_status = static_cast<protocol::QpStatusCode>(c.qp_status);
+  rep.drift_reasons = static_cast<std::uint16_t>(c.reason);
+  rep.dead_reckoning_s = c.dead_reckoning_s;
+  rep.qp_iterations = c.qp_iterations;
+  rep.odometry_implausible = c.odo_faults != 0;
+  // The status field as the firmware's output stage encodes it (saturations and all).
+  app::TxCounters tx;
+  app::FaultCounters counters;
+  app::StepOutput out;
+  app::encodeOutputs(rep, tx, counters, out);
+  return out.status;
 }
 
 void applyStatus(const protocol::ControllerStatus& s, ControlOut& c) {

@@ -32,8 +32,8 @@ protocol::ControllerStatus roundTrip(const protocol::ControllerStatus& m);
 // The measurement as the ECU decodes it.
 void quantizeInputs(GnssMeasurement& gnss, Odometry& odo);
 
-// The ControllerStatus the firmware loop reports for a controller output (app/output_stage.cpp:
-// verdict, reasons 0..7, dead-reckoning time clamped to 0..12.75 s, iterations to 255).
+// The ControllerStatus the firmware loop reports for a controller output: the verdict of the
+// loop's report, the fields encoded by the firmware's own output stage (app::encodeOutputs).
 protocol::ControllerStatus statusFor(const ControlOut& c);
 // The diagnostics of ControlOut as the harness reads them from a ControllerStatus frame.
 void applyStatus(const protocol::ControllerStatus& s, ControlOut& c);

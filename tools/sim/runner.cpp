@@ -6,6 +6,7 @@
 
 #include "control/ltv_mpc.hpp"
 #include "control/reference_path.hpp"
+#include "protocol/frames.hpp"
 #include "sim/controllers.hpp"
 #include "sim/drift.hpp"
 #include "sim/limit_tolerance.hpp"
@@ -50,16 +51,28 @@ StartPose analyticStart(const std::string& path) {
   return {0, f(0), std::atan(d1), d2 / std::pow(1 + d1 * d1, 1.5)};
 }
 
+// The resolution of the command frames' values (docs/can.md): a command read from a frame lies
+// within half a step of the one the loop limited; a difference of two within one step.
+struct CommandStep { double steer_rad, speed_mps; };
+CommandStep commandStepOf(const RunSpec& spec) {
+  if (spec.direct && !spec.quantize_can) return {0, 0};
+  const protocol::SignalSpec& steer = protocol::kSteeringCommandSignals[std::size(protocol::kSteeringCommandSignals) - 1];
+  const protocol::SignalSpec& speed = protocol::kSpeedCommandSignals[std::size(protocol::kSpeedCommandSignals) - 1];
+  return {steer.factor, speed.factor};
+}
+
 // Counts, per step, every way the command can leave the actuator envelope (eq. 36).
-int limitViolations(const MpcConfig& c, double period_s, const Input& u, const Input& u_prev) {
+int limitViolations(const MpcConfig& c, double period_s, const CommandStep& q, const Input& u, const Input& u_prev) {
   int n = 0;
   if (!std::isfinite(u(kV)) || !std::isfinite(u(kDelta))) return 1;
   const double tol_delta = limitTolerance(u(kDelta), u_prev(kDelta)), tol_v = limitTolerance(u(kV), u_prev(kV));
-  if (std::abs(u(kDelta)) > c.steer_max_rad + tol_delta) ++n;
-  if (u(kV) < c.speed_min_mps - tol_v || u(kV) > c.speed_max_mps + tol_v) ++n;
-  if (std::abs(u(kDelta) - u_prev(kDelta)) > c.steer_rate_max_rps * period_s + tol_delta) ++n;
+  if (std::abs(u(kDelta)) > c.steer_max_rad + tol_delta + q.steer_rad / 2) ++n;
+  if (u(kV) < c.speed_min_mps - tol_v - q.speed_mps / 2 || u(kV) > c.speed_max_mps + tol_v + q.speed_mps / 2) ++n;
+  if (std::abs(u(kDelta) - u_prev(kDelta)) > c.steer_rate_max_rps * period_s + tol_delta + q.steer_rad) ++n;
   const double dv = u(kV) - u_prev(kV);
-  if (dv > c.accel_max_mps2 * period_s + tol_v || dv < -c.decel_max_mps2 * period_s - tol_v) ++n;
+  if (dv > c.accel_max_mps2 * period_s + tol_v + q.speed_mps ||
+      dv < -c.decel_max_mps2 * period_s - tol_v - q.speed_mps)
+    ++n;
   return n;
 }
 
@@ -210,6 +223,7 @@ bool runScenario(const RunSpec& spec, RunResult& out, std::string& error, QpDump
   out.metrics.route_length_m = road.length_m();
   double rest_s = 0;
 
+  const CommandStep can_step = commandStepOf(spec);
   const int steps = static_cast<int>(std::llround(spec.duration_s / period_s));
   out.log.reserve(steps + 1);
   for (int k = 0; k <= steps; ++k) {
@@ -268,7 +282,10 @@ bool runScenario(const RunSpec& spec, RunResult& out, std::string& error, QpDump
     s.qp_fallback = c.qp_fallback;
     s.step_time_us = std::chrono::duration<double, std::micro>(t_end - t_start).count();
     s.steer_offset_est_rad = c.steer_offset_est_rad;
-    out.metrics.command_limit_violations += limitViolations(ctrl->config(), period_s, c.u, u_prev);
+    // The loop starts from the car as measured (its first command's u(k-1) is the odometry of
+    // its first period, docs/app.md): its first step is rated against what the car reported.
+    if (k == 0 && can_step.speed_mps > 0) u_prev = Input(meas.odometry.wheel_speed_mps, meas.odometry.steer_rad);
+    out.metrics.command_limit_violations += limitViolations(ctrl->config(), period_s, can_step, c.u, u_prev);
     out.log.push_back(s);
     if (dump) ctrl->dumpQp(*dump, k);
 

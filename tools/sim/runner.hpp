@@ -62,9 +62,13 @@ struct RunSpec {
   // ground truth then.
   std::string road_path;
   std::string route_dir;
-  // SIL over CAN (sim/bus_link.hpp): bus = SocketCAN interface or "loopback" (empty: in-process);
-  // candump = can-utils log appended per run; quantize_can = in-process with the codec's rounding.
+  // The firmware loop (sim/bus_link.hpp): bus = a SocketCAN interface for lmpc-ecu as a process,
+  // or "loopback" / empty for ControlLoop in this process (the default); candump = can-utils log
+  // appended per run.
   std::string bus, candump;
+  // --direct: the controller alone (Lmpc, or LtvMpc for mpc), without the loop's codec, input
+  // stage and safety layer; quantize_can (--quantize can) adds the codec's rounding to it.
+  bool direct = false;
   bool quantize_can = false;
   // The car's steering misalignment (PlantOptions::steer_offset_rad): wheels' angle = sensor's + this.
   double steer_offset_rad = 0;

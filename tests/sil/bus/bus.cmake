@@ -17,3 +17,9 @@ if(COMMAND lmpc_add_vcan_test AND TARGET lmpc-ecu)
        FILE_PERMISSIONS OWNER_READ OWNER_WRITE OWNER_EXECUTE GROUP_READ GROUP_EXECUTE WORLD_READ WORLD_EXECUTE)
   lmpc_add_vcan_test(SCRIPT ${lmpc_bus_wrapper})
 endif()
+
+# The default in-process run is the firmware loop over the loopback bus: JSON, per-step CSV and
+# candump log of both equal to the letter (wall time left out).
+add_test(NAME sil_default_is_loop
+         COMMAND ${LMPC_SIL_PYTHON3} ${lmpc_bus_tests}/default_is_loop.py --sim $<TARGET_FILE:lmpc_sim>)
+set_tests_properties(sil_default_is_loop PROPERTIES LABELS sil TIMEOUT 300)

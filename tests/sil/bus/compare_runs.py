@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """SIL over CAN equals SIL in-process with the CAN rounding.
 
-Runs `lmpc_sim --suite S --quantize can --json` and `lmpc_sim --suite S --bus B --json` and
+Runs `lmpc_sim --suite S --direct --quantize can --json` (the controller alone, with the CAN rounding) and `lmpc_sim --suite S --bus B --json` and
 requires every metric of every run (mpc, lmpc and lmpc-paper) to agree to --tol
 (step_time fields excluded: wall time; steer_offset_ fields: lmpc-ecu sends no offset estimate). With --candump, the bus run also writes a can-utils log,
 which is then decoded with canmatrix against docs/lmpc.dbc: every frame known, CRC-8 J1850 and
@@ -96,14 +96,14 @@ def check_log(path, dbc, runs, period_ms):
 
 def equality(sim, suite, bus, candump, dbc, tol):
     """Returns (failures, report lines)."""
-    quant, tq = run([sim, "--suite", suite, "--quantize", "can", "--json"])
+    quant, tq = run([sim, "--suite", suite, "--direct", "--quantize", "can", "--json"])
     runs, tb = run([sim, "--suite", suite, "--bus", bus, "--json"] + (["--candump", candump] if candump else []))
     failures, worst = compare(quant, runs, tol)
     if not runs:
         failures.append("the bus ran no scenario")
     steps = sum(r["metrics"]["steps"] for r in runs)
     lines = [f"suite {suite}: {len(runs)} runs, {steps} steps over '{bus}' in {tb:.1f} s "
-             f"({1000 * tb / max(steps, 1):.1f} ms/step); in-process --quantize can {tq:.1f} s; "
+             f"({1000 * tb / max(steps, 1):.1f} ms/step); --direct --quantize can {tq:.1f} s; "
              f"max |metric difference| {worst:.3g} (tolerance {tol:g})"]
     if candump:
         log_failures, frames = check_log(candump, dbc, runs, runs[0]["period_ms"] if runs else 100)

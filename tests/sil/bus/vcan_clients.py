@@ -7,7 +7,7 @@ periodic : lmpc-ecu in periodic mode fed by python-can at 10 Hz; cansend injects
            cangen bursts random frames. The ECU must not crash, must count the rejections (its
            counter dump on SIGTERM), flag them in ControllerStatus, and every command candump
            captured meanwhile must be inside the limits (decoded with canmatrix).
-equality : the paper suite (mpc, lmpc, lmpc-paper) over vcan0 equals --quantize can
+equality : the paper suite (mpc, lmpc, lmpc-paper) over vcan0 equals --direct --quantize can
            (compare_runs.py), its log decodes.
 outages  : lmpc-ecu --lockstep driven by python-can; GNSS silent 0.5 s, 3 s and for good,
            odometry silent, a bus-off error frame (safe stop, Heartbeat BusOffCount); each with
@@ -427,7 +427,7 @@ def equality(a, dec, path_csv, work):
         print("     " + ln, flush=True)
     for f in failures[:20]:
         print("     " + f, flush=True)
-    check(not failures, f"equality: paper suite over {IFACE} (lmpc-ecu --lockstep) equals --quantize can to 1e-9; "
+    check(not failures, f"equality: paper suite over {IFACE} (lmpc-ecu --lockstep) equals --direct --quantize can to 1e-9; "
                         f"candump log decodes with canmatrix")
 
 
