@@ -91,8 +91,9 @@ class Link {
   virtual void recordInto(FaultRun&) {}
   // In-process only: what the loop's controller computed but no frame carries (the pose it was
   // given, the reference point, the reference speed, the QP fallback, the identified steering
-  // offset, which odometry channels are implausible); over a real bus these stay NaN / false
-  // (the channels: bit 0 for any).
+  // offset, which odometry channels are implausible, the supervisor's drift flag under a latched
+  // safe stop); over a real bus these stay NaN / false (the channels: bit 0 for any; the drift
+  // flag: the verdict DeadReckoning only).
   virtual void readInternals(ControlOut&) const {}
   virtual void dumpQp(std::ostream&, int) const {}
 };
@@ -362,6 +363,9 @@ class LoopbackLink final : public Link {
     c.v_ref_mps = r.mpc.v_ref_mps;
     c.qp_fallback = r.mpc.fallback;
     c.steer_offset_est_rad = loop_->lmpc().adaptation().correction().steer_offset_rad;
+    // The supervisor's own flag: once a safe stop is latched, ControllerStatus reports the
+    // verdict SafeStop instead of DeadReckoning, while the supervisor still judges every fix.
+    c.drift_flag = r.verdict.drifted;
     // ControllerStatus carries one OdometryImplausible bit; the loop knows which channels.
     if (c.odo_faults != 0 && r.odometry_faults != 0) c.odo_faults = r.odometry_faults;
   }

@@ -54,6 +54,8 @@ CONTROLLER_STATUS = "300"  # its CRC (byte 0) and StepTime (bytes 6-7) carry the
 def read_log(path):
     """candump -L lines without their time stamps, ControllerStatus without CRC and StepTime."""
     out = []
+    if not os.path.exists(path):
+        return None  # nothing was sent: no loop ran
     with open(path) as f:
         for line in f:
             if not line.strip():
@@ -95,9 +97,11 @@ def main():
                 diffs.append("JSON")
             if csvs != loop[1]:
                 diffs.append("per-step CSV")
-            if log != loop[2]:
+            if log is not None and loop[2] is not None and log != loop[2]:
                 diffs.append("candump log")
             steps = sum(r["metrics"]["steps"] for r in js["runs"])
+            if log is None or loop[2] is None:
+                diffs.append("candump log (not written)")
             if diffs or not js["runs"] or not log:
                 print(f"FAIL {name}: default and --bus loopback differ in: {', '.join(diffs) or 'nothing ran'}")
                 failed += 1

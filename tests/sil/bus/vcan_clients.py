@@ -107,15 +107,30 @@ class Decoder:
                             for n, s in f.decode(bytes(data)).items()}
 
 
+def read_report(path):
+    """lmpc-ecu --report: {event: {key: value}} of the last event of each kind (docs/app.md)."""
+    events = {}
+    if os.path.exists(path):
+        for line in open(path):
+            if not line.endswith("\n") or not line.startswith("event="):
+                continue
+            kv = dict(item.split("=", 1) for item in line.split())
+            events[kv.pop("event")] = kv
+    return events
+
+
 class Ecu:
-    """lmpc-ecu as a child; stderr to a file, parsed for the counter dump at exit."""
+    """lmpc-ecu as a child: started when its --report says ready, its counters from the report's
+    exit event (stderr to a file, for messages and the state lines)."""
 
     def __init__(self, binary, path_csv, extra, workdir, name):
         self.err_path = os.path.join(workdir, name + ".stderr")
+        self.report_path = os.path.join(workdir, name + ".report")
         self.err = open(self.err_path, "w")
-        self.p = subprocess.Popen([binary, "--can", IFACE, "--path", path_csv, *extra], stderr=self.err)
+        self.p = subprocess.Popen([binary, "--can", IFACE, "--path", path_csv, "--report", self.report_path, *extra],
+                                  stderr=self.err)
         deadline = time.monotonic() + 20
-        while " on " + IFACE not in open(self.err_path).read():
+        while "ready" not in read_report(self.report_path):
             if self.p.poll() is not None or time.monotonic() > deadline:
                 raise RuntimeError(f"lmpc-ecu did not start: {open(self.err_path).read()}")
             time.sleep(0.05)
@@ -129,11 +144,8 @@ class Ecu:
             rc = "killed"
         self.err.close()
         text = open(self.err_path).read()
-        m = re.search(r"faults: (.*)", text)
-        counters = {}
-        if m:
-            it = m.group(1).split()
-            counters = {it[i]: int(it[i + 1]) for i in range(0, len(it) - 1, 2)}
+        exit_event = read_report(self.report_path).get("exit", {})
+        counters = {k[len("fault."):]: int(v) for k, v in exit_event.items() if k.startswith("fault.")}
         return rc, counters, text
 
 
