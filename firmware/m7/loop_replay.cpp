@@ -129,35 +129,22 @@ LoopSummary runLoopReplay(LoopWorkspace& ws, Console& out, StepClock& clock) {
   out.print("\n");
   if (ws.path_status != PathStatus::Ok || !sum.config_ok) return sum;
 
-  LockstepPending& pending = ws.pending;
-  protocol::E2eReceiver tick_rx;
+  // lmpc-ecu's lockstep rule itself (app/sil_lockstep.hpp); the tick's clock reading is taken
+  // before each frame, and kept for the frame that turns out to be the tick.
+  app::SilLockstep<kMaxPendingFrames>& lockstep = ws.lockstep;
   std::uint64_t last_tick_us = 0;
   hal::CanFrame f;
   int k = 0;
   while (ws.bus.receive(f) == hal::kOk) {
-    if (f.id != protocol::kSilTick.id) {
-      if (pending.count < LockstepPending::kMax) pending.frames[pending.count++] = f;
-      else ++pending.dropped;
-      continue;
-    }
-    const protocol::DecodeResult<protocol::SilTick> t = protocol::decode<protocol::SilTick>(f, tick_rx);
-    if (t.status != protocol::Status::Ok) {  // a corrupt tick: that period's step is lost
-      ++sum.bad_ticks;
-      continue;
-    }
-    const std::uint64_t now_us = std::uint64_t{t.value.sim_time_ms} * 1000u;
-    const std::uint64_t stamp_us = now_us >= 1 ? now_us - 1 : 0;
-    ws.bus.clearSent();
     const std::uint32_t t0 = clock.now();
-    for (int i = 0; i < pending.count; ++i) {
-      pending.frames[i].stamp_us = stamp_us;
-      ws.loop.onFrame(pending.frames[i]);
-    }
-    app::reportBusState(ws.bus, ws.loop);
+    const app::SilLockstep<kMaxPendingFrames>::Event ev = lockstep.onFrame(f, ws.loop, ws.bus);
+    if (ev == app::SilLockstep<kMaxPendingFrames>::Event::BadTick) ++sum.bad_ticks;  // that period's step is lost
+    if (ev != app::SilLockstep<kMaxPendingFrames>::Event::Tick) continue;
+    const std::uint64_t now_us = lockstep.tick_us();
+    ws.bus.clearSent();
     ws.clock.set_us(now_us);
     app::sendOutputs(ws.bus, ws.loop.step(now_us), ws.loop);
     const std::uint32_t t1 = clock.now();
-    pending.count = 0;
     last_tick_us = now_us;
     if (clock.available()) {
       out.print("# loop_ticks ");
@@ -181,7 +168,7 @@ LoopSummary runLoopReplay(LoopWorkspace& ws, Console& out, StepClock& clock) {
     printStep(out, ws.bus, k);
   }
   const bool exact = sizeof(Scalar) == 8;
-  sum.ok = k == lg::kSteps && pending.dropped == 0 && sum.bad_ticks == 0 && sum.count_mismatches == 0 &&
+  sum.ok = k == lg::kSteps && lockstep.framesDropped() == 0 && sum.bad_ticks == 0 && sum.count_mismatches == 0 &&
            (exact ? sum.frames_differ == 0 : sum.max_steer_raw_diff <= 1 && sum.max_speed_raw_diff <= 1);
   out.print("# loop done");
   printField(out, "steps", sum.steps);
@@ -191,7 +178,7 @@ LoopSummary runLoopReplay(LoopWorkspace& ws, Console& out, StepClock& clock) {
   printField(out, "max_steer_raw_diff", sum.max_steer_raw_diff);
   printField(out, "max_speed_raw_diff", sum.max_speed_raw_diff);
   printField(out, "count_mismatches", sum.count_mismatches);
-  printField(out, "frames_dropped", pending.dropped);
+  printField(out, "frames_dropped", lockstep.framesDropped());
   printField(out, "bad_ticks", sum.bad_ticks);
   out.print(sum.ok ? " ok\n" : " FAILED\n");
   return sum;

@@ -6,9 +6,11 @@
 // compiled in (loop_log.hpp, written by tools/replay/loop_log_gen.cpp from a candump -L log).
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 
 #include "app/control_loop.hpp"
+#include "app/sil_lockstep.hpp"
 #include "control/reference_path.hpp"
 #include "hal/can_bus.hpp"
 #include "hal/manual_clock.hpp"
@@ -46,14 +48,9 @@ class LogCanBus final : public hal::CanBus {
   int sent_count_ = 0;
 };
 
-// Between two SilTicks: the frames of the period until its tick (as lmpc-ecu's Runner, whose 64
-// are host-sized: a lockstep period brings 3 input frames, 4 with a VehicleRequest).
-struct LockstepPending {
-  static constexpr int kMax = 16;
-  hal::CanFrame frames[kMax] = {};
-  int count = 0;
-  int dropped = 0;  // more than a period's worth: the log is not a lockstep run
-};
+// Frames of one lockstep period held until its tick (lmpc-ecu's 64 are host-sized: a lockstep
+// period brings 3 input frames, 4 with a VehicleRequest).
+constexpr std::size_t kMaxPendingFrames = 16;
 
 // lmpc-ecu's configuration for the recorded run: the loop's own (controller lmpc) with the options
 // tools/sil passed (speed, antenna, accelerations, --auto-engage) and the lockstep step budget.
@@ -68,7 +65,7 @@ struct LoopWorkspace {
   hal::ManualClock clock;  // the loop's step-time clock; StepTime is wall time on the ECU
   ReplayLoop loop;
   LogCanBus bus;
-  LockstepPending pending;
+  app::SilLockstep<kMaxPendingFrames> lockstep;  // lmpc-ecu's lockstep rule
 };
 
 struct LoopSummary {
