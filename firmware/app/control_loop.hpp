@@ -61,6 +61,13 @@ struct LoopConfig {
   Scalar ready_distance_m = 1;
   Scalar ready_heading_rad = degToRad(15);
   std::uint8_t route_id = 0;  // reported in ControllerDiag (lmpc-ecu --route-id)
+  // lmpc-ecu without --path: the loop starts without a route (an unloaded start-up path is not a
+  // fault) and waits in Standby, NotReadyReasons bit 2 and RouteStatus.NoRoute, until a route
+  // received over CAN is adopted (docs/integration.md, "Routes from a planner").
+  bool wait_for_route = false;
+  // The GNSS frame epoch (GNSS_Heading.FrameEpoch) the start-up route is in (lmpc-ecu
+  // --frame-epoch); routes over CAN say theirs in RouteHeader.FrameEpoch (docs/can.md).
+  std::uint8_t frame_epoch = 0;
 };
 
 // At or below this measured speed the car is at a standstill (ResetSafeStop, the exit).
@@ -134,8 +141,9 @@ class ControlLoop {
   static_assert(Dims::kPeriodUs % 1000 == 0 && kPeriodMs >= 1 && kPeriodMs <= 255,
                 "the Heartbeat carries the period in whole ms, 1..255");
 
-  // path must outlive the loop and be loaded; an invalid configuration or an unloaded path puts
-  // the loop in EcuState::Fault, where it never sends a command.
+  // path must outlive the loop and be loaded (or, with cfg.wait_for_route, may be unloaded: no
+  // route until adoptRoute()); an invalid configuration or an unloaded path without
+  // wait_for_route puts the loop in EcuState::Fault, where it never sends a command.
   ControlLoop(const LoopConfig& cfg, const PathT& path, const hal::MonotonicClock& clock)
       : cfg_(cfg),
         path_(&path),
@@ -144,7 +152,7 @@ class ControlLoop {
         gate_(gateTableFor(cfg.limits, static_cast<double>(Dims::kPeriodUs) / 1e6)) {
     lmpc_.setSupervision(cfg.mode != ControllerMode::Mpc);
     refusal_ = validateLoopConfig(cfg);  // every parameter table and the rules between them
-    config_ok_ = path.loaded() && refusal_.ok() && limitsValid(cfg.limits, cfg.mpc) &&
+    config_ok_ = (path.loaded() || cfg.wait_for_route) && refusal_.ok() && limitsValid(cfg.limits, cfg.mpc) &&
                  cfg.mpc.reference_point_m <= kMaxReferencePoint_m;
     budget_us_ = cfg.limits.step_budget_us != 0 ? cfg.limits.step_budget_us
                                                 : static_cast<std::uint32_t>(Dims::kPeriodUs);
@@ -218,7 +226,8 @@ class ControlLoop {
     StepOutput& out = out_;
     out = StepOutput{};
     checkTime(now_us);
-    const InputSnapshot in = inputs_.take(now_us, active_, counters_);
+    InputSnapshot in = inputs_.take(now_us, active_, counters_);
+    pairFrame(in, now_us);  // a fix of a re-anchored GNSS frame, into the route's (docs/can.md, "Frame epochs")
     const RequestSnapshot rq = inputs_.takeRequest(now_us);
     last_in_ = in;
     if (!have_start_) {
@@ -242,7 +251,8 @@ class ControlLoop {
     if (!active_ && config_ok_) {
       if (cfg_.auto_engage) {
         // The behaviour before the lifecycle: fresh inputs engage, no geometry check.
-        if (in.gnss_fresh && in.odometry_recent && !rq.driver_override && !request_lost) activate(in, now_us);
+        if (in.gnss_fresh && in.odometry_recent && !rq.driver_override && !request_lost && hasRoute())
+          activate(in, now_us);
       } else {
         productEngage(in, rq, ready, now_us);
       }
@@ -291,6 +301,8 @@ class ControlLoop {
     encodeOutputs(rep, tx_, counters_, out);
     gate_.newPeriod(out.send_commands);
     ++steps_;
+    last_step_us_ = now_us;
+    have_step_us_ = true;
     return out;
   }
 
@@ -321,8 +333,27 @@ class ControlLoop {
   // new path by a search over all of it along the car's heading (a window of a long route:
   // where the car is on it; a re-anchored frame: the new coordinates). An unloaded path is
   // refused (false) and the route in force is kept.
-  bool adoptRoute(const PathT& path, std::uint8_t route_id, Scalar window_start_m, bool more_follows) {
+  // frame_epoch: the GNSS frame epoch of its points (RouteHeader.FrameEpoch; -1: the frame of the
+  // route in force). A route of another epoch than the route in force is adopted when the loop is
+  // not engaged, or once a fix of that epoch measured the offset between the two frames
+  // (canAdoptFrame()); then the loop's state moves into the new frame with it (Lmpc::moveFrame)
+  // and fixes of that epoch are used as they are again.
+  bool adoptRoute(const PathT& path, std::uint8_t route_id, Scalar window_start_m, bool more_follows,
+                  int frame_epoch = -1) {
     if (!path.loaded()) return false;
+    if (frame_epoch >= 0 && !canAdoptFrame(static_cast<std::uint8_t>(frame_epoch))) return false;
+    if (frame_epoch >= 0 && static_cast<std::uint8_t>(frame_epoch) != route_epoch_) {
+      if (engagedEstimate()) {
+        lmpc_.moveFrame(remap_dx_m_, remap_dy_m_);
+        for (State* s : {&last_.estimate, &last_.verdict.estimate}) {
+          (*s)(kX) += remap_dx_m_;
+          (*s)(kY) += remap_dy_m_;
+        }
+        bump(counters_.frame_moves);
+      }
+      route_epoch_ = static_cast<std::uint8_t>(frame_epoch);
+      remap_known_ = false;
+    }
     path_ = &path;
     cfg_.route_id = route_id;
     window_start_m_ = window_start_m;
@@ -333,6 +364,14 @@ class ControlLoop {
     return true;
   }
   const PathT& path() const { return *path_; }
+  // Whether a route of this frame epoch can be taken now (adoptRoute): the route's own epoch, or
+  // not engaged (no state to move), or the offset to it measured from a fix of that epoch.
+  bool canAdoptFrame(std::uint8_t frame_epoch) const {
+    return frame_epoch == route_epoch_ || !engagedEstimate() || (remap_known_ && remap_epoch_ == frame_epoch);
+  }
+  std::uint8_t frameEpoch() const { return route_epoch_; }  // of the route in force
+  // A route is in force (false only while a loop with wait_for_route has not adopted one yet).
+  bool hasRoute() const { return path_->loaded(); }
   Scalar windowStart_m() const { return window_start_m_; }
   bool moreFollows() const { return more_follows_; }
   std::uint32_t routesAdopted() const { return routes_adopted_; }
@@ -405,6 +444,50 @@ class ControlLoop {
     fallback_run_ = 0;
   }
 
+  bool engagedEstimate() const { return active_ && steps_active_ > 0 && allFinite(last_.estimate.data(), kNx); }
+
+  // Frame epochs (docs/can.md): the fix's GNSS frame against the route's. A fix of a newer epoch
+  // (1..7 ahead, modulo 16) while engaged: its first one defines the offset between the frames
+  // as the fix (moved to now) minus the estimate carried on one period, and it and the next ones
+  // of that epoch are moved into the route's frame until the route of that epoch is adopted
+  // (adoptRoute moves the loop's state by the same offset). A fix of any other epoch (older, or
+  // newer while not engaged: nothing to measure against) is not used: counted, and not Ready.
+  // The estimate is carried over the time since the last step (a late step is not one period).
+  void pairFrame(InputSnapshot& in, std::uint64_t now_us) {
+    if (in.fix_age_us == UINT64_MAX || in.fix_frame_epoch == route_epoch_) return;
+    const std::uint8_t e = in.fix_frame_epoch;
+    const int ahead = (e - route_epoch_ + 16) % 16;
+    if (!(remap_known_ && remap_epoch_ == e) && in.gnss_fresh && ahead >= 1 && ahead <= 7 && engagedEstimate()) {
+      const State now_fix = fixAtStep(in);
+      const Odometry& o = in.odometry;
+      const bool odo = in.odometry_recent && odometryUsable(o);
+      const Scalar v = odo ? o.wheel_speed_mps : u_sent_(kV);
+      const Scalar r = odo ? o.yaw_rate_rps : KinematicBicycle{cfg_.mpc.wheelbase_m}.yawRate(u_sent_);
+      const Scalar dt_s = have_step_us_ && now_us > last_step_us_
+                              ? static_cast<Scalar>(now_us - last_step_us_) * static_cast<Scalar>(1e-6)
+                              : kPeriod_s;
+      const State pred = propagatePose(last_.estimate, cfg_.mpc.reference_point_m, v, r, dt_s);
+      if (allFinite(now_fix.data(), kNx) && allFinite(pred.data(), kNx)) {
+        remap_dx_m_ = now_fix(kX) - pred(kX);
+        remap_dy_m_ = now_fix(kY) - pred(kY);
+        remap_epoch_ = e;
+        remap_known_ = true;
+        bump(counters_.frame_reanchors);
+      }
+    }
+    if (remap_known_ && remap_epoch_ == e) {
+      for (State* s : {&in.gnss_pose, &in.last_fix_pose}) {
+        (*s)(kX) -= remap_dx_m_;
+        (*s)(kY) -= remap_dy_m_;
+      }
+      return;
+    }
+    if (in.gnss_fresh) bump(counters_.frame_epoch_unpaired);
+    in.gnss_fresh = false;  // a fix in a frame the route is not in: as a missing one
+    in.gnss_pose.setConstant(std::numeric_limits<Scalar>::quiet_NaN());
+    in.fix_age_us = UINT64_MAX;  // no fix to judge Ready by
+  }
+
   struct Geometry {
     bool known = false;
     Scalar lateral_m = std::numeric_limits<Scalar>::quiet_NaN();
@@ -445,7 +528,9 @@ class ControlLoop {
     std::uint8_t r = 0;
     if (!fixRecent(in)) r |= nr::kGnss;
     if (in.odometry_age_us > readyInputAge_us(Dims::kPeriodUs)) r |= nr::kOdometry;
-    if (geo.known) {
+    if (!hasRoute()) {
+      r |= nr::kOffPath;  // no route yet (wait_for_route): there is no path to be on
+    } else if (geo.known) {
       if (!(std::fabs(geo.lateral_m) <= cfg_.ready_distance_m)) r |= nr::kOffPath;
       if (!(std::fabs(geo.heading_err_rad) <= cfg_.ready_heading_rad)) r |= nr::kHeading;
     } else if (fixRecent(in)) {
@@ -660,6 +745,13 @@ class ControlLoop {
   }
 
   LoopConfig cfg_;
+  std::uint8_t route_epoch_ = cfg_.frame_epoch;  // GNSS frame epoch of the route in force
+  // The offset of a newer frame epoch's positions to the route's (pairFrame).
+  bool remap_known_ = false;
+  std::uint8_t remap_epoch_ = 0;
+  Scalar remap_dx_m_ = 0, remap_dy_m_ = 0;
+  std::uint64_t last_step_us_ = 0;  // now_us of the last step() (pairFrame's prediction)
+  bool have_step_us_ = false;
   Scalar window_start_m_ = 0;
   bool more_follows_ = false;
   std::uint32_t routes_adopted_ = 0;

@@ -66,6 +66,7 @@ struct Options {
   double ready_distance_m = 1.0;
   double ready_heading_deg = 15.0;
   int route_id = 0;
+  int frame_epoch = 0;  // GNSS frame epoch of the --path route (docs/can.md, "Frame epochs")
   // Vehicle parameters (NaN: the controller's own default).
   double wheelbase_m = std::nan("");
   double delay_compensation_s = std::nan("");
@@ -86,14 +87,17 @@ bool numberOption(const char* name, const char* text, double lo, double hi, cons
 
 void usage() {
   std::fprintf(stderr,
-               "usage: lmpc-ecu --can IFNAME --path FILE.csv [--rt] [--lockstep] [--speed-kmh V] "
+               "usage: lmpc-ecu --can IFNAME [--path FILE.csv] [--rt] [--lockstep] [--speed-kmh V] "
                "[--period-ms 100|20] [--controller lmpc|lmpc-paper|mpc] [--reference-point-m M]\n"
                "                [--closed auto|yes|no] [--speed-profile const|curvature|file] [--lat-accel-max A]\n"
                "                [--accel-max A] [--decel-max A]\n"
                "                [--auto-engage] [--ready-distance-m D] [--ready-heading-deg H] [--route-id N]\n"
+               "                [--frame-epoch E]\n"
                "                [--wheelbase-m L] [--delay-compensation-s T] [--steer-max-deg D]\n"
                "       lmpc-ecu --path FILE.csv --check [route options]: load and condition the route, print\n"
                "                a one-line summary, exit 0 (accepted) or 2 (refused); no bus is opened\n"
+               "  --path: the start-up route; without it the ECU waits in Standby (NotReadyReasons bit 2,\n"
+               "                RouteStatus.NoRoute 1) for a route sent over CAN (tools/send-route)\n"
                "  --speed-kmh: cruise speed, 0..108 (default 30); the route's speed profile stays under it\n"
                "  --closed: a lap (auto: the last point within 1.5 spacings of the first)\n"
                "  --speed-profile: const (default), curvature (v <= sqrt(lat-accel-max / |kappa|), default\n"
@@ -109,6 +113,7 @@ void usage() {
                "  --ready-distance-m 0.1..10 (default 1), --ready-heading-deg 1..90 (default 15): how close to\n"
                "                the path, in place and heading, the car must be to be Ready\n"
                "  --route-id 0..255 (default 0): reported in ControllerDiag\n"
+               "  --frame-epoch 0..15 (default 0): the GNSS_Heading.FrameEpoch the --path route is in\n"
                "  --wheelbase-m 1..6 (default 2.6), --delay-compensation-s 0..0.3 (default 0.05 for lmpc, 0\n"
                "                for the paper's methods), --steer-max-deg 5..25 (default 25): the vehicle\n"
                "                the controller assumes, inside the safety table (docs/integration.md)\n"
@@ -170,6 +175,14 @@ bool parseArgs(int argc, char** argv, Options& o) {
         return false;
       }
       o.route_id = static_cast<int>(v);
+    } else if (std::strcmp(a, "--frame-epoch") == 0 && has_value) {
+      double v = 0;
+      if (!numberOption(a, argv[++i], 0, 15, "", v)) return false;
+      if (v != std::floor(v)) {
+        std::fprintf(stderr, "lmpc-ecu: --frame-epoch: an integer 0..15, not '%s'\n", argv[i]);
+        return false;
+      }
+      o.frame_epoch = static_cast<int>(v);
     } else if (std::strcmp(a, "--wheelbase-m") == 0 && has_value) {
       if (!numberOption(a, argv[++i], 1, 6, "m", o.wheelbase_m)) return false;
     } else if (std::strcmp(a, "--delay-compensation-s") == 0 && has_value) {
@@ -215,8 +228,8 @@ bool parseArgs(int argc, char** argv, Options& o) {
       return false;
     }
   }
-  if (o.path == nullptr || (o.ifname == nullptr && !o.check)) {
-    std::fprintf(stderr, "lmpc-ecu: --path and (unless --check) --can are required\n");
+  if ((o.check && o.path == nullptr) || (o.ifname == nullptr && !o.check)) {
+    std::fprintf(stderr, "lmpc-ecu: --can is required (--check: --path)\n");
     return false;
   }
   return true;
@@ -280,6 +293,8 @@ app::LoopConfig loopConfigOf(const Options& o) {
   cfg.ready_distance_m = static_cast<Scalar>(o.ready_distance_m);
   cfg.ready_heading_rad = degToRad(static_cast<Scalar>(o.ready_heading_deg));
   cfg.route_id = static_cast<std::uint8_t>(o.route_id);
+  cfg.wait_for_route = o.path == nullptr;  // no start-up route: one comes over CAN
+  cfg.frame_epoch = static_cast<std::uint8_t>(o.frame_epoch);
   return cfg;
 }
 
@@ -315,10 +330,11 @@ class Runner {
   void takeRoute(std::uint64_t now_us) {
     if (app::adoptPendingRoute(loop_, routes_, now_us)) {
       const EcuPath& p = loop_.path();
-      std::fprintf(stderr, "lmpc-ecu: route %u in force: %d samples, %.1f m%s, from %.1f m along the route%s\n",
+      std::fprintf(stderr, "lmpc-ecu: route %u in force: %d samples, %.1f m%s, from %.1f m along the route%s, "
+                   "frame epoch %u\n",
                    static_cast<unsigned>(loop_.config().route_id), p.size(), static_cast<double>(p.length_m()),
                    p.closed() ? " (lap)" : "", static_cast<double>(loop_.windowStart_m()),
-                   loop_.moreFollows() ? ", more follows" : "");
+                   loop_.moreFollows() ? ", more follows" : "", static_cast<unsigned>(loop_.frameEpoch()));
     }
     const std::uint32_t refused = routeRefusals(loop_.counters());
     if (refused != reported_refusals_) {
@@ -531,13 +547,20 @@ int run(const Options& o, const EcuPath& path, const RouteOptions& route_options
     }
     return kExitUsage;
   }
-  std::fprintf(stderr, "lmpc-ecu: %s on %s, controller %s, period %d ms, %.1f km/h, path %d points (%.1f m), "
+  char route_text[64];
+  if (path.loaded()) {
+    std::snprintf(route_text, sizeof route_text, "path %d points (%.1f m)", path.size(),
+                  static_cast<double>(path.length_m()));
+  } else {
+    std::snprintf(route_text, sizeof route_text, "no route yet (waits for a route transfer)");
+  }
+  std::fprintf(stderr, "lmpc-ecu: %s on %s, controller %s, period %d ms, %.1f km/h, %s, "
                "reference point %.3f m ahead of the rear axle\n",
                o.lockstep ? "lockstep" : "periodic", o.ifname, app::toString(o.controller), o.period_ms,
-               o.speed_kmh, path.size(), static_cast<double>(path.length_m()),
-               static_cast<double>(cfg.mpc.reference_point_m));
+               o.speed_kmh, route_text, static_cast<double>(cfg.mpc.reference_point_m));
   printVehicle(stderr, "lmpc-ecu: ", cfg);
   auto routes = std::make_unique<EcuRouteReceiver>(loop->faultCounters(), route_options, cfg.route_id);  // start-up heap
+  if (!path.loaded()) routes->startWithoutRoute();
   Runner<app::ControlLoop<Dims, EcuPath>> runner(*loop, *routes, bus, clock, sigs);
   const int rc = o.lockstep ? runner.runLockstep(Dims::kPeriodUs) : runner.runPeriodic(Dims::kPeriodUs);
   printCounters("faults", loop->counters());
@@ -560,14 +583,15 @@ int main(int argc, char** argv) {
   }
   auto path = std::make_unique<EcuPath>();
   std::vector<Scalar> xs(app::kRouteCapacity), ys(app::kRouteCapacity), vs(app::kRouteCapacity);  // start-up only
-  const app::RouteFileResult fr = app::readRouteFile(o.path, {xs.data(), ys.data(), vs.data(), app::kRouteCapacity});
+  const app::RouteFileResult fr = o.path == nullptr ? app::RouteFileResult{}
+                                  : app::readRouteFile(o.path, {xs.data(), ys.data(), vs.data(), app::kRouteCapacity});
   if (fr.status != app::RouteFileStatus::Ok) {
     char msg[512];
     app::formatRouteError(fr, o.path, msg, sizeof msg);
     std::fprintf(stderr, "lmpc-ecu: error: --path %s\n", msg);
     return o.check ? kExitUsage : kExitPath;
   }
-  if (o.profile == SpeedProfile::File && !fr.has_speed) {
+  if (o.path != nullptr && o.profile == SpeedProfile::File && !fr.has_speed) {
     std::fprintf(stderr, "lmpc-ecu: error: --speed-profile file: %s has no speed column (docs/routes.md)\n", o.path);
     return o.check ? kExitUsage : kExitPath;
   }
@@ -577,7 +601,7 @@ int main(int argc, char** argv) {
         o.closed, o.profile, static_cast<Scalar>(o.speed_kmh / 3.6), static_cast<Scalar>(o.lat_accel_max_mps2),
         static_cast<Scalar>(o.accel_max_mps2), static_cast<Scalar>(o.decel_max_mps2), lc.mpc.wheelbase_m,
         lc.mpc.steer_max_rad);
-  {
+  if (o.path != nullptr) {  // the start-up route (without --path: none, one comes over CAN)
     RouteInput in;
     in.x_m = xs.data();
     in.y_m = ys.data();

@@ -64,6 +64,10 @@ struct FaultCounters {
   std::uint32_t route_refused_continuation = 0;  // route transfers refused: a window of a route not in force
   std::uint32_t route_duplicates = 0;  // a RouteSegment repeated with the same index and content: ignored
   std::uint32_t route_frames_ignored = 0;  // route frames outside a transfer (or after its refusal): ignored
+  // Frame epochs (docs/can.md, "Frame epochs"; ControlLoop::pairFrame)
+  std::uint32_t frame_reanchors = 0;  // a fix of a newer GNSS frame epoch: the frames' offset measured
+  std::uint32_t frame_moves = 0;  // a route of the newer epoch adopted: the loop's state moved into its frame
+  std::uint32_t frame_epoch_unpaired = 0;  // fixes of an epoch with no known offset to the route's: not used
 };
 
 // Every counter by name, in declaration order (logs, the SIL's JSON).
@@ -122,6 +126,9 @@ inline constexpr FaultCounterField kFaultCounterFields[] = {
     {"route_refused_continuation", &FaultCounters::route_refused_continuation},
     {"route_duplicates", &FaultCounters::route_duplicates},
     {"route_frames_ignored", &FaultCounters::route_frames_ignored},
+    {"frame_reanchors", &FaultCounters::frame_reanchors},
+    {"frame_moves", &FaultCounters::frame_moves},
+    {"frame_epoch_unpaired", &FaultCounters::frame_epoch_unpaired},
 };
 static_assert(sizeof(FaultCounters) == sizeof(kFaultCounterFields) / sizeof(kFaultCounterFields[0]) * sizeof(std::uint32_t),
               "every counter has its name");

@@ -164,11 +164,13 @@ InputSnapshot InputStage::take(std::uint64_t now_us, bool check_timeouts, FaultC
     have_fix_ = true;
     fix_pose_ = s.gnss_pose;
     fix_stamp_us_ = pair_us;
+    fix_epoch_ = pair_heading_.frame_epoch;
   } else {
     s.gnss_pose.setConstant(std::numeric_limits<Scalar>::quiet_NaN());
   }
   if (have_fix_) {
     s.last_fix_pose = fix_pose_;
+    s.fix_frame_epoch = fix_epoch_;
     s.fix_age_us = now_us > fix_stamp_us_ ? now_us - fix_stamp_us_ : 0;
   }
   s.gnss_between_fixes = !s.gnss_fresh && !gnss_arrived && !s.gnss_rejected && !s.gnss_timeout && have_fix_ &&

@@ -66,6 +66,9 @@ struct InputSnapshot {
   State last_fix_pose = State::Zero();
   std::uint64_t fix_age_us = UINT64_MAX;
   std::uint64_t odometry_age_us = UINT64_MAX;  // since the last accepted Odometry
+  // GNSS_Heading.FrameEpoch of the latest complete fix (gnss_pose when fresh, last_fix_pose):
+  // the local frame its position is in (docs/can.md, "Frame epochs").
+  std::uint8_t fix_frame_epoch = 0;
 };
 
 // What one control period delivered of VehicleRequest (docs/integration.md). Engage and
@@ -131,6 +134,7 @@ class InputStage {
   bool have_fix_ = false;
   State fix_pose_ = State::Zero();
   std::uint64_t fix_stamp_us_ = 0;
+  std::uint8_t fix_epoch_ = 0;  // FrameEpoch of fix_pose_
   protocol::GnssPosition pos_{};
   protocol::GnssHeading heading_{};
   protocol::Odometry odo_{};

@@ -26,14 +26,16 @@ std::size_t drainBus(hal::CanBus& bus, Loop& loop, Routes& routes, std::uint64_t
 }
 
 // Between two steps: the receiver's timeout, then an accepted route handed to the loop. Returns
-// true when the loop took a new route (its next step follows it).
+// true when the loop took a new route (its next step follows it). A route of a GNSS frame epoch
+// the engaged loop cannot pair yet (no fix of that epoch so far: ControlLoop::canAdoptFrame)
+// stays pending in the receiver until one arrives; a newer transfer replaces it.
 template <class Loop, class Routes>
 bool adoptPendingRoute(Loop& loop, Routes& routes, std::uint64_t now_us) {
   routes.poll(now_us);
-  if (!routes.pending()) return false;
+  if (!routes.pending() || !loop.canAdoptFrame(routes.pendingFrameEpoch())) return false;
   typename Routes::Handover h;
   if (!routes.takePending(h)) return false;
-  return loop.adoptRoute(*h.path, h.route_id, h.window_start_m, h.more_follows);
+  return loop.adoptRoute(*h.path, h.route_id, h.window_start_m, h.more_follows, h.frame_epoch);
 }
 
 // After a step: RouteStatus, admitted by the transmit gate like the loop's own frames.

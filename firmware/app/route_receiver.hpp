@@ -64,6 +64,7 @@ struct RouteHandover {
   bool continuation = false;   // the next window of the route in force
   Scalar window_start_m = 0;   // arc length of the path's first sample along the whole route
   bool more_follows = false;   // a window: the route goes on past its end
+  std::uint8_t frame_epoch = 0;  // the GNSS frame epoch of the points (RouteHeader.FrameEpoch)
 };
 
 // RawCapacity: points per transfer (at most 4095, the SegmentCount field). The conditioner's
@@ -80,6 +81,9 @@ class RouteReceiver {
   // the receiver sets closed, the profile (File) and stop_at_end per transfer.
   RouteReceiver(FaultCounters& counters, const RouteOptions& options, std::uint8_t route_id_in_force)
       : c_(counters), opt_(options), active_id_(route_id_in_force) {}
+  // No route in force (lmpc-ecu without --path): RouteStatus.NoRoute is 1 until a route is taken,
+  // and a Continuation has nothing to continue (NotContinuation).
+  void startWithoutRoute() { have_route_ = false; }
   RouteReceiver(const RouteReceiver&) = delete;
   RouteReceiver& operator=(const RouteReceiver&) = delete;
 
@@ -121,6 +125,7 @@ class RouteReceiver {
     pending_ = false;
     in_force_ = standby();
     active_id_ = pending_h_.route_id;
+    have_route_ = true;
     h = pending_h_;
     h.path = &paths_[in_force_];
     return true;
@@ -133,6 +138,9 @@ class RouteReceiver {
   std::uint8_t routeIdInForce() const { return active_id_; }
   const RouteReport& lastReport() const { return report_; }  // of the last conditioning
   bool pending() const { return pending_; }
+  // The frame epoch of the accepted route not yet taken (meaningful while pending()).
+  std::uint8_t pendingFrameEpoch() const { return pending_h_.frame_epoch; }
+  bool hasRouteInForce() const { return have_route_; }
 
   // RouteStatus of this step: progress_m along the whole route, ahead_m left in the window.
   hal::CanFrame statusFrame(Scalar progress_m, Scalar ahead_m) {
@@ -142,8 +150,9 @@ class RouteReceiver {
     v.v[protocol::signalIndex(s, "RouteRxState")] = static_cast<double>(state_);
     v.v[protocol::signalIndex(s, "LastRefusal")] = static_cast<double>(last_refusal_);
     v.v[protocol::signalIndex(s, "Transfers")] = transfers_ & 0x3Fu;
-    v.v[protocol::signalIndex(s, "Progress")] = saturate(progress_m, 1677721.5);
+    v.v[protocol::signalIndex(s, "Progress")] = saturate(progress_m, 838860.7);
     v.v[protocol::signalIndex(s, "WindowAhead")] = std::floor(saturate(ahead_m, 255));
+    v.v[protocol::signalIndex(s, "NoRoute")] = have_route_ ? 0 : 1;
     hal::CanFrame f;
     if (protocol::encodeFrame(s, v, tx_counter_, f) != protocol::Status::Ok) {
       bump(c_.command_rejected);
@@ -181,6 +190,7 @@ class RouteReceiver {
     closed_ = raw(v, s, "Closed") != 0;
     more_ = raw(v, s, "MoreFollows") != 0;
     cont_ = raw(v, s, "Continuation") != 0;
+    epoch_ = static_cast<std::uint8_t>(raw(v, s, "FrameEpoch"));
     count_ = static_cast<int>(raw(v, s, "SegmentCount"));
     const std::int64_t start_raw = raw(v, s, "WindowStart");
     window_start_m_ = static_cast<Scalar>(get(v, s, "WindowStart"));
@@ -189,11 +199,12 @@ class RouteReceiver {
     next_ = 0;
     crc_ = Crc32{};
     crc_.add(id_);
-    crc_.add(static_cast<std::uint8_t>((closed_ ? 1u : 0u) | (more_ ? 2u : 0u) | (cont_ ? 4u : 0u)));
+    crc_.add(static_cast<std::uint8_t>((closed_ ? 1u : 0u) | (more_ ? 2u : 0u) | (cont_ ? 4u : 0u) |
+                                       static_cast<unsigned>(epoch_ << 3)));
     crc_.addLe(static_cast<std::uint32_t>(count_), 2);
     crc_.addLe(static_cast<std::uint32_t>(start_raw), 4);
     if (count_ > RawCapacity || (closed_ && (more_ || cont_))) refuse(RouteRefusal::TooLong);
-    else if (cont_ && id_ != active_id_) refuse(RouteRefusal::NotContinuation);
+    else if (cont_ && (!have_route_ || id_ != active_id_)) refuse(RouteRefusal::NotContinuation);
   }
 
   void onStart(const protocol::SignalValues& v) {
@@ -258,6 +269,7 @@ class RouteReceiver {
 
   // Like a loaded file: the same conditioner and checks, into the standby buffer.
   void condition() {
+    pending_ = false;  // a route not yet taken is replaced: its buffer is written now
     RouteOptions o = opt_;
     o.closed = closed_ ? ClosedMode::Closed : ClosedMode::Open;
     o.profile = SpeedProfile::File;
@@ -278,6 +290,7 @@ class RouteReceiver {
     pending_h_.continuation = cont_;
     pending_h_.window_start_m = window_start_m_;
     pending_h_.more_follows = more_;
+    pending_h_.frame_epoch = epoch_;
     pending_ = true;
     state_ = RouteRxState::Accepted;
     last_refusal_ = RouteRefusal::None;
@@ -315,6 +328,7 @@ class RouteReceiver {
   // The transfer in progress.
   std::uint8_t id_ = 0;
   bool closed_ = false, more_ = false, cont_ = false, have_start_ = false;
+  std::uint8_t epoch_ = 0;
   int count_ = 0, next_ = 0;
   Scalar window_start_m_ = 0;
   std::int64_t x_mm_ = 0, y_mm_ = 0;
@@ -327,6 +341,7 @@ class RouteReceiver {
   // The two route buffers: in_force_ is the loop's (-1: the route given at start-up, not here).
   PathT paths_[2];
   int in_force_ = -1;
+  bool have_route_ = true;  // false: started without one, none taken yet
   bool pending_ = false;
   RouteHandover<PathT> pending_h_;
 };

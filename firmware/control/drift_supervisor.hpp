@@ -34,6 +34,10 @@ class DriftSupervisor {
     robust_.reset();
   }
 
+  // The local frame moved by (dx_m, dy_m) (RobustSupervisor::moveFrame); the paper's keeps no
+  // position between steps (it is given the previous estimate).
+  void moveFrame(Scalar dx_m, Scalar dy_m) { robust_.moveFrame(dx_m, dy_m); }
+
   // A restart after a safe stop from where the car stands: the robust supervisor keeps what it
   // knows and judges the next fixes against the pose carried through the stop
   // (RobustSupervisor::restart); the paper's has no rule for it and starts afresh.

@@ -99,6 +99,24 @@ class Lmpc {
     mpc_.forgetRouteProgress();
   }
 
+  // The local frame moved: a position p of the old frame is p + (dx_m, dy_m) in the new one (a
+  // re-anchored GNSS frame paired with its route, app::ControlLoop, docs/can.md "Frame epochs").
+  // The estimate and every stored position of the supervisor, the odometry monitor and the
+  // identification move with it; the MPC forgets its plan (as for a new route). The car did not
+  // move: nothing is judged, the identified model and the supervisor's state are kept.
+  void moveFrame(Scalar dx_m, Scalar dy_m) {
+    estimate_(kX) += dx_m;
+    estimate_(kY) += dy_m;
+    for (State* s : {&result_.estimate, &result_.verdict.estimate, &pending_.pose}) {
+      (*s)(kX) += dx_m;
+      (*s)(kY) += dy_m;
+    }
+    supervisor_.moveFrame(dx_m, dy_m);
+    odometry_monitor_.moveFrame(dx_m, dy_m);
+    adaptation_.moveFrame(dx_m, dy_m);
+    newRoute();
+  }
+
   // Off: the paper's plain MPC behind the same interface (the comparison method of Tables 3
   // and 4): every finite measurement is used as it is; a non-finite one keeps the last pose.
   void setSupervision(bool on) { supervised_ = on; }

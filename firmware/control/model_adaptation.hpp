@@ -94,6 +94,11 @@ class ModelAdaptation {
       : l_(wheelbase_m), p_(p) {}
 
   void reset() { *this = ModelAdaptation(l_, p_); }
+  // The local frame moved by (dx_m, dy_m): the previous fix with it.
+  void moveFrame(Scalar dx_m, Scalar dy_m) {
+    prev_(kX) += dx_m;
+    prev_(kY) += dy_m;
+  }
   const ModelCorrection& correction() const { return c_; }
   const AdaptationCounters& counters() const { return n_; }
 

@@ -107,6 +107,11 @@ class OdometryMonitor {
   }
 
   void reset() { *this = OdometryMonitor(wheelbase_m_, p_); }
+  // The local frame moved by (dx_m, dy_m): the last fix with it (the intervals are differences).
+  void moveFrame(Scalar dx_m, Scalar dy_m) {
+    last_fix_(kX) += dx_m;
+    last_fix_(kY) += dy_m;
+  }
 
   // fix: the GNSS pose of this step (non-finite: none); a fix equal to the previous one is not
   // new. odo: odometry sample of this step; steer_rad: measured road-wheel angle (NaN: none);

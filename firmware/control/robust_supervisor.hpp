@@ -60,6 +60,15 @@ class RobustSupervisor {
 
   // Forgets all history, including a latched safe-stop request.
   void reset() { *this = RobustSupervisor(estimator_.model(), params_); }
+  // The local frame moved (a re-anchored GNSS frame paired with its route, docs/can.md "Frame
+  // epochs"): every stored position is moved by (dx_m, dy_m); gates, tests and bounds are
+  // differences and stay. Nothing is judged: the car did not move.
+  void moveFrame(Scalar dx_m, Scalar dy_m) {
+    last_meas_(kX) += dx_m;
+    last_meas_(kY) += dy_m;
+    anchor_(kX) += dx_m;
+    anchor_(kY) += dy_m;
+  }
 
   // A restart after a safe stop, from where the car stands (Lmpc::restart; docs/supervisor.md
   // "Restart"): the safe-stop latch and the budgets are cleared, everything known about the pose

@@ -107,6 +107,7 @@ inline constexpr SignalSpec kGnssHeadingSignals[] = {
     {"HeadingQuality", 12, 4, false, 1, 0, 0, 3, "", LMPC_ENUM(kHeadingQualityNames)},
     {"Heading", 16, 20, true, 0.00001, 0, -3.1416, 3.1416, "rad"},
     {"HeadingAccuracy", 36, 16, false, 0.0001, 0, 0, 6.5535, "rad"},
+    {"FrameEpoch", 52, 4, false, 1, 0, 0, 15, ""},  // the local frame of the fix (docs/can.md)
 };
 inline constexpr SignalSpec kOdometrySignals[] = {
     LMPC_E2E_SIGNALS,
@@ -172,6 +173,7 @@ inline constexpr SignalSpec kRouteHeaderSignals[] = {
     {"Continuation", 22, 1, false, 1, 0, 0, 1, "", LMPC_ENUM(kNoYesNames)},
     {"SegmentCount", 24, 12, false, 1, 0, 1, 4095, ""},
     {"WindowStart", 36, 24, false, 0.1, 0, 0, 1677721.5, "m"},
+    {"FrameEpoch", 60, 4, false, 1, 0, 0, 15, ""},  // the local frame of the points (docs/can.md)
 };
 inline constexpr SignalSpec kRouteStartSignals[] = {
     LMPC_E2E_SIGNALS,
@@ -198,8 +200,9 @@ inline constexpr SignalSpec kRouteStatusSignals[] = {
     {"RouteRxState", 20, 2, false, 1, 0, 0, 3, "", LMPC_ENUM(kRouteRxStateNames)},
     {"LastRefusal", 22, 4, false, 1, 0, 0, 8, "", LMPC_ENUM(kRouteRefusalNames)},
     {"Transfers", 26, 6, false, 1, 0, 0, 63, ""},
-    {"Progress", 32, 24, false, 0.1, 0, 0, 1677721.5, "m"},
+    {"Progress", 32, 23, false, 0.1, 0, 0, 838860.7, "m"},
     {"WindowAhead", 56, 8, false, 1, 0, 0, 255, "m"},
+    {"NoRoute", 55, 1, false, 1, 0, 0, 1, ""},  // no route in force yet (lmpc-ecu without --path)
 };
 // SIL only: the harness's clock in lockstep runs (lmpc-ecu --lockstep steps on it).
 inline constexpr SignalSpec kSilTickSignals[] = {

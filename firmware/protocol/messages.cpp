@@ -32,14 +32,17 @@ template <> struct Mapping<GnssPosition> {
 template <> struct Mapping<GnssHeading> {
   static constexpr const FrameSpec& f = kGnssHeading;
   static constexpr std::uint8_t kQ = idx(f, "HeadingQuality"), kH = idx(f, "Heading"),
-                                kAcc = idx(f, "HeadingAccuracy");
-  static_assert(found(f, kQ, kH, kAcc));
+                                kAcc = idx(f, "HeadingAccuracy"), kEpoch = idx(f, "FrameEpoch");
+  static_assert(found(f, kQ, kH, kAcc) && found(f, kEpoch));
   static void put(const GnssHeading& m, SignalValues& s) {
     s.v[kQ] = static_cast<double>(m.quality);
     s.v[kH] = m.heading_rad;
     s.v[kAcc] = m.heading_accuracy_rad;
+    s.v[kEpoch] = m.frame_epoch;
   }
-  static GnssHeading get(const SignalValues& s) { return {s.v[kH], s.v[kAcc], toEnum<HeadingQuality>(s.v[kQ])}; }
+  static GnssHeading get(const SignalValues& s) {
+    return {s.v[kH], s.v[kAcc], toEnum<HeadingQuality>(s.v[kQ]), static_cast<std::uint8_t>(s.v[kEpoch])};
+  }
 };
 
 template <> struct Mapping<Odometry> {

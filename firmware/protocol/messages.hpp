@@ -22,6 +22,7 @@ struct GnssHeading {
   double heading_rad = 0;           // (-pi, pi], wrap before encoding
   double heading_accuracy_rad = 0;  // 1-sigma
   HeadingQuality quality = HeadingQuality::None;
+  std::uint8_t frame_epoch = 0;  // the GNSS node's local frame, 0..15 (docs/can.md, "Frame epochs")
 };
 
 struct Odometry {

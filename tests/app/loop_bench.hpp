@@ -39,9 +39,10 @@ struct FrameSource {
     c_pos = protocol::nextCounter(c_pos);
     return stamped(e, t_us);
   }
-  hal::CanFrame heading(double phi_rad, std::uint64_t t_us) {
+  hal::CanFrame heading(double phi_rad, std::uint64_t t_us, std::uint8_t frame_epoch = 0) {
     const auto e = protocol::encode(
-        protocol::GnssHeading{wrapAngle(phi_rad), 0.001, protocol::HeadingQuality::DualAntennaFixed}, c_head);
+        protocol::GnssHeading{wrapAngle(phi_rad), 0.001, protocol::HeadingQuality::DualAntennaFixed, frame_epoch},
+        c_head);
     c_head = protocol::nextCounter(c_head);
     return stamped(e, t_us);
   }
@@ -138,8 +139,8 @@ struct Bench {
   Decoded tick() {
     const std::uint64_t rx_us = now_us - rx_lead_us;
     if (send_gnss) {
-      loop->onFrame(src.position(car.x_m + gnss_offset_m, car.y_m, rx_us));
-      loop->onFrame(src.heading(car.phi_rad, rx_us));
+      loop->onFrame(src.position(car.x_m + gnss_offset_m, car.y_m + gnss_offset_y_m, rx_us));
+      loop->onFrame(src.heading(car.phi_rad, rx_us, frame_epoch));
     }
     const double odo_v = std::isfinite(odometry_speed_mps) ? odometry_speed_mps : car.v_mps;
     if (send_odometry) loop->onFrame(src.odometry(odo_v, car.yawRate(), car.steer_rad, rx_us));
@@ -165,6 +166,8 @@ struct Bench {
   bool send_request = false;         // VehicleRequest each period (the lifecycle tests)
   protocol::VehicleRequest request{false, false, false, 80};
   double gnss_offset_m = 0;
+  double gnss_offset_y_m = 0;     // with gnss_offset_m: the GNSS frame's origin moved (a re-anchor)
+  std::uint8_t frame_epoch = 0;   // GNSS_Heading.FrameEpoch sent
   double odometry_speed_mps = std::nan("");  // finite: the wheel speed sent instead of the car's
   Decoded last;
   const StepOutput* last_out = nullptr;  // the loop's output of the last tick (valid until the next)

@@ -31,6 +31,7 @@ struct RouteTransfer {
   bool closed = false, more_follows = false, continuation = false;
   double window_start_m = 0;
   std::vector<RoutePoint> points;
+  std::uint8_t frame_epoch = 0;  // RouteHeader.FrameEpoch: the GNSS frame the points are in
 };
 
 class RouteSender {
@@ -45,13 +46,15 @@ class RouteSender {
     const int n = static_cast<int>(t.points.size());
     const std::int64_t ws = std::llround(t.window_start_m / 0.1);
     b.push_back(t.route_id);
-    b.push_back(static_cast<std::uint8_t>((t.closed ? 1 : 0) | (t.more_follows ? 2 : 0) | (t.continuation ? 4 : 0)));
+    b.push_back(static_cast<std::uint8_t>((t.closed ? 1 : 0) | (t.more_follows ? 2 : 0) | (t.continuation ? 4 : 0) |
+                                          ((t.frame_epoch & 0xF) << 3)));
     le(n, 2);
     le(ws, 4);
     out.push_back(make(protocol::kRouteHeader, {{"RouteId", double(t.route_id)}, {"Closed", t.closed ? 1.0 : 0.0},
                                                  {"MoreFollows", t.more_follows ? 1.0 : 0.0},
                                                  {"Continuation", t.continuation ? 1.0 : 0.0},
-                                                 {"SegmentCount", double(n)}, {"WindowStart", double(ws) * 0.1}}));
+                                                 {"SegmentCount", double(n)}, {"WindowStart", double(ws) * 0.1},
+                                                 {"FrameEpoch", double(t.frame_epoch)}}));
     const std::int64_t x0 = n > 0 ? std::llround(t.points[0].x_m * 1000) : 0;
     const std::int64_t y0 = n > 0 ? std::llround(t.points[0].y_m * 1000) : 0;
     le(x0, 4);

@@ -80,10 +80,10 @@ void printSamples() {
          {{"PosX", 1234.567}, {"PosY", -4321.001}, {"FixQuality", 4}});
   sample(GnssPosition{-8388.608, 8388.607, FixQuality::DeadReckoning}, 14,
          {{"PosX", -8388.608}, {"PosY", 8388.607}, {"FixQuality", 5}});
-  sample(GnssHeading{-3.14159, 0.0123, HeadingQuality::DualAntennaFixed}, 7,
-         {{"Heading", -3.14159}, {"HeadingAccuracy", 0.0123}, {"HeadingQuality", 3}});
-  sample(GnssHeading{3.1416, 6.5535, HeadingQuality::None}, 1,
-         {{"Heading", 3.1416}, {"HeadingAccuracy", 6.5535}, {"HeadingQuality", 0}});
+  sample(GnssHeading{-3.14159, 0.0123, HeadingQuality::DualAntennaFixed, 15}, 7,
+         {{"Heading", -3.14159}, {"HeadingAccuracy", 0.0123}, {"HeadingQuality", 3}, {"FrameEpoch", 15}});
+  sample(GnssHeading{3.1416, 6.5535, HeadingQuality::None, 0}, 1,
+         {{"Heading", 3.1416}, {"HeadingAccuracy", 6.5535}, {"HeadingQuality", 0}, {"FrameEpoch", 0}});
   sample(Odometry{13.89, -0.4321, 0.25}, 3, {{"WheelSpeed", 13.89}, {"YawRate", -0.4321}, {"SteerAngle", 0.25}});
   sample(Odometry{-20, 3, -1}, 9, {{"WheelSpeed", -20}, {"YawRate", 3}, {"SteerAngle", -1}});
   sample(SteeringCommand{-0.1234}, 5, {{"SteerAngleCmd", -0.1234}});
@@ -136,13 +136,13 @@ void printSamples() {
           {"RequestTimeout", 1}, {"RequestRejected", 0}, {"SpeedLimited", 1}, {"RouteId", 255}});
   // The route frames have no message struct: encoded through the table-driven codec by name.
   generic(kRouteHeader, 3, {{"RouteId", 200}, {"Closed", 0}, {"MoreFollows", 1}, {"Continuation", 1},
-                            {"SegmentCount", 4095}, {"WindowStart", 7890.3}});
+                            {"SegmentCount", 4095}, {"WindowStart", 7890.3}, {"FrameEpoch", 9}});
   generic(kRouteStart, 4, {{"StartX", -8388.608}, {"StartY", 1234.567}});
   generic(kRouteSegment, 5, {{"SegmentIndex", 17}, {"DeltaX", -32.768}, {"DeltaY", 1.001}, {"Speed", 8.375}});
   generic(kRouteSegment, 14, {{"SegmentIndex", 4095}, {"DeltaX", 32.767}, {"DeltaY", -0.5}, {"Speed", 31.875}});
   generic(kRouteEnd, 6, {{"RouteId", 7}, {"SegmentCount", 120}, {"Checksum", 4023233417.0}});
   generic(kRouteStatus, 9, {{"RouteId", 42}, {"RouteRxState", 3}, {"LastRefusal", 4}, {"Transfers", 43},
-                            {"Progress", 8000.4}, {"WindowAhead", 255}});
+                            {"Progress", 8000.4}, {"WindowAhead", 255}, {"NoRoute", 1}});
   std::printf("\n]\n");
 }
 

@@ -113,7 +113,8 @@ class Ecu:
     def __init__(self, binary, path_csv, extra, workdir, name):
         self.err_path = os.path.join(workdir, name + ".stderr")
         self.err = open(self.err_path, "w")
-        self.p = subprocess.Popen([binary, "--can", IFACE, "--path", path_csv, *extra], stderr=self.err)
+        path = ["--path", path_csv] if path_csv else []  # None: no start-up route (routes-none)
+        self.p = subprocess.Popen([binary, "--can", IFACE, *path, *extra], stderr=self.err)
         deadline = time.monotonic() + 20
         while " on " + IFACE not in open(self.err_path).read():
             if self.p.poll() is not None or time.monotonic() > deadline:
@@ -770,8 +771,15 @@ def routes_stream(veh, tx, sr, work):
     import argparse as ap_
     import contextlib
     import io
-    ns = ap_.Namespace(window_points=60, lookahead_m=30, behind_m=10, route_id=15, corrupt=None, frame_gap_ms=1.0,
-                       timeout_s=10)
+    # Margin on a loaded one-vCPU guest: the car at VehicleRequest.SpeedLimit 5 m/s while it
+    # streams, the next window asked for 40 m before the window's end (8 s at 5 m/s), and the
+    # window's 63 frames sent without sleeps (the ECU reads up to 256 a period): the sender is
+    # paced by RouteStatus alone (Transfers for the verdict, WindowAhead for the next window).
+    veh.request["SpeedLimit"] = 5.0
+    with veh.lock:
+        k0 = len(veh.log)
+    ns = ap_.Namespace(window_points=60, lookahead_m=40, behind_m=10, route_id=15, corrupt=None, frame_gap_ms=0.0,
+                       timeout_s=20)
     res, buf = [], io.StringIO()
 
     def streamer():
@@ -788,10 +796,131 @@ def routes_stream(veh, tx, sr, work):
     ex, ey = veh.car.antenna()
     gap = math.hypot(ex - pts[-1][0], ey - pts[-1][1])
     windows = out_w.count("accepted")
+    veh.request["SpeedLimit"] = 80
+    with veh.lock:
+        log = veh.log[k0:]
+    # The margin the sender kept: the least window left ahead of the car while a window with more
+    # to follow was in force (RouteStatus of route 15 before RouteComplete), and whether the car
+    # ever slowed for a window's end (ControllerDiag SpeedLimited is the VehicleRequest cap only).
+    ahead = [e[2]["WindowAhead"] for e in log if e[1] == "RouteStatus" and e[2] and int(e[2]["RouteId"]) == 15]
+    k_end = next((k for k, e in enumerate(log) if e[1] == "ControllerDiag" and e[2] and int(e[2]["EcuState"]) == 5),
+                 len(log))
+    ahead_before_last = [e[2]["WindowAhead"] for e in log[:k_end] if e[1] == "RouteStatus" and e[2] and
+                         int(e[2]["RouteId"]) == 15]
+    margin = min(ahead_before_last[: max(0, len(ahead_before_last) - 60)], default=float("nan"))
+    print(f"     stream: {len(ahead)} RouteStatus of route 15; least WindowAhead before the last window "
+          f"{margin} m", flush=True)
+    print("     " + out_w.strip().replace("\n", "\n     "), flush=True)
     check(rc_w == 0 and windows >= 4 and end is not None and end["RouteId"] == 15 and gap < 2.0,
           f"routes: 250 m streamed in {windows} windows of 60 points (exit {rc_w}), RouteComplete "
           f"{end is not None} at the end, {gap:.2f} m from its last point")
     return windows
+
+
+def routes_none(a, dec, path_csv, work):
+    """lmpc-ecu without --path: Standby with NotReadyReasons bit 2 and RouteStatus.NoRoute 1, no
+    command frame (an Engage edge is refused), until a route sent over CAN is adopted; then Ready,
+    engaged by Engage, on the route."""
+    vx = load_vehicle_example()
+    ecu = Ecu(a.ecu, None, ["--rt", "--speed-kmh", "20"], work, "routes-none")
+    veh = vx.Vehicle(a.dbc, IFACE, vx.Car(0.0, 0.0, 0.0))
+    veh.start()
+    sb = veh.wait_diag(lambda d: int(d["EcuState"]) == 1 and int(d["NotReadyReasons"]) & 4, 10)
+    time.sleep(1.0)
+    veh.request["Engage"] = 1  # refused: no route
+    time.sleep(1.0)
+    veh.request["Engage"] = 0
+    time.sleep(0.5)
+    with veh.lock:
+        before = list(veh.log)
+    states = {int(e[2]["EcuState"]) for e in before if e[1] == "ControllerDiag" and e[2]}
+    nst = [e[2] for e in before if e[1] == "RouteStatus" and e[2]]
+    cmds = sum(1 for e in before if e[1] in ("SteeringCommand", "SpeedCommand"))
+    check(sb is not None and states == {1} and cmds == 0 and nst and all(int(s["NoRoute"]) == 1 for s in nst),
+          f"routes-none: without --path: EcuState {sorted(states)} (Standby only), NotReadyReasons "
+          f"{sb and int(sb['NotReadyReasons'])}, {len(nst)} RouteStatus all NoRoute 1, {cmds} command frames "
+          f"(an Engage edge was sent)")
+    sr = importlib_load("send_route", SEND_ROUTE)
+    tx = sr.RouteSender(a.dbc, IFACE)
+    n0 = tx.transfers()
+    tx.transfer([(-20.0 + i, 0.0, 20 / 3.6) for i in range(400)], 21)
+    ok, st = tx.wait_verdict(n0, 10)
+    ready = veh.wait_diag(lambda d: int(d["EcuState"]) == 6, 5)
+    veh.request["Engage"] = 1
+    eng = veh.wait_diag(lambda d: int(d["EcuState"]) == 2, 3)
+    time.sleep(4)
+    ax, ay = veh.car.antenna()
+    st2 = tx.poll(0.5)
+    rc, counters, text = ecu.stop()
+    veh.stop()
+    tx.bus.shutdown()
+    check(ok and ready is not None and ready["RouteId"] == 21 and eng is not None and st2 is not None and
+          int(st2["NoRoute"]) == 0 and int(st2["RouteId"]) == 21 and ax > 2 and abs(ay) < 0.1 and
+          counters.get("engage_refused", 0) >= 1 and "no route yet" in text,
+          f"routes-none: route 21 accepted {ok}, then Ready {ready is not None}, engaged {eng is not None}; "
+          f"RouteStatus NoRoute {st2 and int(st2['NoRoute'])} RouteId {st2 and int(st2['RouteId'])}; car at "
+          f"x {ax:.1f} y {ay:.3f} m; engage_refused {counters.get('engage_refused')}")
+
+
+def routes_reanchor(a, dec, path_csv, work):
+    """A re-anchored GNSS frame paired with its route (docs/can.md, "Frame epochs"): driving at
+    30 km/h on the start-up route (epoch 0), the GNSS node moves its origin by (300, -50) m and
+    sends FrameEpoch 1; then tools/send-route's code sends the same line in the new frame with
+    FrameEpoch 1. No drift verdict, no safe stop, no step in the steering command."""
+    vx = load_vehicle_example()
+    ecu = Ecu(a.ecu, path_csv, ["--rt", "--speed-kmh", "30", "--route-id", "9"], work, "routes-reanchor")
+    veh = vx.Vehicle(a.dbc, IFACE, vx.Car(0.0, 0.0, 0.0))
+    veh.start()
+    veh.wait_diag(lambda d: int(d["EcuState"]) == 6, 10)
+    time.sleep(0.5)
+    veh.request["Engage"] = 1
+    eng = veh.wait_diag(lambda d: int(d["EcuState"]) == 2, 3)
+    time.sleep(4)
+    sr = importlib_load("send_route", SEND_ROUTE)
+    tx = sr.RouteSender(a.dbc, IFACE)
+    with veh.lock:
+        k0 = len(veh.log)
+    ox, oy = 300.0, -50.0
+    veh.gnss_frame = (ox, oy, 1)  # the GNSS node re-anchors
+    time.sleep(0.3)
+    x0 = veh.car.antenna()[0]
+    n0 = tx.transfers()
+    tx.transfer([(x0 - 20 + i - ox, 0.0 - oy, 30 / 3.6) for i in range(600)], 22, frame_epoch=1)
+    ok, st = tx.wait_verdict(n0, 10)
+    time.sleep(5)
+    ys = [veh.car.antenna()[1]]
+    t_stop = time.time()  # the log's stamps are the socket's (wall clock): before the SIGTERM ramp
+    rc, counters, text = ecu.stop()
+    veh.stop()
+    tx.bus.shutdown()
+    with veh.lock:
+        after = [e for e in veh.log[k0:] if e[0] < t_stop]
+    verdicts = {int(e[2]["Verdict"]) for e in after if e[1] == "ControllerStatus" and e[2]}
+    states = [int(e[2]["EcuState"]) for e in after if e[1] == "ControllerDiag" and e[2]]
+    ids = [int(e[2]["RouteId"]) for e in after if e[1] == "ControllerDiag" and e[2]]
+    steer = [e[2]["SteerAngleCmd"] for e in after if e[1] == "SteeringCommand" and e[2]]
+    step = max((abs(b - c) for b, c in zip(steer, steer[1:])), default=float("nan"))
+    active = states
+    st_after = [e[2] for e in after if e[1] == "ControllerStatus" and e[2]]
+    with veh.lock:
+        pre = {int(e[2]["Verdict"]) for e in veh.log[:k0] if e[1] == "ControllerStatus" and e[2]}
+    print(f"     Verdicts before the switch (engaged on route 9): {sorted(pre)}", flush=True)
+    bad = next((k for k, s in enumerate(st_after) if int(s["Verdict"]) != 1), None)
+    if bad is not None:
+        s = st_after[bad]
+        print(f"     first ControllerStatus not Trusted: {bad} of {len(st_after)} after the switch, Verdict "
+              f"{int(s['Verdict'])} DriftReasons {int(s['DriftReasons'])} DeadReckoningTime "
+              f"{s['DeadReckoningTime']} FaultFlags {int(s['FaultFlags'])}", flush=True)
+    print("     " + "\n     ".join(ln for ln in text.splitlines() if "late" in ln or "route" in ln)[:1500], flush=True)
+    check(eng is not None and ok and 22 in ids and verdicts == {1} and all(s == 2 for s in active) and
+          step < 0.01 and abs(ys[0]) < 0.1 and
+          counters.get("frame_reanchors") == 1 and counters.get("frame_moves") == 1 and
+          counters.get("frame_epoch_unpaired", 0) == 0,
+          f"routes-reanchor: GNSS frame moved by ({ox}, {oy}) m, epoch 1; route 22 in that frame accepted {ok}; "
+          f"after it: Verdicts {sorted(verdicts)}, EcuState Active throughout {all(s == 2 for s in active)}, "
+          f"largest steering step {step:.4f} rad, car y {ys[0]:.3f} m; frame_reanchors "
+          f"{counters.get('frame_reanchors')} frame_moves {counters.get('frame_moves')} frame_epoch_unpaired "
+          f"{counters.get('frame_epoch_unpaired')}")
 
 
 def importlib_load(name, path):
@@ -821,7 +950,8 @@ def main():
             t0 = time.monotonic()
             {"equality": equality, "periodic": periodic, "outages": outages, "replay": replay,
              "faults": faults, "lifecycle": lifecycle, "routes": routes,
-             "routes-stream": lambda *x: routes(*x, stream=True)}[part](a, dec, path_csv, work)
+             "routes-stream": lambda *x: routes(*x, stream=True), "routes-none": routes_none,
+             "routes-reanchor": routes_reanchor}[part](a, dec, path_csv, work)
             print(f"     {part}: {time.monotonic() - t0:.1f} s", flush=True)
     print(f"{results.count(True)} passed, {results.count(False)} failed")
     return 0 if results and all(results) else 1
