@@ -85,6 +85,18 @@ bool numberOption(const char* name, const char* text, double lo, double hi, cons
   return true;
 }
 
+// An integer option in [lo, hi]; false (and a message) otherwise.
+bool integerOption(const char* name, const char* text, int lo, int hi, int& out) {
+  double v = 0;
+  if (!numberOption(name, text, lo, hi, "", v)) return false;
+  if (v != std::floor(v)) {
+    std::fprintf(stderr, "lmpc-ecu: %s: an integer %d..%d, not '%s'\n", name, lo, hi, text);
+    return false;
+  }
+  out = static_cast<int>(v);
+  return true;
+}
+
 void usage() {
   std::fprintf(stderr,
                "usage: lmpc-ecu --can IFNAME [--path FILE.csv] [--rt] [--lockstep] [--speed-kmh V] "
@@ -168,21 +180,9 @@ bool parseArgs(int argc, char** argv, Options& o) {
     } else if (std::strcmp(a, "--ready-heading-deg") == 0 && has_value) {
       if (!numberOption(a, argv[++i], 1, 90, "deg", o.ready_heading_deg)) return false;
     } else if (std::strcmp(a, "--route-id") == 0 && has_value) {
-      double v = 0;
-      if (!numberOption(a, argv[++i], 0, 255, "", v)) return false;
-      if (v != std::floor(v)) {
-        std::fprintf(stderr, "lmpc-ecu: --route-id: an integer 0..255, not '%s'\n", argv[i]);
-        return false;
-      }
-      o.route_id = static_cast<int>(v);
+      if (!integerOption(a, argv[++i], 0, 255, o.route_id)) return false;
     } else if (std::strcmp(a, "--frame-epoch") == 0 && has_value) {
-      double v = 0;
-      if (!numberOption(a, argv[++i], 0, 15, "", v)) return false;
-      if (v != std::floor(v)) {
-        std::fprintf(stderr, "lmpc-ecu: --frame-epoch: an integer 0..15, not '%s'\n", argv[i]);
-        return false;
-      }
-      o.frame_epoch = static_cast<int>(v);
+      if (!integerOption(a, argv[++i], 0, 15, o.frame_epoch)) return false;
     } else if (std::strcmp(a, "--wheelbase-m") == 0 && has_value) {
       if (!numberOption(a, argv[++i], 1, 6, "m", o.wheelbase_m)) return false;
     } else if (std::strcmp(a, "--delay-compensation-s") == 0 && has_value) {

@@ -23,8 +23,11 @@ lifecycle: periodic lmpc-ecu --rt against tools/vehicle-example (python-can, the
 routes   : periodic lmpc-ecu --rt, the car of tools/vehicle-example, routes sent with tools/send-route
            while driving: followed from the next step (ControllerDiag RouteId, LateralError), a
            corrupted transfer (checksum, a segment's CRC) refused and the old route kept; the
-           route counters. routes-stream (not in the default list): routes, then 250 m streamed
-           in 60-point windows to a standstill at the end.
+           route counters. routes-stream: on its own lmpc-ecu, 250 m streamed in 60-point
+           windows (the car at SpeedLimit 5 m/s) to a standstill at the end.
+routes-none, routes-reanchor: lmpc-ecu without --path waits in
+           Standby (NoRoute) until a route arrives; a re-anchored GNSS frame (FrameEpoch 1) and
+           its route: no drift verdict, no safe stop (docs/can.md, "Frame epochs").
 replay   : a SIL run's candump log, inputs replayed with canplayer into a fresh lmpc-ecu, gives
            the recorded commands and status again (StepTime, the overrun flag and the CRC over
            them excepted: wall time).
@@ -756,11 +759,40 @@ def routes(a, dec, path_csv, work, stream=False):
           "routes: counted (route_refused_checksum 1, route_refused_e2e 1, routes_accepted 1 + windows), logged")
 
 
+def routes_stream_part(a, dec, path_csv, work):
+    """Part `routes-stream`: the stream on an ECU of its own (not after the routes part's swaps
+    and corruptions, whose state a stream would inherit), engaged at 30 km/h on the start-up path,
+    then held at SpeedLimit 5 m/s while 250 m stream in (routes_stream)."""
+    vx = load_vehicle_example()
+    ecu = Ecu(a.ecu, path_csv, ["--rt", "--speed-kmh", "30", "--route-id", "9"], work, "routes-stream")
+    veh = vx.Vehicle(a.dbc, IFACE, vx.Car(0.0, 0.0, 0.0))
+    veh.start()
+    veh.wait_diag(lambda d: int(d["EcuState"]) == 6, 10)
+    time.sleep(0.5)
+    veh.request["Engage"] = 1
+    eng = veh.wait_diag(lambda d: int(d["EcuState"]) == 2, 3)
+    time.sleep(3)
+    sr = importlib_load("send_route", SEND_ROUTE)
+    tx = sr.RouteSender(a.dbc, IFACE)
+    windows = routes_stream(veh, tx, sr, work) if eng is not None else 0
+    rc, counters, text = ecu.stop()
+    veh.stop()
+    tx.bus.shutdown()
+    print("     " + "\n     ".join(ln for ln in text.splitlines() if "state" in ln or "late" in ln)[:1500], flush=True)
+    check(eng is not None and counters.get("routes_accepted", 0) == windows and counters.get("safe_stops", 0) <= 1,
+          f"routes-stream: engaged {eng is not None}; routes_accepted {counters.get('routes_accepted')} = windows "
+          f"{windows}; safe_stops {counters.get('safe_stops')} (1: the SIGTERM at the end)")
+
+
 def routes_stream(veh, tx, sr, work):
     """Streaming: 250 m in windows of 60 points (1 m apart) to the route's end, stopped there.
-    Part `routes-stream` (not in the CI boot: on the emulated guest under load the in-guest
-    sender fell behind the car in 2 of 2 full-suite boots; the in-process loop test AppRouteSwap
-    streams 8 km). Returns the windows accepted."""
+    Part `routes-stream`, in the CI boot again: it had been left out after the in-guest sender fell
+    behind the car in 2 of 2 full-suite boots (then at 8.33 m/s, next window at 30 m left, 1 ms
+    between frames, after the routes part's swaps); on its own ECU at SpeedLimit 5 m/s, the next
+    window at 40 m left and no sleeps between frames it passed 3 of 3 boots (`tools/vcan-run
+    --timeout 900 -- python3 tests/sil/bus/vcan_clients.py ... --only routes-stream`), the least
+    WindowAhead 38-39 m. The in-process loop test AppRouteSwap streams 8 km. Returns the windows
+    accepted."""
     x2, y2 = veh.car.antenna()
     long_csv = os.path.join(work, "long.csv")
     pts = [(x2 - 10 + i, y2 + 2.0 * math.sin(i / 40.0)) for i in range(250)]
@@ -799,17 +831,14 @@ def routes_stream(veh, tx, sr, work):
     veh.request["SpeedLimit"] = 80
     with veh.lock:
         log = veh.log[k0:]
-    # The margin the sender kept: the least window left ahead of the car while a window with more
-    # to follow was in force (RouteStatus of route 15 before RouteComplete), and whether the car
-    # ever slowed for a window's end (ControllerDiag SpeedLimited is the VehicleRequest cap only).
-    ahead = [e[2]["WindowAhead"] for e in log if e[1] == "RouteStatus" and e[2] and int(e[2]["RouteId"]) == 15]
-    k_end = next((k for k, e in enumerate(log) if e[1] == "ControllerDiag" and e[2] and int(e[2]["EcuState"]) == 5),
-                 len(log))
-    ahead_before_last = [e[2]["WindowAhead"] for e in log[:k_end] if e[1] == "RouteStatus" and e[2] and
-                         int(e[2]["RouteId"]) == 15]
-    margin = min(ahead_before_last[: max(0, len(ahead_before_last) - 60)], default=float("nan"))
-    print(f"     stream: {len(ahead)} RouteStatus of route 15; least WindowAhead before the last window "
-          f"{margin} m", flush=True)
+    # The margin the sender kept: the least route left ahead of the car in the window in force
+    # while the car was more than 70 m (a window and the behind part) from the route's end, where
+    # the window in force always had a successor to come.
+    total = sum(math.hypot(q[0] - p[0], q[1] - p[1]) for p, q in zip(pts, pts[1:]))
+    ahead = [e[2]["WindowAhead"] for e in log if e[1] == "RouteStatus" and e[2] and int(e[2]["RouteId"]) == 15 and
+             e[2]["Progress"] < total - 70]
+    print(f"     stream: least WindowAhead {min(ahead, default=float('nan'))} m over {len(ahead)} RouteStatus "
+          f"(car more than 70 m from the end)", flush=True)
     print("     " + out_w.strip().replace("\n", "\n     "), flush=True)
     check(rc_w == 0 and windows >= 4 and end is not None and end["RouteId"] == 15 and gap < 2.0,
           f"routes: 250 m streamed in {windows} windows of 60 points (exit {rc_w}), RouteComplete "
@@ -936,7 +965,7 @@ def main():
     ap.add_argument("--ecu", required=True)
     ap.add_argument("--sim", required=True)
     ap.add_argument("--dbc", required=True)
-    ap.add_argument("--only", default="equality,periodic,outages,replay,faults,lifecycle,routes")
+    ap.add_argument("--only", default="equality,periodic,outages,replay,faults,lifecycle,routes,routes-stream,routes-none,routes-reanchor")
     ap.add_argument("--log-dir", help="keep the paper suite's candump log here")
     a = ap.parse_args()
     dec = Decoder(a.dbc)
@@ -950,7 +979,7 @@ def main():
             t0 = time.monotonic()
             {"equality": equality, "periodic": periodic, "outages": outages, "replay": replay,
              "faults": faults, "lifecycle": lifecycle, "routes": routes,
-             "routes-stream": lambda *x: routes(*x, stream=True), "routes-none": routes_none,
+             "routes-stream": routes_stream_part, "routes-none": routes_none,
              "routes-reanchor": routes_reanchor}[part](a, dec, path_csv, work)
             print(f"     {part}: {time.monotonic() - t0:.1f} s", flush=True)
     print(f"{results.count(True)} passed, {results.count(False)} failed")
