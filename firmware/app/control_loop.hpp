@@ -448,7 +448,7 @@ class ControlLoop {
 
   // Frame epochs (docs/can.md): the fix's GNSS frame against the route's. A fix of a newer epoch
   // (1..7 ahead, modulo 16) while engaged: its first one defines the offset between the frames
-  // as the fix (moved to now) minus the estimate carried on one period, and it and the next ones
+  // as the fix (moved to now) minus the estimate carried on to now, and it and the next ones
   // of that epoch are moved into the route's frame until the route of that epoch is adopted
   // (adoptRoute moves the loop's state by the same offset). A fix of any other epoch (older, or
   // newer while not engaged: nothing to measure against) is not used: counted, and not Ready.
