@@ -142,6 +142,12 @@ class ModelAdaptation {
     const bool excited = speed_mps > p_.min_speed_mps && std::abs(speed_mps * yaw_rate_rps) > p_.min_lat_accel_mps2;
     updateSteadyState(speed_mps, yaw_rate_rps, steer_meas_rad, lambda, excited, period_s);
   }
+
+  // The local frame moved by (dx_m, dy_m): the previous fix with it.
+  void moveFrame(Scalar dx_m, Scalar dy_m) {
+    prev_(kX) += dx_m;
+    prev_(kY) += dy_m;
+  }
   const ModelCorrection& correction() const { return c_; }
   const AdaptationCounters& counters() const { return n_; }
 

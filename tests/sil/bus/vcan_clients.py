@@ -23,8 +23,11 @@ lifecycle: periodic lmpc-ecu --rt against tools/vehicle-example (python-can, the
 routes   : periodic lmpc-ecu --rt, the car of tools/vehicle-example, routes sent with tools/send-route
            while driving: followed from the next step (ControllerDiag RouteId, LateralError), a
            corrupted transfer (checksum, a segment's CRC) refused and the old route kept; the
-           route counters. routes-stream (not in the default list): routes, then 250 m streamed
-           in 60-point windows to a standstill at the end.
+           route counters. routes-stream: on its own lmpc-ecu, 250 m streamed in 60-point
+           windows (the car at SpeedLimit 5 m/s) to a standstill at the end.
+routes-none, routes-reanchor: lmpc-ecu without --path waits in
+           Standby (NoRoute) until a route arrives; a re-anchored GNSS frame (FrameEpoch 1) and
+           its route: no drift verdict, no safe stop (docs/can.md, "Frame epochs").
 replay   : a SIL run's candump log, inputs replayed with canplayer into a fresh lmpc-ecu, gives
            the recorded commands and status again (StepTime, the overrun flag and the CRC over
            them excepted: wall time).
@@ -127,7 +130,8 @@ class Ecu:
         self.err_path = os.path.join(workdir, name + ".stderr")
         self.report_path = os.path.join(workdir, name + ".report")
         self.err = open(self.err_path, "w")
-        self.p = subprocess.Popen([binary, "--can", IFACE, "--path", path_csv, "--report", self.report_path, *extra],
+        path = ["--path", path_csv] if path_csv else []  # None: no start-up route (routes-none)
+        self.p = subprocess.Popen([binary, "--can", IFACE, *path, "--report", self.report_path, *extra],
                                   stderr=self.err)
         deadline = time.monotonic() + 20
         while "ready" not in read_report(self.report_path):
@@ -767,11 +771,40 @@ def routes(a, dec, path_csv, work, stream=False):
           "routes: counted (route_refused_checksum 1, route_refused_e2e 1, routes_accepted 1 + windows), logged")
 
 
+def routes_stream_part(a, dec, path_csv, work):
+    """Part `routes-stream`: the stream on an ECU of its own (not after the routes part's swaps
+    and corruptions, whose state a stream would inherit), engaged at 30 km/h on the start-up path,
+    then held at SpeedLimit 5 m/s while 250 m stream in (routes_stream)."""
+    vx = load_vehicle_example()
+    ecu = Ecu(a.ecu, path_csv, ["--rt", "--speed-kmh", "30", "--route-id", "9"], work, "routes-stream")
+    veh = vx.Vehicle(a.dbc, IFACE, vx.Car(0.0, 0.0, 0.0))
+    veh.start()
+    veh.wait_diag(lambda d: int(d["EcuState"]) == 6, 10)
+    time.sleep(0.5)
+    veh.request["Engage"] = 1
+    eng = veh.wait_diag(lambda d: int(d["EcuState"]) == 2, 3)
+    time.sleep(3)
+    sr = importlib_load("send_route", SEND_ROUTE)
+    tx = sr.RouteSender(a.dbc, IFACE)
+    windows = routes_stream(veh, tx, sr, work) if eng is not None else 0
+    rc, counters, text = ecu.stop()
+    veh.stop()
+    tx.bus.shutdown()
+    print("     " + "\n     ".join(ln for ln in text.splitlines() if "state" in ln or "late" in ln)[:1500], flush=True)
+    check(eng is not None and counters.get("routes_accepted", 0) == windows and counters.get("safe_stops", 0) <= 1,
+          f"routes-stream: engaged {eng is not None}; routes_accepted {counters.get('routes_accepted')} = windows "
+          f"{windows}; safe_stops {counters.get('safe_stops')} (1: the SIGTERM at the end)")
+
+
 def routes_stream(veh, tx, sr, work):
     """Streaming: 250 m in windows of 60 points (1 m apart) to the route's end, stopped there.
-    Part `routes-stream` (not in the CI boot: on the emulated guest under load the in-guest
-    sender fell behind the car in 2 of 2 full-suite boots; the in-process loop test AppRouteSwap
-    streams 8 km). Returns the windows accepted."""
+    Part `routes-stream`, in the CI boot again: it had been left out after the in-guest sender fell
+    behind the car in 2 of 2 full-suite boots (then at 8.33 m/s, next window at 30 m left, 1 ms
+    between frames, after the routes part's swaps); on its own ECU at SpeedLimit 5 m/s, the next
+    window at 40 m left and no sleeps between frames it passed 3 of 3 boots (`tools/vcan-run
+    --timeout 900 -- python3 tests/sil/bus/vcan_clients.py ... --only routes-stream`), the least
+    WindowAhead 38-39 m. The in-process loop test AppRouteSwap streams 8 km. Returns the windows
+    accepted."""
     x2, y2 = veh.car.antenna()
     long_csv = os.path.join(work, "long.csv")
     pts = [(x2 - 10 + i, y2 + 2.0 * math.sin(i / 40.0)) for i in range(250)]
@@ -782,8 +815,15 @@ def routes_stream(veh, tx, sr, work):
     import argparse as ap_
     import contextlib
     import io
-    ns = ap_.Namespace(window_points=60, lookahead_m=30, behind_m=10, route_id=15, corrupt=None, frame_gap_ms=1.0,
-                       timeout_s=10)
+    # Margin on a loaded one-vCPU guest: the car at VehicleRequest.SpeedLimit 5 m/s while it
+    # streams, the next window asked for 40 m before the window's end (8 s at 5 m/s), and the
+    # window's 63 frames sent without sleeps (the ECU reads up to 256 a period): the sender is
+    # paced by RouteStatus alone (Transfers for the verdict, WindowAhead for the next window).
+    veh.request["SpeedLimit"] = 5.0
+    with veh.lock:
+        k0 = len(veh.log)
+    ns = ap_.Namespace(window_points=60, lookahead_m=40, behind_m=10, route_id=15, corrupt=None, frame_gap_ms=0.0,
+                       timeout_s=20)
     res, buf = [], io.StringIO()
 
     def streamer():
@@ -800,10 +840,128 @@ def routes_stream(veh, tx, sr, work):
     ex, ey = veh.car.antenna()
     gap = math.hypot(ex - pts[-1][0], ey - pts[-1][1])
     windows = out_w.count("accepted")
+    veh.request["SpeedLimit"] = 80
+    with veh.lock:
+        log = veh.log[k0:]
+    # The margin the sender kept: the least route left ahead of the car in the window in force
+    # while the car was more than 70 m (a window and the behind part) from the route's end, where
+    # the window in force always had a successor to come.
+    total = sum(math.hypot(q[0] - p[0], q[1] - p[1]) for p, q in zip(pts, pts[1:]))
+    ahead = [e[2]["WindowAhead"] for e in log if e[1] == "RouteStatus" and e[2] and int(e[2]["RouteId"]) == 15 and
+             e[2]["Progress"] < total - 70]
+    print(f"     stream: least WindowAhead {min(ahead, default=float('nan'))} m over {len(ahead)} RouteStatus "
+          f"(car more than 70 m from the end)", flush=True)
+    print("     " + out_w.strip().replace("\n", "\n     "), flush=True)
     check(rc_w == 0 and windows >= 4 and end is not None and end["RouteId"] == 15 and gap < 2.0,
           f"routes: 250 m streamed in {windows} windows of 60 points (exit {rc_w}), RouteComplete "
           f"{end is not None} at the end, {gap:.2f} m from its last point")
     return windows
+
+
+def routes_none(a, dec, path_csv, work):
+    """lmpc-ecu without --path: Standby with NotReadyReasons bit 2 and RouteStatus.NoRoute 1, no
+    command frame (an Engage edge is refused), until a route sent over CAN is adopted; then Ready,
+    engaged by Engage, on the route."""
+    vx = load_vehicle_example()
+    ecu = Ecu(a.ecu, None, ["--rt", "--speed-kmh", "20"], work, "routes-none")
+    veh = vx.Vehicle(a.dbc, IFACE, vx.Car(0.0, 0.0, 0.0))
+    veh.start()
+    sb = veh.wait_diag(lambda d: int(d["EcuState"]) == 1 and int(d["NotReadyReasons"]) & 4, 10)
+    time.sleep(1.0)
+    veh.request["Engage"] = 1  # refused: no route
+    time.sleep(1.0)
+    veh.request["Engage"] = 0
+    time.sleep(0.5)
+    with veh.lock:
+        before = list(veh.log)
+    states = {int(e[2]["EcuState"]) for e in before if e[1] == "ControllerDiag" and e[2]}
+    nst = [e[2] for e in before if e[1] == "RouteStatus" and e[2]]
+    cmds = sum(1 for e in before if e[1] in ("SteeringCommand", "SpeedCommand"))
+    check(sb is not None and states == {1} and cmds == 0 and nst and all(int(s["NoRoute"]) == 1 for s in nst),
+          f"routes-none: without --path: EcuState {sorted(states)} (Standby only), NotReadyReasons "
+          f"{sb and int(sb['NotReadyReasons'])}, {len(nst)} RouteStatus all NoRoute 1, {cmds} command frames "
+          f"(an Engage edge was sent)")
+    sr = importlib_load("send_route", SEND_ROUTE)
+    tx = sr.RouteSender(a.dbc, IFACE)
+    n0 = tx.transfers()
+    tx.transfer([(-20.0 + i, 0.0, 20 / 3.6) for i in range(400)], 21)
+    ok, st = tx.wait_verdict(n0, 10)
+    ready = veh.wait_diag(lambda d: int(d["EcuState"]) == 6, 5)
+    veh.request["Engage"] = 1
+    eng = veh.wait_diag(lambda d: int(d["EcuState"]) == 2, 3)
+    time.sleep(4)
+    ax, ay = veh.car.antenna()
+    st2 = tx.poll(0.5)
+    rc, counters, text = ecu.stop()
+    veh.stop()
+    tx.bus.shutdown()
+    check(ok and ready is not None and ready["RouteId"] == 21 and eng is not None and st2 is not None and
+          int(st2["NoRoute"]) == 0 and int(st2["RouteId"]) == 21 and ax > 2 and abs(ay) < 0.1 and
+          counters.get("engage_refused", 0) >= 1 and "no route yet" in text,
+          f"routes-none: route 21 accepted {ok}, then Ready {ready is not None}, engaged {eng is not None}; "
+          f"RouteStatus NoRoute {st2 and int(st2['NoRoute'])} RouteId {st2 and int(st2['RouteId'])}; car at "
+          f"x {ax:.1f} y {ay:.3f} m; engage_refused {counters.get('engage_refused')}")
+
+
+def routes_reanchor(a, dec, path_csv, work):
+    """A re-anchored GNSS frame paired with its route (docs/can.md, "Frame epochs"): driving at
+    30 km/h on the start-up route (epoch 0), the GNSS node moves its origin by (300, -50) m and
+    sends FrameEpoch 1; then tools/send-route's code sends the same line in the new frame with
+    FrameEpoch 1. No drift verdict, no safe stop, no step in the steering command."""
+    vx = load_vehicle_example()
+    ecu = Ecu(a.ecu, path_csv, ["--rt", "--speed-kmh", "30", "--route-id", "9"], work, "routes-reanchor")
+    veh = vx.Vehicle(a.dbc, IFACE, vx.Car(0.0, 0.0, 0.0))
+    veh.start()
+    veh.wait_diag(lambda d: int(d["EcuState"]) == 6, 10)
+    time.sleep(0.5)
+    veh.request["Engage"] = 1
+    eng = veh.wait_diag(lambda d: int(d["EcuState"]) == 2, 3)
+    time.sleep(4)
+    sr = importlib_load("send_route", SEND_ROUTE)
+    tx = sr.RouteSender(a.dbc, IFACE)
+    with veh.lock:
+        k0 = len(veh.log)
+    ox, oy = 300.0, -50.0
+    veh.gnss_frame = (ox, oy, 1)  # the GNSS node re-anchors
+    time.sleep(0.3)
+    x0 = veh.car.antenna()[0]
+    n0 = tx.transfers()
+    tx.transfer([(x0 - 20 + i - ox, 0.0 - oy, 30 / 3.6) for i in range(600)], 22, frame_epoch=1)
+    ok, st = tx.wait_verdict(n0, 10)
+    time.sleep(5)
+    ys = [veh.car.antenna()[1]]
+    t_stop = time.time()  # the log's stamps are the socket's (wall clock): before the SIGTERM ramp
+    rc, counters, text = ecu.stop()
+    veh.stop()
+    tx.bus.shutdown()
+    with veh.lock:
+        after = [e for e in veh.log[k0:] if e[0] < t_stop]
+    verdicts = {int(e[2]["Verdict"]) for e in after if e[1] == "ControllerStatus" and e[2]}
+    states = [int(e[2]["EcuState"]) for e in after if e[1] == "ControllerDiag" and e[2]]
+    ids = [int(e[2]["RouteId"]) for e in after if e[1] == "ControllerDiag" and e[2]]
+    steer = [e[2]["SteerAngleCmd"] for e in after if e[1] == "SteeringCommand" and e[2]]
+    step = max((abs(b - c) for b, c in zip(steer, steer[1:])), default=float("nan"))
+    active = states
+    st_after = [e[2] for e in after if e[1] == "ControllerStatus" and e[2]]
+    with veh.lock:
+        pre = {int(e[2]["Verdict"]) for e in veh.log[:k0] if e[1] == "ControllerStatus" and e[2]}
+    print(f"     Verdicts before the switch (engaged on route 9): {sorted(pre)}", flush=True)
+    bad = next((k for k, s in enumerate(st_after) if int(s["Verdict"]) != 1), None)
+    if bad is not None:
+        s = st_after[bad]
+        print(f"     first ControllerStatus not Trusted: {bad} of {len(st_after)} after the switch, Verdict "
+              f"{int(s['Verdict'])} DriftReasons {int(s['DriftReasons'])} DeadReckoningTime "
+              f"{s['DeadReckoningTime']} FaultFlags {int(s['FaultFlags'])}", flush=True)
+    print("     " + "\n     ".join(ln for ln in text.splitlines() if "late" in ln or "route" in ln)[:1500], flush=True)
+    check(eng is not None and ok and 22 in ids and verdicts == {1} and all(s == 2 for s in active) and
+          step < 0.01 and abs(ys[0]) < 0.1 and
+          counters.get("frame_reanchors") == 1 and counters.get("frame_moves") == 1 and
+          counters.get("frame_epoch_unpaired", 0) == 0,
+          f"routes-reanchor: GNSS frame moved by ({ox}, {oy}) m, epoch 1; route 22 in that frame accepted {ok}; "
+          f"after it: Verdicts {sorted(verdicts)}, EcuState Active throughout {all(s == 2 for s in active)}, "
+          f"largest steering step {step:.4f} rad, car y {ys[0]:.3f} m; frame_reanchors "
+          f"{counters.get('frame_reanchors')} frame_moves {counters.get('frame_moves')} frame_epoch_unpaired "
+          f"{counters.get('frame_epoch_unpaired')}")
 
 
 def importlib_load(name, path):
@@ -819,7 +977,7 @@ def main():
     ap.add_argument("--ecu", required=True)
     ap.add_argument("--sim", required=True)
     ap.add_argument("--dbc", required=True)
-    ap.add_argument("--only", default="equality,periodic,outages,replay,faults,lifecycle,routes")
+    ap.add_argument("--only", default="equality,periodic,outages,replay,faults,lifecycle,routes,routes-stream,routes-none,routes-reanchor")
     ap.add_argument("--log-dir", help="keep the paper suite's candump log here")
     a = ap.parse_args()
     dec = Decoder(a.dbc)
@@ -833,7 +991,8 @@ def main():
             t0 = time.monotonic()
             {"equality": equality, "periodic": periodic, "outages": outages, "replay": replay,
              "faults": faults, "lifecycle": lifecycle, "routes": routes,
-             "routes-stream": lambda *x: routes(*x, stream=True)}[part](a, dec, path_csv, work)
+             "routes-stream": routes_stream_part, "routes-none": routes_none,
+             "routes-reanchor": routes_reanchor}[part](a, dec, path_csv, work)
             print(f"     {part}: {time.monotonic() - t0:.1f} s", flush=True)
     print(f"{results.count(True)} passed, {results.count(False)} failed")
     return 0 if results and all(results) else 1
