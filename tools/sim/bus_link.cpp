@@ -33,7 +33,7 @@ constexpr int kEcuStartTimeout_ms = 20000;
 // Everything the ECU sends, so that the log of a bus run is the log of a loopback run.
 constexpr std::uint32_t kOutputIds[] = {protocol::kSteeringCommand.id, protocol::kSpeedCommand.id,
                                         protocol::kControllerDiag.id, protocol::kControllerStatus.id,
-                                        protocol::kHeartbeat.id};
+                                        protocol::kModelStatus.id, protocol::kHeartbeat.id};
 
 std::uint64_t nowUs(clockid_t clock) {
   timespec ts{};
