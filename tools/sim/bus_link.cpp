@@ -451,16 +451,19 @@ class BusController final : public SimController {
     ControlOut c;
     c.estimate = State::Constant(std::nan(""));  // not on the bus
     c.ref_x_m = c.ref_y_m = std::nan("");
-    bool steer = false, speed = false, status = false, heartbeat = k_ % heartbeat_every_ != 0;
+    // ModelStatus follows every ControllerStatus: waited for, so that each step's frames are
+    // logged before the next step's inputs (the candump log splits into steps at the SilTicks).
+    bool steer = false, speed = false, status = false, model = false, heartbeat = k_ % heartbeat_every_ != 0;
     const std::uint64_t deadline = nowUs(CLOCK_MONOTONIC) + kReplyTimeout_us;
     hal::CanFrame f;
-    while (!status || !heartbeat) {
+    while (!status || !model || !heartbeat) {
       const std::uint64_t now = nowUs(CLOCK_MONOTONIC);
       if (now >= deadline || !link_->receive(f, static_cast<std::uint32_t>(deadline - now))) {
         throw BusError("no reply from the ECU on " + spec_.bus + " within " + std::to_string(kReplyTimeout_us / 1000000) +
                        " s at step " + std::to_string(k_) + " (t = " + std::to_string(t_s) + " s); missing:" +
                        (steer ? "" : " SteeringCommand") + (speed ? "" : " SpeedCommand") +
-                       (status ? "" : " ControllerStatus") + (heartbeat ? "" : " Heartbeat"));
+                       (status ? "" : " ControllerStatus") + (model ? "" : " ModelStatus") +
+                       (heartbeat ? "" : " Heartbeat"));
       }
       log_.write(f, link_->realtimeOf(f));
       if (f.id == protocol::kSteeringCommand.id) {
@@ -474,6 +477,8 @@ class BusController final : public SimController {
         applyStatus(st, c);
         if (fault_) fault_->observeStatus(t_s, st);
         status = true;
+      } else if (f.id == protocol::kModelStatus.id) {
+        model = true;
       } else if (f.id == protocol::kHeartbeat.id) {
         const protocol::Heartbeat hb = decodeOrThrow<protocol::Heartbeat>(f, rx_heartbeat_);
         route_end_ = route_end_ || hb.state == protocol::EcuState::RouteComplete;
