@@ -717,10 +717,10 @@ class ControlLoop {
     odo.fresh = in.odometry_fresh;  // a held sample is not compared with the fixes (OdometryMonitor)
     // The command acted since the previous step: a late wake-up or a skipped period is predicted
     // over its real length (the loop's timing contract, docs/integration.md).
-    const Scalar elapsed_s = steps_active_ > 0 && now_us > last_step_us_
-                                 ? static_cast<Scalar>(now_us - last_step_us_) / static_cast<Scalar>(1e6)
+    const Scalar elapsed_s = steps_active_ > 0 && now_us > last_control_step_us_
+                                 ? static_cast<Scalar>(now_us - last_control_step_us_) / static_cast<Scalar>(1e6)
                                  : kPeriod_s;
-    last_step_us_ = now_us;
+    last_control_step_us_ = now_us;
     last_ = lmpc_.step(*path_, fixAtStep(in, odo), odo, u_sent_, v_ref, steer_meas, fix_in, elapsed_s);
     ++steps_active_;
     const MpcStepResult& m = last_.mpc;
@@ -828,7 +828,7 @@ class ControlLoop {
   Scalar odo_cmd_yaw_rps_ = 0;  // model yaw rate of the command when the odometry was sampled
   bool have_odo_cmd_ = false;
   std::uint64_t steps_active_ = 0;  // controller steps since the last activation
-  std::uint64_t last_step_us_ = 0;  // now_us of the last controller step
+  std::uint64_t last_control_step_us_ = 0;  // now_us of the last controller step
   std::uint64_t observed_us_ = 0;   // step of the last odometry sample observed while disengaged
   bool have_observed_ = false;
 };
