@@ -786,7 +786,7 @@ def routes_stream_part(a, dec, path_csv, work):
     time.sleep(3)
     sr = importlib_load("send_route", SEND_ROUTE)
     tx = sr.RouteSender(a.dbc, IFACE)
-    windows = routes_stream(veh, tx, sr, work) if eng is not None else 0
+    windows = routes_stream(veh, tx, sr, work, a.stream_m) if eng is not None else 0
     rc, counters, text = ecu.stop()
     veh.stop()
     tx.bus.shutdown()
@@ -796,8 +796,8 @@ def routes_stream_part(a, dec, path_csv, work):
           f"{windows}; safe_stops {counters.get('safe_stops')} (1: the SIGTERM at the end)")
 
 
-def routes_stream(veh, tx, sr, work):
-    """Streaming: 250 m in windows of 60 points (1 m apart) to the route's end, stopped there.
+def routes_stream(veh, tx, sr, work, length_m=250.0):
+    """Streaming: length_m (250 m in CI) in windows of 60 points (1 m apart) to the route's end, stopped there.
     Part `routes-stream`, in the CI boot again: it had been left out after the in-guest sender fell
     behind the car in 2 of 2 full-suite boots (then at 8.33 m/s, next window at 30 m left, 1 ms
     between frames, after the routes part's swaps); on its own ECU at SpeedLimit 5 m/s, the next
@@ -807,7 +807,7 @@ def routes_stream(veh, tx, sr, work):
     accepted."""
     x2, y2 = veh.car.antenna()
     long_csv = os.path.join(work, "long.csv")
-    pts = [(x2 - 10 + i, y2 + 2.0 * math.sin(i / 40.0)) for i in range(250)]
+    pts = [(x2 - 10 + i, y2 + 2.0 * math.sin(i / 40.0)) for i in range(int(length_m))]
     with open(long_csv, "w") as f:
         f.writelines(f"{x:.3f},{y:.3f}\n" for x, y in pts)
     # tools/send-route's stream() in this process: a niced process on the slow guest answers
@@ -831,7 +831,7 @@ def routes_stream(veh, tx, sr, work):
             res.append(sr.stream(tx, [(x, y, 30 / 3.6) for x, y in pts], ns))
     th = threading.Thread(target=streamer, daemon=True)
     th.start()
-    end = veh.wait_diag(lambda d: int(d["EcuState"]) == 5, 90)
+    end = veh.wait_diag(lambda d: int(d["EcuState"]) == 5, max(90.0, length_m / 5.0 + 90.0))  # 5 m/s
     th.join(30)
     # redirect_stdout is process-wide: while the sender still runs, this thread's lines would go
     # to its buffer.
@@ -853,7 +853,7 @@ def routes_stream(veh, tx, sr, work):
           f"(car more than 70 m from the end)", flush=True)
     print("     " + out_w.strip().replace("\n", "\n     "), flush=True)
     check(rc_w == 0 and windows >= 4 and end is not None and end["RouteId"] == 15 and gap < 2.0,
-          f"routes: 250 m streamed in {windows} windows of 60 points (exit {rc_w}), RouteComplete "
+          f"routes: {len(pts)} m streamed in {windows} windows of 60 points (exit {rc_w}), RouteComplete "
           f"{end is not None} at the end, {gap:.2f} m from its last point")
     return windows
 
@@ -979,6 +979,9 @@ def main():
     ap.add_argument("--dbc", required=True)
     ap.add_argument("--only", default="equality,periodic,outages,replay,faults,lifecycle,routes,routes-stream,routes-none,routes-reanchor")
     ap.add_argument("--log-dir", help="keep the paper suite's candump log here")
+    ap.add_argument("--stream-m", type=float, default=250.0,
+                    help="routes-stream: length of the streamed route, m (250 in CI; the 8 km long run of "
+                         "docs/can.md takes about 30 min at 5 m/s)")
     a = ap.parse_args()
     dec = Decoder(a.dbc)
     print(f"     python-can and canmatrix imported in {T_IMPORT:.1f} s", flush=True)
