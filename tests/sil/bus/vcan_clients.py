@@ -473,9 +473,9 @@ def replay(a, dec, path_csv, work):
     recorded = [ln.split()[2] for ln in lines if ln.split()[2][:3] not in ("100", "101", "102", "1F0")]
     ecu = Ecu(a.ecu, path_csv, ["--lockstep", "--auto-engage", "--speed-kmh", "30"], work, "replay")
     cap_path = os.path.join(work, "replay.candump")
-    # The ECU's command, status, heartbeat and diagnostic frames (0x200-0x201, 0x300-0x302): what the
-    # SIL's bus link reads and so recorded; RouteStatus (0x303) it does not read.
-    cap = subprocess.Popen(["candump", "-L", IFACE + ",200:7FE,300:7FE,302:7FF"], stdout=open(cap_path, "w"))
+    # The ECU's command, status, heartbeat, diagnostic and model frames (0x200-0x201, 0x300-0x302,
+    # 0x304): what the SIL's bus link reads and so recorded; RouteStatus (0x303) it does not read.
+    cap = subprocess.Popen(["candump", "-L", IFACE + ",200:7FE,300:7FE,302:7FF,304:7FF"], stdout=open(cap_path, "w"))
     time.sleep(0.3)
     subprocess.run(["canplayer", "-I", ins], check=True)
     time.sleep(1.0)
