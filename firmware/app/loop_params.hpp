@@ -36,6 +36,8 @@ struct LoopParams {
       LMPC_PARAM(L, ready_distance_m, "m", 1e-3, kMaxReadyDistance_m, "Ready: reference point this close to the path"),
       LMPC_PARAM(L, ready_heading_rad, "rad", 1e-3, kMaxReadyHeading_rad, "Ready: heading this close to the path's"),
       LMPC_PARAM(L, route_id, "-", 0, 255, "route id reported in ControllerDiag"),
+      LMPC_PARAM(L, wait_for_route, "-", 0, 1, "start without a route: Standby until one arrives over CAN"),
+      LMPC_PARAM(L, frame_epoch, "-", 0, 15, "GNSS frame epoch of the start-up route (GNSS_Heading.FrameEpoch)"),
   };
 };
 
