@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The loop replay's log readers refuse what is not a lockstep log, each with its own message:
 lmpc-loop-log-gen (the header for lmpc-m7.elf) exits 1, tools/replay/check_loop.py exits 2.
-A small valid log (two steps, a Heartbeat after the last status, a stop set) is split the same
+A small valid log (two steps, a ModelStatus and a Heartbeat after the last status, a stop set) is split the same
 way by both: the header's step ends, and check_loop.py's verdict on a matching and a differing
 image output. Usage: test_loop_log.py LMPC_LOOP_LOG_GEN CHECK_LOOP_PY"""
 import os
@@ -27,7 +27,7 @@ STEP0 = [line("102", "00" * 8), line("100", "11" * 8), line("101", "22" * 8), li
          line("200", "01" * 8), line("201", "02" * 8), line("302", "03" * 8), line("300", "04" * 8),
          line("301", "05" * 8)]
 STEP1 = [line("102", "06" * 8), line("1F0", "1101C80000000000"), line("200", "07" * 8), line("300", "08" * 8),
-         line("301", "09" * 8)]
+         line("304", "0A" * 8), line("301", "09" * 8)]
 STOP = [line("200", "0A" * 8), line("300", "0B" * 8)]
 VALID = STEP0 + STEP1 + STOP
 
@@ -62,8 +62,8 @@ with tempfile.TemporaryDirectory(prefix="lmpc-loop-log-") as tmp:
 
     r, log, hdr = gen(VALID)
     text = open(hdr).read() if r.returncode == 0 else ""
-    expect(r.returncode == 0 and "kSteps = 2;" in text and "kStepEnd[kSteps + 1] = {\n    5, 8, 10," in text,
-           "a valid log: 2 steps, step ends 5 and 8 (the Heartbeat after the last status), stop set to 10")
+    expect(r.returncode == 0 and "kSteps = 2;" in text and "kStepEnd[kSteps + 1] = {\n    5, 9, 11," in text,
+           "a valid log: 2 steps, step ends 5 and 9 (the ModelStatus and Heartbeat after the last status), stop set to 11")
     frames = lambda ls: " ".join(x.split()[2] for x in ls if x.split()[2][:1] in "23")  # noqa: E731
     image = ("# loop-replay scalar_bytes=8\nL 0 " + frames(STEP0) + "\nL 1 " + frames(STEP1) + "\nSL 2 " + frames(STOP) +
              "\n# loop done ok\n")

@@ -4,7 +4,7 @@
 The log (candump -L, tools/replay/record-loop-log) is read here on its own, not through the
 header the image was built from: frames below 0x200 go to the ECU and a SilTick (0x1F0) closes a
 step; the ECU's frames after a tick are that step's; after the last tick the step's set ends with
-its ControllerStatus (and the Heartbeat right after it), the rest is the set lmpc-ecu sends on
+its ControllerStatus (and the ModelStatus and Heartbeat right after it), the rest is the set lmpc-ecu sends on
 SIGTERM (the image's "SL" line). The image prints "L <k> ID#HEX..." per step.
 
 Double image (scalar_bytes=8): every frame equal byte for byte, ControllerStatus' StepTime
@@ -21,7 +21,7 @@ import argparse
 import subprocess
 import sys
 
-TICK, STATUS, HEARTBEAT, STEER, SPEED = 0x1F0, 0x300, 0x301, 0x200, 0x201
+TICK, STATUS, HEARTBEAT, STEER, SPEED, MODEL = 0x1F0, 0x300, 0x301, 0x200, 0x201, 0x304
 PLANT_RAW = 4  # --plant: beyond the float tolerance too
 
 
@@ -65,11 +65,14 @@ def load_log(path):
             current.append((cid, data))
     if current is None:
         die(f"{path}: the log does not end with the ECU's frames")
-    # The last tick's set: up to its ControllerStatus and a Heartbeat right after it.
+    # The last tick's set: up to its ControllerStatus, the ModelStatus after it and a Heartbeat
+    # right after them.
     end = next((i for i, (cid, _) in enumerate(current) if cid == STATUS), None)
     if end is None:
         die(f"{path}: the last step has no ControllerStatus")
     end += 1
+    if end < len(current) and current[end][0] == MODEL:
+        end += 1
     if end < len(current) and current[end][0] == HEARTBEAT:
         end += 1
     steps.append(current[:end])

@@ -102,7 +102,8 @@ struct Split {
 
 // The log in steps: frames below 0x200 go to the ECU (a SilTick closes a step), the ECU's own
 // frames follow the tick of their step. After the last tick the step's set ends with its
-// ControllerStatus and, when due, the Heartbeat right after it; what follows is the set lmpc-ecu
+// ControllerStatus, the ModelStatus that follows every ControllerStatus and, when due, the
+// Heartbeat right after them; what follows is the set lmpc-ecu
 // sends on SIGTERM (one safe-stop step at the last tick + one period).
 bool splitLog(const std::vector<LogFrame>& log, Split& s, std::string& error) {
   bool after_tick = false, stop_set = false;
@@ -122,10 +123,12 @@ bool splitLog(const std::vector<LogFrame>& log, Split& s, std::string& error) {
     if (!after_tick && !stop_set) return error = "an ECU frame before the first SilTick", false;
     s.outputs.push_back(fr);
     if (stop_set || fr.id != protocol::kControllerStatus.id) continue;
-    // A ControllerStatus ends a step's set; the last tick's set then takes its Heartbeat.
+    // A ControllerStatus ends a step's set; the last tick's set then takes its ModelStatus and
+    // its Heartbeat.
     bool later_input = false;
     for (std::size_t j = i + 1; j < log.size() && !later_input; ++j) later_input = log[j].id < 0x200;
     if (later_input) continue;
+    if (i + 1 < log.size() && log[i + 1].id == protocol::kModelStatus.id) s.outputs.push_back(log[++i]);
     if (i + 1 < log.size() && log[i + 1].id == protocol::kHeartbeat.id) s.outputs.push_back(log[++i]);
     s.step_end.push_back(static_cast<int>(s.outputs.size()));
     after_tick = false;
