@@ -88,6 +88,10 @@ int main(int argc, char** argv) {
   const Options o = parse(argc, argv);
   sim::RunSpec base;
   base.period_ms = o.period_ms;
+  // The harness times the controller's step (Lmpc, LtvMpc for mpc) phase by phase, so its
+  // reference run (--verify) is tools/sim's controller alone (--direct), not the firmware loop,
+  // whose codec rounds the commands. The whole loop is timed on the Cortex-M7 (loop replay).
+  base.direct = true;
   const std::vector<sim::RunSpec> specs = scenarioSet(o.set, base);
 
   std::vector<double> step_us, phase_us[timing::kPhaseCount];
