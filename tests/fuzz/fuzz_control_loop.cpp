@@ -227,6 +227,11 @@ struct Harness {
         const auto d = protocol::decode<protocol::ControllerDiag>(f);
         FUZZ_CHECK(d.status == protocol::Status::Ok);
         FUZZ_CHECK(d.value.state == out.state);
+      } else if (f.id == protocol::kModelStatus.id) {
+        // The identified offset stays inside its bound (plus the signal's resolution).
+        const auto d = protocol::decode<protocol::ModelStatus>(f);
+        FUZZ_CHECK(d.status == protocol::Status::Ok);
+        FUZZ_CHECK(std::fabs(d.value.steer_offset_rad) <= cfg.adaptation.steer_offset_max_rad + 0.5e-5 + kTol);
       } else {
         FUZZ_CHECK(f.id == protocol::kHeartbeat.id);
         FUZZ_CHECK(protocol::decode<protocol::Heartbeat>(f).status == protocol::Status::Ok);
