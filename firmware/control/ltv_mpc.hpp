@@ -692,6 +692,8 @@ class LtvMpc {
     }
     if (r.route_end) {  // at rest at the route's end: hold (0 is reachable, |u_prev| <= kStandstill_mps)
       u(kV) = clamp(0, std::max(u_min(kV), std::isfinite(u_prev(kV)) ? u_prev(kV) + du_min(kV) : u_min(kV)), u_max(kV));
+      // A previous input above the range makes that floor exceed u_max: the absolute limit wins.
+      u(kV) = clamp(u(kV), u_min(kV), u_max(kV));
       du(kV) = u(kV) - (std::isfinite(u_prev(kV)) ? u_prev(kV) : Scalar(0));
     }
     r.u = u;
